@@ -1,0 +1,1 @@
+"""Silhouettes -> voxels: synchronized silhouettes carved into a voxel occupancy grid."""

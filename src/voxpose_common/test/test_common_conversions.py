@@ -1,0 +1,91 @@
+"""Conversions against independent computations (brute-force loops, hand-built cases)."""
+
+from __future__ import annotations
+
+from types import SimpleNamespace
+
+import numpy as np
+import pytest
+
+from voxpose_common.image_conversions import ImageFormatError, image_to_array
+from voxpose_common.rig import RigError, parse_rig
+from voxpose_common.voxel_conversions import Grid, pack_occupancy, surface_voxels, unpack_occupancy
+
+
+def test_packed_bits_follow_the_documented_layout() -> None:
+    rng = np.random.default_rng(0)
+    occ = rng.random((5, 4, 3)) > 0.5
+    data = pack_occupancy(occ)
+    nx, ny, _ = occ.shape
+    for (i, j, k), v in np.ndenumerate(occ):  # brute force: n = i + nx (j + ny k), LSB first
+        n = i + nx * (j + ny * k)
+        assert bool(data[n // 8] >> (n % 8) & 1) == v
+    np.testing.assert_array_equal(unpack_occupancy(data, occ.shape), occ)
+    with pytest.raises(ValueError):
+        unpack_occupancy(data[:-1], occ.shape)
+
+
+def test_surface_voxels_brute_force() -> None:
+    rng = np.random.default_rng(1)
+    occ = rng.random((6, 7, 5)) > 0.3
+    surf = surface_voxels(occ)
+    for (i, j, k), v in np.ndenumerate(occ):
+        nbrs = [(i + d[0], j + d[1], k + d[2]) for d in [(1, 0, 0), (-1, 0, 0), (0, 1, 0), (0, -1, 0), (0, 0, 1), (0, 0, -1)]]
+        empty = any(not (0 <= a < 6 and 0 <= b < 7 and 0 <= c < 5) or not occ[a, b, c] for a, b, c in nbrs)
+        assert surf[i, j, k] == (v and empty)
+
+
+def test_grid_indices_and_centres_in_flat_order() -> None:
+    occ = np.zeros((3, 2, 2), bool)
+    occ[2, 0, 0] = occ[0, 1, 0] = occ[1, 0, 1] = True
+    g = Grid(occ, np.array([1.0, 2.0, 3.0]), 0.5)
+    np.testing.assert_array_equal(g.occupied_indices(), [[2, 0, 0], [0, 1, 0], [1, 0, 1]])
+    np.testing.assert_allclose(g.centres()[0], [1.0 + 2.5 * 0.5, 2.25, 3.25])
+
+
+def _img(enc: str, w: int, h: int, step: int, nbytes: int):
+    return SimpleNamespace(encoding=enc, width=w, height=h, step=step, data=bytes(i % 256 for i in range(nbytes)))
+
+
+def test_image_to_array_bgr_is_reordered_and_padding_skipped() -> None:
+    msg = _img("bgr8", 2, 2, 8, 16)  # 2 bytes of row padding
+    arr = image_to_array(msg)
+    assert arr.shape == (2, 2, 3)
+    assert list(arr[0, 0]) == [2, 1, 0] and list(arr[1, 0]) == [10, 9, 8]
+
+
+@pytest.mark.parametrize(("msg", "needle"), [
+    (_img("rgb16", 2, 2, 12, 24), "unsupported encoding"),
+    (_img("rgb8", 4, 2, 6, 12), "step"),
+    (_img("rgb8", 2, 2, 6, 11), "bytes"),
+    (_img("mono8", 0, 2, 0, 0), "empty"),
+])
+def test_bad_images_raise_a_clear_error(msg, needle) -> None:
+    with pytest.raises(ImageFormatError, match=needle):
+        image_to_array(msg)
+
+
+CAM = {"name": "cam0", "width": 320, "height": 240, "model": "tsai", "f": 0.006, "kappa1": 1200.0, "cx": 160, "cy": 120,
+       "sx": 1.0, "dx": 2e-5, "dy": 2e-5, "R": [1, 0, 0, 0, 1, 0, 0, 0, 1], "T": [0, 0, 4]}
+
+
+@pytest.mark.parametrize(("change", "needle"), [
+    ({"model": "fisheye"}, "model"),
+    ({"R": [1, 0, 0, 0, 1, 0, 0, 0, 2]}, "rotation"),
+    ({"T": [0, 0]}, "T"),
+    ({"f": -1.0}, "f must be positive"),
+    ({"width": "wide"}, "width"),
+])
+def test_bad_rig_files_name_the_problem(change, needle) -> None:
+    bad = dict(CAM, **change)
+    with pytest.raises(RigError, match=needle):
+        parse_rig({"cameras": [bad, dict(CAM, name="cam1")]})
+
+
+def test_rig_needs_two_unique_cameras() -> None:
+    with pytest.raises(RigError, match="two or more"):
+        parse_rig({"cameras": [CAM]})
+    with pytest.raises(RigError, match="unique"):
+        parse_rig({"cameras": [CAM, CAM]})
+    rig = parse_rig({"frame_id": "world", "cameras": [CAM, dict(CAM, name="cam1", image_topic="/x/img")]})
+    assert rig.camera("cam1").image_topic == "/x/img" and rig.camera("cam0").silhouette_topic == "/cam0/silhouette"

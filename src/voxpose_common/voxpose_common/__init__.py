@@ -1,0 +1,1 @@
+"""Shared pieces of voxpose: conversions, the rig file, body naming, QoS and DDS defaults."""

@@ -1,0 +1,133 @@
+"""rosbag2 reading and writing with rosbags, voxpose_msgs included (no rclpy, no rosbag2_py).
+
+Bags are written as Jazzy writes them: rosbag2 metadata version 9, mcap storage with zstd chunk
+compression, the message definitions embedded.
+"""
+
+from __future__ import annotations
+
+import os
+from functools import lru_cache
+from pathlib import Path
+
+from rosbags.typesys import Stores, get_types_from_msg, get_typestore
+
+MSG_PACKAGE = "voxpose_msgs"
+MSG_FILES = ("VoxelGrid", "BodyPart", "BodyPose")
+BAG_VERSION = 9  # rosbag2 metadata version written by Jazzy (rosbag2 0.26)
+
+
+def _msg_dir() -> Path:
+    """The installed voxpose_msgs/msg folder (ament index), else the source tree's."""
+    try:
+        from ament_index_python.packages import get_package_share_directory
+
+        p = Path(get_package_share_directory(MSG_PACKAGE)) / "msg"
+        if p.is_dir():
+            return p
+    except Exception:  # noqa: BLE001 - not built / not sourced: fall back to the sources
+        pass
+    roots = [Path(os.environ["VOXPOSE_ROOT"])] if os.environ.get("VOXPOSE_ROOT") else []
+    roots += list(Path(__file__).resolve().parents)
+    for r in roots:
+        p = r / "src" / MSG_PACKAGE / "msg"
+        if p.is_dir():
+            return p
+    raise FileNotFoundError("voxpose_msgs message definitions not found (build the workspace)")
+
+
+@lru_cache(maxsize=1)
+def typestore():
+    """A Jazzy typestore with voxpose_msgs registered from their .msg files."""
+    store = get_typestore(Stores.ROS2_JAZZY)
+    types = {}
+    d = _msg_dir()
+    for name in MSG_FILES:
+        types.update(get_types_from_msg((d / f"{name}.msg").read_text(), f"{MSG_PACKAGE}/msg/{name}"))
+    store.register(types)
+    return store
+
+
+_NUMPY_TYPES = {
+    "bool": "bool", "byte": "uint8", "char": "uint8", "int8": "int8", "uint8": "uint8", "int16": "int16",
+    "uint16": "uint16", "int32": "int32", "uint32": "uint32", "int64": "int64", "uint64": "uint64",
+    "float32": "float32", "float64": "float64",
+}
+
+
+def _default(store, fdef):
+    import numpy as np
+
+    kind, spec = fdef
+    kind = int(kind)
+    if kind == 1:  # base
+        t = spec[0]
+        return "" if t in ("string", "wstring") else (False if t == "bool" else 0)
+    if kind == 2:  # nested message
+        return make_msg(spec, store=store)
+    inner, length = spec
+    if int(inner[0]) == 1 and inner[1][0] in _NUMPY_TYPES:
+        return np.zeros(length if kind == 3 else 0, dtype=_NUMPY_TYPES[inner[1][0]])
+    if kind == 3:
+        return [_default(store, inner) for _ in range(length)]
+    return []
+
+
+def make_msg(typename: str, store=None, **fields):
+    """A rosbags message of typename with every field defaulted (zeros, '', []), then set."""
+    store = store or typestore()
+    cls = store.types[typename]
+    _, fdefs = store.fielddefs[typename]
+    values = {name: (fields.pop(name) if name in fields else _default(store, fdef)) for name, fdef in fdefs}
+    if fields:
+        raise TypeError(f"{typename} has no fields {sorted(fields)}")
+    return cls(**values)
+
+
+class BagWriter:
+    """Writes a rosbag2 (mcap + zstd by default) with rosbags; a context manager.
+
+    ``add_topic`` once per topic, then ``write(topic, t_ns, msg)`` with rosbags messages or
+    ``write_raw`` with CDR bytes (as received from rclpy raw subscriptions).
+    """
+
+    def __init__(self, path: str | Path, storage: str = "mcap", compress: bool = True) -> None:
+        from rosbags.rosbag2 import CompressionFormat, CompressionMode, StoragePlugin, Writer
+
+        plugin = StoragePlugin.MCAP if storage == "mcap" else StoragePlugin.SQLITE3
+        self._writer = Writer(Path(path), version=BAG_VERSION, storage_plugin=plugin)
+        if compress and storage == "mcap":
+            self._writer.set_compression(CompressionMode.STORAGE, CompressionFormat.ZSTD)
+        self._conns: dict[str, object] = {}
+        self._types: dict[str, str] = {}
+
+    def __enter__(self) -> BagWriter:
+        self._writer.open()
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self._writer.close()
+
+    def add_topic(self, topic: str, typename: str, reliable: bool = True, depth: int = 10) -> None:
+        from rosbags.interfaces import Qos, QosDurability, QosHistory, QosLiveliness, QosReliability, QosTime
+
+        zero = QosTime(0, 0)
+        qos = Qos(QosHistory.KEEP_LAST, depth,
+                  QosReliability.RELIABLE if reliable else QosReliability.BEST_EFFORT,
+                  QosDurability.VOLATILE, zero, zero, QosLiveliness.AUTOMATIC, zero, False)
+        self._conns[topic] = self._writer.add_connection(topic, typename, typestore=typestore(),
+                                                         offered_qos_profiles=[qos])
+        self._types[topic] = typename
+
+    def write(self, topic: str, t_ns: int, msg: object) -> None:
+        self._writer.write(self._conns[topic], int(t_ns), typestore().serialize_cdr(msg, self._types[topic]))
+
+    def write_raw(self, topic: str, t_ns: int, data: bytes) -> None:
+        self._writer.write(self._conns[topic], int(t_ns), data)
+
+
+def open_reader(path: str | Path):
+    """A rosbags AnyReader over a rosbag2 folder, voxpose_msgs known even if not embedded."""
+    from rosbags.highlevel import AnyReader
+
+    return AnyReader([Path(path)], default_typestore=typestore())

@@ -1,0 +1,48 @@
+"""The project's DDS defaults for every ROS process it starts (tests, demos, CI, the supervisor).
+
+Discovery stays on this machine (ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST) and Fast DDS uses the
+project's profile: shared memory with a 16 MiB segment plus UDPv4 on 127.0.0.1 only.
+"""
+
+from __future__ import annotations
+
+import os
+from pathlib import Path
+
+PROFILE_NAME = "fastdds_localhost_shm.xml"
+
+
+def find_profile() -> Path | None:
+    """The Fast DDS profile shipped in ros2_ws/config (found from VOXPOSE_ROOT or this checkout)."""
+    candidates = []
+    if os.environ.get("VOXPOSE_ROOT"):
+        candidates.append(Path(os.environ["VOXPOSE_ROOT"]) / "ros2_ws" / "config" / PROFILE_NAME)
+    here = Path(__file__).resolve()
+    candidates += [p / "ros2_ws" / "config" / PROFILE_NAME for p in here.parents]
+    for c in candidates:
+        if c.is_file():
+            return c
+    return None
+
+
+def ros_env(domain_id: int | None = None, base: dict[str, str] | None = None) -> dict[str, str]:
+    """Environment for a child ROS process: the project's DDS defaults unless already set.
+
+    ``domain_id`` (tests give each test its own) always wins over the inherited ROS_DOMAIN_ID.
+    """
+    env = dict(os.environ if base is None else base)
+    env.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
+    env.setdefault("RMW_IMPLEMENTATION", "rmw_fastrtps_cpp")
+    if "FASTRTPS_DEFAULT_PROFILES_FILE" not in env:
+        profile = find_profile()
+        if profile is not None:
+            env["FASTRTPS_DEFAULT_PROFILES_FILE"] = str(profile)
+    if domain_id is not None:
+        env["ROS_DOMAIN_ID"] = str(int(domain_id))
+    env["PYTHONUNBUFFERED"] = "1"
+    return env
+
+
+def apply_defaults() -> None:
+    """Put the defaults into this process's own environment (before rclpy.init)."""
+    os.environ.update(ros_env())

@@ -1,0 +1,58 @@
+"""Helpers shared by the nodes: declared parameters with descriptors, counters, clean main()."""
+
+from __future__ import annotations
+
+import sys
+from collections import Counter
+from collections.abc import Callable
+from typing import Any
+
+import rclpy
+from rcl_interfaces.msg import ParameterDescriptor
+from rclpy.executors import ExternalShutdownException
+from rclpy.node import Node
+
+from voxpose_common.dds import apply_defaults
+
+
+def declare(node: Node, name: str, default: Any, description: str, read_only: bool = False) -> Any:
+    """Declare a parameter with a descriptor and return its value."""
+    desc = ParameterDescriptor(description=description, read_only=read_only)
+    return node.declare_parameter(name, default, desc).value
+
+
+class DropCounter:
+    """Counts dropped inputs by reason and logs each reason throttled (never silently)."""
+
+    def __init__(self, node: Node, throttle_s: float = 5.0) -> None:
+        self._node = node
+        self._throttle = throttle_s
+        self.counts: Counter[str] = Counter()
+
+    def drop(self, reason: str, detail: str) -> None:
+        self.counts[reason] += 1
+        self._node.get_logger().error(
+            f"dropped input ({reason}, {self.counts[reason]} so far): {detail}",
+            throttle_duration_sec=self._throttle,
+        )
+
+    def total(self) -> int:
+        return sum(self.counts.values())
+
+
+def run_node(factory: Callable[[], Node], args: list[str] | None = None) -> int:
+    """rclpy init -> spin -> clean shutdown; exits 0 on Ctrl-C / SIGINT / external shutdown."""
+    apply_defaults()
+    rclpy.init(args=sys.argv if args is None else args)
+    node = None
+    try:
+        node = factory()
+        rclpy.spin(node)
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    finally:
+        if node is not None:
+            node.destroy_node()
+        if rclpy.ok():
+            rclpy.try_shutdown()
+    return 0

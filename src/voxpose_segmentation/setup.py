@@ -1,0 +1,24 @@
+from setuptools import find_packages, setup
+
+package_name = "voxpose_segmentation"
+
+setup(
+    name=package_name,
+    version="0.1.0",
+    packages=find_packages(exclude=["test"]),
+    data_files=[
+        ("share/ament_index/resource_index/packages", ["resource/" + package_name]),
+        ("share/" + package_name, ["package.xml"]),
+    ],
+    install_requires=["setuptools"],
+    zip_safe=True,
+    maintainer="voxpose developers",
+    maintainer_email="voxpose-dev@example.com",
+    description="Per-camera silhouette segmentation (Horprasert et al. brightness and chromaticity distortion).",
+    license="Apache-2.0",
+    entry_points={
+        "console_scripts": [
+            "segmentation_node = voxpose_segmentation.node:main",
+        ],
+    },
+)

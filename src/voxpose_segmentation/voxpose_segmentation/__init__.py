@@ -1,0 +1,1 @@
+"""Per-camera silhouettes: images -> silhouettes (the first stage of the voxpose graph)."""

@@ -1,0 +1,23 @@
+<?xml version="1.0"?>
+<?xml-model href="http://download.ros.org/schema/package_format3.xsd" schematypens="http://www.w3.org/2001/XMLSchema"?>
+<package format="3">
+  <name>voxpose_tools</name>
+  <version>0.1.0</version>
+  <description>Tools around the voxpose graph: the voxpose command, supervisor, bag player and recorder.</description>
+  <maintainer email="voxpose-dev@example.com">voxpose developers</maintainer>
+  <license>Apache-2.0</license>
+
+  <exec_depend>rclpy</exec_depend>
+  <exec_depend>voxpose_msgs</exec_depend>
+  <exec_depend>voxpose_common</exec_depend>
+  <exec_depend>voxpose_segmentation</exec_depend>
+  <exec_depend>voxpose_carving</exec_depend>
+  <exec_depend>voxpose_tracker</exec_depend>
+  <exec_depend>python3-yaml</exec_depend>
+
+  <test_depend>python3-pytest</test_depend>
+
+  <export>
+    <build_type>ament_python</build_type>
+  </export>
+</package>

@@ -1,0 +1,1 @@
+"""Tools around the voxpose graph: the command line, supervisor, bag player and recorder."""

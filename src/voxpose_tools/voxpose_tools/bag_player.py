@@ -1,0 +1,111 @@
+"""Bag player node: a rosbag2 (mcap or sqlite3, read with rosbags) -> rclpy publishers.
+
+Parameters: bag, rate (1.0 = original timing; 0 = as fast as subscribers take it), loop,
+start_offset (s), topics (empty = all), publish_clock, wait_for_subscribers (s to wait until
+every topic has a subscriber before starting), exit_when_done.
+"""
+
+from __future__ import annotations
+
+import threading
+import time
+
+import rclpy
+from rclpy.node import Node
+from rosgraph_msgs.msg import Clock
+
+from voxpose_common.bag_io import open_reader
+from voxpose_common.ros_node import DropCounter, declare, run_node
+from voxpose_common.stamps import ns_to_sec_nanosec
+from voxpose_tools.ros_types import message_class, qos_from_bag
+
+
+class BagPlayer(Node):
+    """Publishes the bag's messages as serialized CDR (no re-serialization) on their topics."""
+
+    def __init__(self) -> None:
+        super().__init__("bag_player")
+        self.bag = declare(self, "bag", "", "rosbag2 folder to play")
+        self.rate = float(declare(self, "rate", 1.0, "playback rate factor (0: no pacing)"))
+        self.loop = bool(declare(self, "loop", False, "start again at the end"))
+        self.start_offset = float(declare(self, "start_offset", 0.0, "seconds into the bag to start at"))
+        self.topics = list(declare(self, "topics", [""], "topics to play (empty: all)"))
+        self.topics = [t for t in self.topics if t]
+        self.publish_clock = bool(declare(self, "publish_clock", False, "publish /clock from the bag time"))
+        self.wait_s = float(declare(self, "wait_for_subscribers", 0.0, "seconds to wait for a subscriber on every topic"))
+        self.exit_when_done = bool(declare(self, "exit_when_done", False, "shut down when playback ends"))
+        self.drops = DropCounter(self)
+        self.published = 0
+        self.done = threading.Event()
+        self.clock_pub = self.create_publisher(Clock, "/clock", 10) if self.publish_clock else None
+        if not self.bag:
+            self.get_logger().error("no 'bag' parameter: nothing to play")
+            return
+        self._thread = threading.Thread(target=self._play_safe, daemon=True)
+        self._thread.start()
+
+    def _play_safe(self) -> None:
+        try:
+            while rclpy.ok(context=self.context):
+                self._play_once()
+                if not self.loop:
+                    break
+        except Exception as exc:  # noqa: BLE001 - a corrupt or missing bag is reported, never a crash
+            self.drops.drop("bag_error", f"{self.bag}: {exc}")
+        finally:
+            self.get_logger().info(f"playback finished: {self.published} messages, {self.drops.total()} dropped")
+            self.done.set()
+            if self.exit_when_done:
+                rclpy.try_shutdown(context=self.context)
+
+    def _play_once(self) -> None:
+        with open_reader(self.bag) as reader:
+            conns = [c for c in reader.connections if not self.topics or c.topic in self.topics]
+            missing = set(self.topics) - {c.topic for c in conns}
+            if missing:
+                self.get_logger().warn(f"topics not in the bag: {sorted(missing)}")
+            pubs = {}
+            for c in conns:
+                if c.topic not in pubs:
+                    try:
+                        cls = message_class(c.msgtype)
+                    except (ImportError, AttributeError, ValueError) as exc:
+                        self.drops.drop("unknown_type", f"{c.topic} [{c.msgtype}]: {exc}")
+                        continue
+                    qos = qos_from_bag(getattr(c.ext, "offered_qos_profiles", None))
+                    pubs[c.topic] = self.create_publisher(cls, c.topic, qos)
+            self._wait_for_subscribers(pubs)
+            t_bag0 = reader.start_time + int(self.start_offset * 1e9)
+            t_wall0 = time.monotonic()
+            for conn, t, raw in reader.messages(connections=[c for c in conns if c.topic in pubs], start=t_bag0):
+                if not rclpy.ok(context=self.context):
+                    return
+                if self.rate > 0:
+                    delay = (t - t_bag0) / 1e9 / self.rate - (time.monotonic() - t_wall0)
+                    if delay > 0:
+                        time.sleep(delay)
+                if self.clock_pub is not None:
+                    clk = Clock()
+                    clk.clock.sec, clk.clock.nanosec = ns_to_sec_nanosec(t)
+                    self.clock_pub.publish(clk)
+                pubs[conn.topic].publish(bytes(raw))
+                self.published += 1
+
+    def _wait_for_subscribers(self, pubs: dict) -> None:
+        if self.wait_s <= 0:
+            return
+        end = time.monotonic() + self.wait_s
+        while time.monotonic() < end and rclpy.ok(context=self.context):
+            waiting = [t for t, p in pubs.items() if p.get_subscription_count() == 0]
+            if not waiting:
+                return
+            time.sleep(0.05)
+        self.get_logger().warn(f"starting without subscribers on {[t for t, p in pubs.items() if p.get_subscription_count() == 0]}")
+
+
+def main(args: list[str] | None = None) -> int:
+    return run_node(BagPlayer, args)
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

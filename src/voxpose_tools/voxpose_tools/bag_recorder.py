@@ -1,0 +1,79 @@
+"""Bag recorder node: chosen topics -> an mcap rosbag2 (rosbags writer), with their QoS.
+
+Parameters: output (rosbag2 folder to create), topics (names to record; they are subscribed as
+soon as a publisher appears in the graph, with a QoS compatible with it), storage (mcap|sqlite3).
+Messages are stored as received (serialized CDR), stamped with the receive time.
+"""
+
+from __future__ import annotations
+
+from functools import partial
+from pathlib import Path
+
+from rclpy.node import Node
+from rclpy.qos import QoSProfile, ReliabilityPolicy
+
+from voxpose_common.bag_io import BagWriter
+from voxpose_common.ros_node import DropCounter, declare, run_node
+from voxpose_tools.ros_types import message_class
+
+
+class BagRecorder(Node):
+    """Records the given topics until shut down; closes the bag cleanly on SIGINT."""
+
+    def __init__(self) -> None:
+        super().__init__("bag_recorder")
+        self.output = declare(self, "output", "", "rosbag2 folder to write (must not exist)")
+        self.topics = [t for t in declare(self, "topics", [""], "topics to record") if t]
+        self.storage = declare(self, "storage", "mcap", "storage plugin: mcap or sqlite3")
+        self.drops = DropCounter(self)
+        self.counts: dict[str, int] = {}
+        self.writer: BagWriter | None = None
+        self.subs: dict[str, object] = {}
+        if not self.output or not self.topics:
+            self.get_logger().error("set 'output' and 'topics' to record anything")
+            return
+        if Path(self.output).exists():
+            self.get_logger().error(f"output {self.output} exists: not overwriting it")
+            return
+        self.writer = BagWriter(self.output, storage=self.storage).__enter__()
+        self.create_timer(0.1, self._discover)
+        self.get_logger().info(f"recording {self.topics} into {self.output}")
+
+    def _discover(self) -> None:
+        types = dict(self.get_topic_names_and_types())
+        for topic in self.topics:
+            if topic in self.subs or topic not in types:
+                continue
+            typename = types[topic][0]
+            infos = self.get_publishers_info_by_topic(topic)
+            reliable = bool(infos) and all(i.qos_profile.reliability == ReliabilityPolicy.RELIABLE for i in infos)
+            qos = QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE if reliable else ReliabilityPolicy.BEST_EFFORT)
+            try:
+                cls = message_class(typename)
+                self.writer.add_topic(topic, typename, reliable=reliable)
+            except Exception as exc:  # noqa: BLE001 - unknown type: reported, others still recorded
+                self.drops.drop("unknown_type", f"{topic} [{typename}]: {exc}")
+                self.subs[topic] = None
+                continue
+            self.counts[topic] = 0
+            self.subs[topic] = self.create_subscription(cls, topic, partial(self._on_msg, topic), qos, raw=True)
+
+    def _on_msg(self, topic: str, data: bytes) -> None:
+        self.writer.write_raw(topic, self.get_clock().now().nanoseconds, data)
+        self.counts[topic] += 1
+
+    def destroy_node(self) -> None:
+        if self.writer is not None:
+            self.writer.__exit__(None, None, None)
+            self.writer = None
+            self.get_logger().info(f"bag closed: {self.counts}")
+        super().destroy_node()
+
+
+def main(args: list[str] | None = None) -> int:
+    return run_node(BagRecorder, args)
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

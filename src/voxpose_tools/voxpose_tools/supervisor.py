@@ -1,0 +1,159 @@
+"""Bring-up without ros2 launch: each node of the graph in its own process.
+
+N segmentation nodes (one per camera of the rig, in the camera's namespace), the carving node and
+the tracker node, all with one parameters YAML, the rig file and the project's DDS defaults.
+``supervisor --rig RIG.yaml [--params P.yaml]`` runs them until Ctrl-C, reporting a node that
+dies; ``Graph`` is the same as a library for ``voxpose process`` and the tests.
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import signal
+import subprocess
+import sys
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+
+from voxpose_common.dds import ros_env
+from voxpose_common.rig import Rig, RigError, load_rig
+
+
+def executable(pkg: str, exe: str) -> str:
+    """lib/PKG/EXE under the package prefix from the ament index (what `ros2 run` executes)."""
+    from ament_index_python.packages import get_package_prefix
+
+    return str(Path(get_package_prefix(pkg)) / "lib" / pkg / exe)
+
+
+@dataclass
+class NodeSpec:
+    name: str  # fully qualified node name, e.g. /cam0/segmentation
+    cmd: list[str]
+
+
+@dataclass
+class Graph:
+    """The processes of one voxpose graph."""
+
+    rig_path: Path
+    params_path: Path | None = None
+    log_dir: Path = Path("log")
+    domain_id: int | None = None
+    segmentation: bool = True
+    extra: list[NodeSpec] = field(default_factory=list)
+    procs: dict[str, subprocess.Popen] = field(default_factory=dict)
+
+    def __post_init__(self) -> None:
+        self.rig: Rig = load_rig(self.rig_path)
+
+    def _ros_args(self, *more: str) -> list[str]:
+        args = ["--ros-args", *more]
+        if self.params_path is not None:
+            args += ["--params-file", str(self.params_path)]
+        return args
+
+    def specs(self) -> list[NodeSpec]:
+        nodes = []
+        if self.segmentation:
+            for cam in self.rig.cameras:
+                nodes.append(NodeSpec(f"/{cam.name}/segmentation", [
+                    executable("voxpose_segmentation", "segmentation_node"),
+                    *self._ros_args("-r", f"__ns:=/{cam.name}", "-r", f"image_raw:={cam.image_topic}",
+                                    "-r", f"silhouette:={cam.silhouette_topic}"),
+                ]))
+        nodes.append(NodeSpec("/carving", [executable("voxpose_carving", "carving_node"),
+                                           *self._ros_args("-p", f"rig_file:={Path(self.rig_path).resolve()}")]))
+        nodes.append(NodeSpec("/tracker", [executable("voxpose_tracker", "tracker_node"), *self._ros_args()]))
+        return nodes + list(self.extra)
+
+    def start(self, specs: list[NodeSpec] | None = None) -> None:
+        self.log_dir.mkdir(parents=True, exist_ok=True)
+        env = ros_env(self.domain_id)
+        for spec in specs if specs is not None else self.specs():
+            log = open(self.log_dir / (spec.name.strip("/").replace("/", "_") + ".log"), "ab")  # noqa: SIM115
+            self.procs[spec.name] = subprocess.Popen(spec.cmd, env=env, stdout=log, stderr=subprocess.STDOUT,
+                                                     start_new_session=True)
+            log.close()
+
+    def dead(self) -> dict[str, int]:
+        """Nodes that have exited, with their exit codes."""
+        return {n: p.returncode for n, p in self.procs.items() if p.poll() is not None}
+
+    def stop_node(self, name: str, timeout: float = 10.0) -> int:
+        p = self.procs[name]
+        if p.poll() is None:
+            p.send_signal(signal.SIGINT)
+            try:
+                p.wait(timeout)
+            except subprocess.TimeoutExpired:
+                os.killpg(p.pid, signal.SIGKILL)
+                p.wait()
+        return p.returncode
+
+    def stop(self, timeout: float = 10.0) -> dict[str, int]:
+        """SIGINT every node (as Ctrl-C), wait, kill what hangs; exit codes by node."""
+        for p in self.procs.values():
+            if p.poll() is None:
+                p.send_signal(signal.SIGINT)
+        return {n: self.stop_node(n, timeout) for n in list(self.procs)}
+
+
+def wait_for_nodes(names: list[str], domain_id: int | None, timeout: float, graph: Graph | None = None) -> list[str]:
+    """Wait until every node name is in the ROS graph; returns the names still missing."""
+    import rclpy
+
+    ctx = rclpy.Context()
+    rclpy.init(context=ctx, domain_id=domain_id if domain_id is not None else int(os.environ.get("ROS_DOMAIN_ID", "0")))
+    node = rclpy.create_node("voxpose_supervisor_probe", context=ctx)
+    try:
+        end = time.monotonic() + timeout
+        missing = list(names)
+        while time.monotonic() < end:
+            seen = {(ns.rstrip("/") + "/" + n) for n, ns in node.get_node_names_and_namespaces()}
+            missing = [n for n in names if n not in seen]
+            if not missing or (graph is not None and graph.dead()):
+                break
+            time.sleep(0.1)
+        return missing
+    finally:
+        node.destroy_node()
+        rclpy.shutdown(context=ctx)
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(prog="supervisor", description=__doc__.splitlines()[0])
+    ap.add_argument("--rig", required=True, help="rig calibration file")
+    ap.add_argument("--params", help="parameters YAML for every node")
+    ap.add_argument("--log-dir", default="log/voxpose", help="one log file per node")
+    ap.add_argument("--no-segmentation", action="store_true", help="silhouettes come from elsewhere")
+    args = ap.parse_args(argv)
+    try:
+        graph = Graph(Path(args.rig), Path(args.params) if args.params else None, Path(args.log_dir),
+                      segmentation=not args.no_segmentation)
+    except RigError as exc:
+        print(f"supervisor: {exc}", file=sys.stderr)
+        return 2
+    graph.start()
+    missing = wait_for_nodes([s.name for s in graph.specs()], None, 30.0, graph)
+    print(f"supervisor: graph up ({len(graph.procs)} nodes)" + (f", missing {missing}" if missing else ""), flush=True)
+    reported: set[str] = set()
+    try:
+        while True:
+            for name, rc in graph.dead().items():
+                if name not in reported:
+                    print(f"supervisor: node {name} died with exit code {rc} (log: {args.log_dir})", flush=True)
+                    reported.add(name)
+            time.sleep(0.5)
+    except KeyboardInterrupt:
+        pass
+    codes = graph.stop()
+    bad = {n: c for n, c in codes.items() if c not in (0, -signal.SIGINT)}
+    print(f"supervisor: stopped; exit codes {codes}", flush=True)
+    return 1 if bad else 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

@@ -1,0 +1,1 @@
+"""Voxels -> body pose: model acquisition (paper section 3) and EKF tracking (section 4)."""

@@ -1,0 +1,117 @@
+"""Helpers for tests that cross processes: unique ROS domains, node processes, a probe node."""
+
+from __future__ import annotations
+
+import ast
+import itertools
+import os
+import signal
+import subprocess
+import time
+from collections.abc import Callable
+from pathlib import Path
+
+# Network rule: discovery stays on this machine for this process and every child.
+os.environ.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
+
+from voxpose_common.dds import ros_env  # noqa: E402
+
+ROOT = Path(__file__).resolve().parents[1]
+_domains = itertools.count()
+
+
+def next_domain_id() -> int:
+    """A ROS_DOMAIN_ID unique to one test (ids 1..100, spread by process id for parallel runs)."""
+    return 1 + (os.getpid() * 7 + next(_domains)) % 100
+
+
+
+
+def executable(pkg: str, exe: str) -> Path:
+    """Resolve an executable the way `ros2 run PKG EXE` does: lib/PKG/EXE under the package prefix."""
+    from ament_index_python.packages import get_package_prefix
+
+    return Path(get_package_prefix(pkg)) / "lib" / pkg / exe
+
+
+class NodeProcess:
+    """A ROS node in its own process, with the project's DDS defaults and a given domain."""
+
+    def __init__(self, cmd: list[str], domain: int, log_path: Path) -> None:
+        self.log_path = log_path
+        self._log = open(log_path, "wb")  # noqa: SIM115 - closed in stop()
+        self.proc = subprocess.Popen(cmd, env=ros_env(domain), stdout=self._log, stderr=subprocess.STDOUT,
+                                     start_new_session=True)
+
+    def output(self) -> str:
+        self._log.flush()
+        return self.log_path.read_text(errors="replace")
+
+    def interrupt(self, timeout: float = 15.0) -> int:
+        """SIGINT (as Ctrl-C) and wait; returns the exit code (kills on timeout, returns -9)."""
+        if self.proc.poll() is None:
+            self.proc.send_signal(signal.SIGINT)
+            try:
+                self.proc.wait(timeout)
+            except subprocess.TimeoutExpired:
+                os.killpg(self.proc.pid, signal.SIGKILL)
+                self.proc.wait()
+                return -9
+        return self.proc.returncode
+
+    def stop(self) -> None:
+        self.interrupt()
+        self._log.close()
+
+
+
+
+class Probe:
+    """An rclpy node in the test process, in its own context and domain."""
+
+    def __init__(self, domain: int) -> None:
+        import rclpy
+        from rclpy.executors import SingleThreadedExecutor
+
+        self.rclpy = rclpy
+        self.context = rclpy.Context()
+        rclpy.init(context=self.context, domain_id=domain)
+        self.node = rclpy.create_node("test_probe", context=self.context)
+        self.executor = SingleThreadedExecutor(context=self.context)
+        self.executor.add_node(self.node)
+
+    def spin_until(self, cond: Callable[[], bool], timeout: float) -> bool:
+        end = time.monotonic() + timeout
+        while time.monotonic() < end:
+            if cond():
+                return True
+            self.executor.spin_once(timeout_sec=0.05)
+        return cond()
+
+    def node_names(self) -> set[str]:
+        return {(ns.rstrip("/") + "/" + n) for n, ns in self.node.get_node_names_and_namespaces()}
+
+    def close(self) -> None:
+        self.executor.shutdown()
+        self.node.destroy_node()
+        self.rclpy.shutdown(context=self.context)
+
+
+
+
+PACKAGES = sorted(p.parent.name for p in (ROOT / "src").glob("*/package.xml"))
+
+
+def console_scripts(pkg: str) -> list[str]:
+    """Executable names declared in a package's setup.py (read as text, not run)."""
+    setup = ROOT / "src" / pkg / "setup.py"
+    if not setup.exists():
+        return []
+    names = []
+    for node in ast.walk(ast.parse(setup.read_text())):
+        if isinstance(node, ast.Constant) and isinstance(node.value, str) and " = " in node.value and ":" in node.value:
+            names.append(node.value.split(" = ")[0].strip())
+    return names
+
+
+NODE_EXECUTABLES = [(pkg, exe) for pkg in PACKAGES for exe in console_scripts(pkg)]

@@ -1,0 +1,55 @@
+"""The workspace builds, and every node executable resolves as `ros2 run` resolves it."""
+
+from __future__ import annotations
+
+import os
+from pathlib import Path
+from xml.etree import ElementTree
+
+import pytest
+
+from graph_helpers import NODE_EXECUTABLES, PACKAGES, ROOT, executable
+
+
+def test_design_card_layout() -> None:
+    for pkg in ("voxpose_msgs", "voxpose_segmentation", "voxpose_carving", "voxpose_tracker"):
+        assert pkg in PACKAGES
+    for d in ("ros2_ws", "test", "bags"):
+        assert (ROOT / d).is_dir()
+    assert os.access(ROOT / "ros2_ws" / "voxpose", os.X_OK)
+
+
+@pytest.mark.parametrize("pkg", PACKAGES)
+def test_package_is_built_and_indexed(pkg: str) -> None:
+    from ament_index_python.packages import get_package_prefix, get_package_share_directory
+
+    prefix = Path(get_package_prefix(pkg))
+    assert prefix.parts[-2:] == ("install", pkg), prefix  # this workspace's install, not elsewhere
+    manifest = ElementTree.parse(Path(get_package_share_directory(pkg)) / "package.xml").getroot()
+    assert manifest.findtext("name") == pkg
+
+
+def test_every_ament_python_package_has_an_executable() -> None:
+    pkgs_with_exe = {p for p, _ in NODE_EXECUTABLES}
+    assert {"voxpose_segmentation", "voxpose_carving", "voxpose_tracker", "voxpose_tools"} <= pkgs_with_exe
+
+
+@pytest.mark.parametrize(("pkg", "exe"), NODE_EXECUTABLES)
+def test_executable_resolves_like_ros2_run(pkg: str, exe: str) -> None:
+    path = executable(pkg, exe)
+    assert path.is_file() and os.access(path, os.X_OK), path
+
+
+def test_messages_have_the_contract_fields() -> None:
+    from voxpose_msgs.msg import BodyPart, BodyPose, VoxelGrid
+
+    pose_fields = BodyPose.get_fields_and_field_types()
+    for f in ("header", "tracking_state", "parts", "joint_names", "joint_positions"):
+        assert f in pose_fields
+    assert {BodyPose.STATE_NO_PERSON, BodyPose.STATE_INITIALIZING, BodyPose.STATE_TRACKING, BodyPose.STATE_LOST} == {0, 1, 2, 3}
+    part_fields = BodyPart.get_fields_and_field_types()
+    for f in ("name", "pose", "half_lengths", "shape"):
+        assert f in part_fields
+    grid_fields = VoxelGrid.get_fields_and_field_types()
+    for f in ("header", "origin", "voxel_size", "size_x", "size_y", "size_z", "encoding", "occupancy", "labels"):
+        assert f in grid_fields
