@@ -13,6 +13,7 @@
   <exec_depend>voxpose_segmentation</exec_depend>
   <exec_depend>voxpose_carving</exec_depend>
   <exec_depend>voxpose_tracker</exec_depend>
+  <exec_depend>voxpose_sim</exec_depend>
   <exec_depend>python3-yaml</exec_depend>
 
   <test_depend>python3-pytest</test_depend>

@@ -2,12 +2,78 @@
 
 from __future__ import annotations
 
+import argparse
 import sys
 
 
+def build_parser() -> argparse.ArgumentParser:
+    ap = argparse.ArgumentParser(prog="voxpose")
+    sub = ap.add_subparsers(dest="command", required=True)
+    p = sub.add_parser("process", help="replay a bag through the DDS node graph, record every output")
+    p.add_argument("--bag", required=True, help="input rosbag2 folder")
+    p.add_argument("--rig", required=True, help="rig calibration file (contract section 2)")
+    p.add_argument("--out", required=True, help="output rosbag2 folder (must not exist)")
+    p.add_argument("--params", help="parameters YAML for the nodes")
+    p.add_argument("--rate", type=float, default=1.0, help="playback rate factor (default 1.0: real time)")
+    d = sub.add_parser("demo", help="the main job on the bundled default recording, with a report")
+    d.add_argument("--bag", help="recording to use (default: bags/README.md's default)")
+    d.add_argument("--out", help="report folder (default: out/demo-<time>)")
+    d.add_argument("--rate", type=float, default=1.0, help="playback rate factor")
+    e = sub.add_parser("eval", help="accuracy of a prediction bag against a studio recording's ground truth")
+    e.add_argument("--pred", required=True, help="output bag of voxpose process")
+    e.add_argument("--truth", required=True, help="the studio recording it was computed from")
+    e.add_argument("--json", help="where to write the metrics (default: beside --pred)")
+    s = sub.add_parser("sim", help="render a synthetic recording with ground truth")
+    s.add_argument("--committed", action="store_true", help="(re)generate every committed recording in --out")
+    s.add_argument("--name", default="recording", help="recording (bag folder) name")
+    s.add_argument("--motion", default="slow", help="slow, walk, arms, turn, squat, hard")
+    s.add_argument("--frames", type=int, default=60, help="frames with the person")
+    s.add_argument("--empty-frames", type=int, default=20, help="frames of the empty room first")
+    s.add_argument("--rate", type=float, default=15.0, help="frame rate, Hz")
+    s.add_argument("--cameras", type=int, default=4)
+    s.add_argument("--width", type=int, default=320)
+    s.add_argument("--height", type=int, default=240)
+    s.add_argument("--subject-height", type=float, default=1.75, help="body height, m")
+    s.add_argument("--seed", type=int, default=0)
+    s.add_argument("--out", default="bags", help="folder to write into")
+    return ap
+
+
+def main_sim(args) -> int:
+    from pathlib import Path
+
+    from voxpose_sim.record import RecordingSpec, record
+    from voxpose_sim.recordings import COMMITTED
+
+    out = Path(args.out)
+    specs = list(COMMITTED.values()) if args.committed else [RecordingSpec(
+        args.name, args.motion, args.frames, args.empty_frames, args.rate, args.cameras, args.width, args.height,
+        args.subject_height, args.seed)]
+    for spec in specs:
+        if (out / spec.name).exists():
+            import shutil
+
+            shutil.rmtree(out / spec.name)
+        print(f"wrote {record(spec, out)}")
+    return 0
+
+
 def main(argv: list[str] | None = None) -> int:
-    argv = sys.argv[1:] if argv is None else argv
-    print(f"voxpose {argv[0] if argv else ''}: not implemented yet", file=sys.stderr)
+    args = build_parser().parse_args(sys.argv[1:] if argv is None else argv)
+    if args.command == "process":
+        from voxpose_tools.process import main_process
+
+        return main_process(args)
+    if args.command == "eval":
+        from voxpose_sim.evaluate import main_eval
+
+        return main_eval(args)
+    if args.command == "sim":
+        return main_sim(args)
+    if args.command == "demo":
+        from voxpose_tools.demo import main_demo
+
+        return main_demo(args)
     return 2
 
 

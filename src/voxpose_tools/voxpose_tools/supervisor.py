@@ -101,26 +101,39 @@ class Graph:
         return {n: self.stop_node(n, timeout) for n in list(self.procs)}
 
 
-def wait_for_nodes(names: list[str], domain_id: int | None, timeout: float, graph: Graph | None = None) -> list[str]:
-    """Wait until every node name is in the ROS graph; returns the names still missing."""
-    import rclpy
+class GraphWatcher:
+    """An rclpy node of the supervisor's own, to see which nodes and subscriptions exist."""
 
-    ctx = rclpy.Context()
-    rclpy.init(context=ctx, domain_id=domain_id if domain_id is not None else int(os.environ.get("ROS_DOMAIN_ID", "0")))
-    node = rclpy.create_node("voxpose_supervisor_probe", context=ctx)
-    try:
+    def __init__(self, domain_id: int | None) -> None:
+        import rclpy
+
+        self._rclpy = rclpy
+        self.ctx = rclpy.Context()
+        dom = domain_id if domain_id is not None else int(os.environ.get("ROS_DOMAIN_ID", "0"))
+        rclpy.init(context=self.ctx, domain_id=dom)
+        self.node = rclpy.create_node("voxpose_supervisor_watch", context=self.ctx)
+
+    def node_names(self) -> set[str]:
+        return {(ns.rstrip("/") + "/" + n) for n, ns in self.node.get_node_names_and_namespaces()}
+
+    def wait(self, missing_fn, timeout: float, graph: Graph | None = None) -> list[str]:
+        """Poll missing_fn() until it returns [] (or a node of graph died); returns what is missing."""
         end = time.monotonic() + timeout
-        missing = list(names)
-        while time.monotonic() < end:
-            seen = {(ns.rstrip("/") + "/" + n) for n, ns in node.get_node_names_and_namespaces()}
-            missing = [n for n in names if n not in seen]
-            if not missing or (graph is not None and graph.dead()):
-                break
+        missing = missing_fn()
+        while missing and time.monotonic() < end and not (graph is not None and graph.dead()):
             time.sleep(0.1)
+            missing = missing_fn()
         return missing
-    finally:
-        node.destroy_node()
-        rclpy.shutdown(context=ctx)
+
+    def wait_for_nodes(self, names: list[str], timeout: float, graph: Graph | None = None) -> list[str]:
+        return self.wait(lambda: [n for n in names if n not in self.node_names()], timeout, graph)
+
+    def wait_for_subscribers(self, topics: list[str], timeout: float, graph: Graph | None = None) -> list[str]:
+        return self.wait(lambda: [t for t in topics if self.node.count_subscribers(t) == 0], timeout, graph)
+
+    def close(self) -> None:
+        self.node.destroy_node()
+        self._rclpy.shutdown(context=self.ctx)
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -137,7 +150,9 @@ def main(argv: list[str] | None = None) -> int:
         print(f"supervisor: {exc}", file=sys.stderr)
         return 2
     graph.start()
-    missing = wait_for_nodes([s.name for s in graph.specs()], None, 30.0, graph)
+    watcher = GraphWatcher(None)
+    missing = watcher.wait_for_nodes([s.name for s in graph.specs()], 30.0, graph)
+    watcher.close()
     print(f"supervisor: graph up ({len(graph.procs)} nodes)" + (f", missing {missing}" if missing else ""), flush=True)
     reported: set[str] = set()
     try:

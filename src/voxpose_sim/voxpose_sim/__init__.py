@@ -1,0 +1,1 @@
+"""Synthetic multi-camera studio with ground truth (body, motion, cameras, rendering, recordings)."""

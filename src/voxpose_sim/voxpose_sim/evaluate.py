@@ -1,0 +1,166 @@
+"""`voxpose eval --pred OUT_BAG --truth IN_BAG`: contract section 5 metrics, a table, JSON and a PNG.
+
+Frames are matched by header stamp. A truth frame with a person and no predicted pose, or a
+predicted pose in STATE_LOST or without joints, counts as lost (a miss for PCP and head located,
+left out of MPJPE). Silhouette F1 is computed where the prediction bag holds /<cam>/silhouette,
+voxel IoU where it holds /voxpose/voxels and the truth bag's rig.yaml describes a studio recording.
+"""
+
+from __future__ import annotations
+
+import json
+from collections import defaultdict
+from pathlib import Path
+
+import numpy as np
+
+from voxpose_common.bag_io import open_reader
+from voxpose_common.body import JOINT_ID, JOINT_NAMES
+from voxpose_common.image_conversions import image_to_array
+from voxpose_common.rig import load_rig
+from voxpose_common.stamps import stamp_to_ns
+from voxpose_common.voxel_conversions import msg_to_grid
+from voxpose_sim.metrics import evaluate_poses, f1_score, silhouette_f1, voxel_iou
+
+STATE_NO_PERSON, STATE_LOST = 0, 3
+
+
+def _joints(pose) -> np.ndarray:
+    j = np.full((len(JOINT_NAMES), 3), np.nan)
+    for name, p in zip(pose.joint_names, pose.joint_positions, strict=False):
+        if name in JOINT_ID:
+            j[JOINT_ID[name]] = (p.x, p.y, p.z)
+    return j
+
+
+def _head(pose) -> np.ndarray | None:
+    for part in pose.parts:
+        if part.name == "head":
+            return np.array([part.pose.position.x, part.pose.position.y, part.pose.position.z])
+    return None
+
+
+def read_topics(bag: Path, wanted) -> dict[str, dict[int, object]]:
+    """topic -> {header stamp ns: message} for the topics for which wanted(topic) is true."""
+    out: dict[str, dict[int, object]] = defaultdict(dict)
+    with open_reader(bag) as r:
+        conns = [c for c in r.connections if wanted(c.topic)]
+        for c, _, raw in r.messages(connections=conns):
+            msg = r.deserialize(raw, c.msgtype)
+            out[c.topic][stamp_to_ns(msg.header.stamp)] = msg
+    return out
+
+
+def evaluate(pred_bag: Path, truth_bag: Path) -> dict:
+    truth = read_topics(truth_bag, lambda t: t == "/ground_truth/body_pose" or t.endswith("_truth"))
+    pred = read_topics(pred_bag, lambda t: t in ("/voxpose/body_pose", "/voxpose/voxels") or t.endswith("/silhouette"))
+    gt = truth.get("/ground_truth/body_pose", {})
+    poses = pred.get("/voxpose/body_pose", {})
+    stamps = sorted(t for t, m in gt.items() if m.tracking_state != STATE_NO_PERSON)
+    preds, truths, hp, ht = [], [], [], []
+    states = defaultdict(int)
+    for t in stamps:
+        p = poses.get(t)
+        states["missing" if p is None else int(p.tracking_state)] += 1
+        ok = p is not None and p.tracking_state != STATE_LOST and len(p.joint_names) > 0
+        preds.append(_joints(p) if ok else None)
+        hp.append(_head(p) if ok else None)
+        truths.append(_joints(gt[t]))
+        ht.append(_head(gt[t]))
+    result = evaluate_poses(preds, truths, hp, ht)
+    result["stamps_s"] = [(t - stamps[0]) / 1e9 for t, p in zip(stamps, preds, strict=True) if p is not None] if stamps else []
+    result["pose_messages"] = len(poses)
+    result["states"] = {str(k): v for k, v in states.items()}
+    # silhouettes
+    sil = {}
+    for topic, msgs in pred.items():
+        if not topic.endswith("/silhouette"):
+            continue
+        cam = topic.strip("/").split("/")[0]
+        tr = truth.get(f"/{cam}/silhouette_truth", {})
+        sh = truth.get(f"/{cam}/shadow_truth", {})
+        tp = fp = fn = 0
+        shadow_fg = shadow_px = 0
+        for t, m in msgs.items():
+            if t not in tr:
+                continue
+            a = image_to_array(m, ("mono8",))
+            b = image_to_array(tr[t], ("mono8",))
+            d = silhouette_f1(a, b)
+            tp, fp, fn = tp + d[0], fp + d[1], fn + d[2]
+            if t in sh:
+                s = image_to_array(sh[t], ("mono8",)) > 0
+                shadow_px += int(s.sum())
+                shadow_fg += int((s & (a > 0)).sum())
+        sil[cam] = {"f1": f1_score(tp, fp, fn), "frames": len(msgs),
+                    "shadow_as_foreground_percent": 100.0 * shadow_fg / shadow_px if shadow_px else float("nan")}
+    if sil:
+        result["silhouettes"] = sil
+    # voxels
+    grids = pred.get("/voxpose/voxels", {})
+    if grids:
+        try:
+            from voxpose_sim.record import spec_from_rig, truth_occupancy
+
+            spec = spec_from_rig(load_rig(truth_bag / "rig.yaml"))
+            ious = []
+            for t, m in sorted(grids.items()):
+                if t not in gt or gt[t].tracking_state == STATE_NO_PERSON:
+                    continue
+                g = msg_to_grid(m)
+                ious.append(voxel_iou(g.occupancy, truth_occupancy(spec, t, g.origin, g.shape, g.voxel_size)))
+            result["voxel_iou_mean"] = float(np.mean(ious)) if ious else float("nan")
+        except (OSError, ValueError) as exc:
+            result["voxel_iou_error"] = str(exc)
+    return result
+
+
+def format_table(r: dict) -> str:
+    rows = [("frames with a person", f"{r['frames']}"), ("pose messages", f"{r['pose_messages']}"),
+            ("lost / missing frames", f"{r['lost_frames']}"), ("MPJPE strict (mm)", f"{r['mpjpe_mm']:.1f}"),
+            ("MPJPE swap-tolerant (mm)", f"{r['mpjpe_swap_tolerant_mm']:.1f}"),
+            ("PCP mean (%)", f"{r['pcp_mean_percent']:.1f}"), ("head located (%)", f"{r['head_located_percent']:.1f}")]
+    if "voxel_iou_mean" in r:
+        rows.append(("voxel IoU", f"{r['voxel_iou_mean']:.3f}"))
+    for cam, s in sorted(r.get("silhouettes", {}).items()):
+        rows.append((f"silhouette F1 {cam}", f"{s['f1']:.3f} (shadow as fg {s['shadow_as_foreground_percent']:.1f} %)"))
+    w = max(len(a) for a, _ in rows)
+    return "\n".join(f"  {a:<{w}}  {b}" for a, b in rows)
+
+
+def plot_errors(r: dict, path: Path) -> None:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, ax = plt.subplots(figsize=(7, 3))
+    if r["mpjpe_per_frame_mm"]:
+        t = r["stamps_s"]
+        ax.plot(t, r["mpjpe_per_frame_mm"], label="MPJPE strict")
+        ax.plot(t, r["mpjpe_swap_tolerant_per_frame_mm"], label="swap-tolerant")
+        ax.legend()
+    else:
+        ax.text(0.5, 0.5, "no frame with an estimated pose", ha="center", va="center", transform=ax.transAxes)
+    ax.set_xlabel("time since the person appeared (s)")
+    ax.set_ylabel("error (mm)")
+    ax.set_title("Joint error over time")
+    fig.tight_layout()
+    fig.savefig(path, dpi=100)
+    plt.close(fig)
+
+
+def main_eval(args) -> int:
+    import sys
+
+    try:
+        r = evaluate(Path(args.pred), Path(args.truth))
+    except Exception as exc:  # noqa: BLE001 - one line for the user
+        print(f"voxpose eval: error: {exc}", file=sys.stderr)
+        return 2
+    print(format_table(r))
+    out = Path(args.json) if args.json else Path(args.pred).with_name(Path(args.pred).name + "_eval.json")
+    out.write_text(json.dumps(r, indent=1, default=float))
+    plot_errors(r, out.with_suffix(".png"))
+    print(f"wrote {out} and {out.with_suffix('.png')}")
+    return 0

@@ -1,0 +1,146 @@
+"""`voxpose process`: replay a bag through the DDS node graph and record every output topic."""
+
+from __future__ import annotations
+
+import os
+import sys
+import time
+from collections import Counter
+from dataclasses import dataclass
+from pathlib import Path
+
+from voxpose_common.bag_io import open_reader
+from voxpose_common.rig import Rig, RigError, load_rig
+from voxpose_tools.supervisor import Graph, GraphWatcher, NodeSpec, executable
+
+OUTPUT_TOPICS = ["/voxpose/voxels", "/voxpose/voxels/points", "/voxpose/body_pose", "/voxpose/body_markers"]
+
+
+class ProcessError(RuntimeError):
+    """A reason, in one line, why the job cannot run."""
+
+
+@dataclass
+class BagInfo:
+    topics: dict[str, str]
+    counts: dict[str, int]
+    duration_s: float
+
+
+def bag_info(path: Path) -> BagInfo:
+    if not path.exists():
+        raise ProcessError(f"bag {path} does not exist")
+    try:
+        with open_reader(path) as r:
+            topics = {c.topic: c.msgtype for c in r.connections}
+            counts = Counter()
+            for c in r.connections:
+                counts[c.topic] += c.msgcount
+            return BagInfo(topics, dict(counts), (r.end_time - r.start_time) / 1e9)
+    except Exception as exc:  # noqa: BLE001 - any reader failure is one line for the user
+        raise ProcessError(f"cannot read bag {path}: {exc}") from exc
+
+
+def check_topics(rig: Rig, info: BagInfo) -> bool:
+    """True when segmentation runs (image topics), False when the bag holds silhouettes only."""
+    images = [c.image_topic for c in rig.cameras]
+    sils = [c.silhouette_topic for c in rig.cameras]
+    have = set(info.topics)
+    if all(t in have for t in images):
+        return True
+    if all(t in have for t in sils) and not any(t in have for t in images):
+        return False
+    missing = [t for t in images if t not in have]
+    raise ProcessError(f"bag topics do not match the rig: missing {', '.join(missing)} (and no complete silhouette set)")
+
+
+class Progress:
+    """A progress bar on stderr: redrawn in place on a terminal, every 25 % otherwise."""
+
+    def __init__(self, width: int = 30) -> None:
+        self.width = width
+        self.tty = sys.stderr.isatty()
+        self.last = -1
+
+    def __call__(self, frac: float, label: str) -> None:
+        frac = max(0.0, min(1.0, frac))
+        step = int(frac * 4)
+        if not self.tty and step == self.last:
+            return
+        self.last = step
+        n = int(round(frac * self.width))
+        end = "" if self.tty else "\n"
+        sys.stderr.write(f"\r[{'#' * n}{'.' * (self.width - n)}] {frac * 100:5.1f}% {label}   {end}")
+        sys.stderr.flush()
+
+
+def run_process(bag: Path, rig_path: Path, out: Path, params: Path | None = None, rate: float = 1.0,
+                log_dir: Path | None = None, domain_id: int | None = None, quiet: bool = False) -> dict[str, int]:
+    """Run the graph on the bag; returns the message counts recorded per output topic."""
+    info = bag_info(bag)
+    try:
+        rig = load_rig(rig_path)
+    except RigError as exc:
+        raise ProcessError(str(exc)) from exc
+    segmentation = check_topics(rig, info)
+    if out.exists():
+        raise ProcessError(f"output {out} already exists")
+    if params is not None and not params.is_file():
+        raise ProcessError(f"parameters file {params} not found")
+    out.parent.mkdir(parents=True, exist_ok=True)
+    log_dir = log_dir or out.parent / f"{out.name}_logs"
+    topics = OUTPUT_TOPICS + ([c.silhouette_topic for c in rig.cameras] if segmentation else [])
+    topic_list = "[" + ",".join(f"'{t}'" for t in topics) + "]"
+    recorder = NodeSpec("/bag_recorder", [executable("voxpose_tools", "bag_recorder"), "--ros-args",
+                                          "-p", f"output:={out.resolve()}", "-p", f"topics:={topic_list}"])
+    graph = Graph(rig_path, params, log_dir, domain_id=domain_id, segmentation=segmentation, extra=[recorder])
+    watcher = GraphWatcher(domain_id)
+    try:
+        graph.start()
+        missing = watcher.wait_for_nodes([s.name for s in graph.specs()], 60.0, graph)
+        if missing or graph.dead():
+            raise ProcessError(f"graph did not come up: missing {missing}, exited {graph.dead()} (logs: {log_dir})")
+        missing = watcher.wait_for_subscribers([t for t in topics if t != "/voxpose/voxels/points"], 30.0, graph)
+        if missing:
+            raise ProcessError(f"recorder did not subscribe to {missing} (logs: {log_dir})")
+        inputs = [c.image_topic if segmentation else c.silhouette_topic for c in rig.cameras]
+        player = NodeSpec("/bag_player", [executable("voxpose_tools", "bag_player"), "--ros-args",
+                                          "-p", f"bag:={bag.resolve()}", "-p", f"rate:={float(rate)}",
+                                          "-p", "exit_when_done:=true", "-p", "wait_for_subscribers:=10.0",
+                                          "-p", "topics:=[" + ",".join(f"'{t}'" for t in inputs) + "]"])
+        graph.start([player])
+        progress = Progress()
+        t0 = time.monotonic()
+        expected = info.duration_s / rate if rate > 0 else 0.0
+        while graph.procs["/bag_player"].poll() is None:
+            dead = {n: c for n, c in graph.dead().items() if n != "/bag_player"}
+            if dead:
+                raise ProcessError(f"node died during the run: {dead} (logs: {log_dir})")
+            if not quiet and expected > 0:
+                el = time.monotonic() - t0
+                progress(min(el / expected, 0.99), f"{el:5.1f} s of about {expected:.1f} s")
+            time.sleep(0.2)
+        if not quiet:
+            progress(1.0, "playback done")
+            if progress.tty:
+                sys.stderr.write("\n")
+        time.sleep(2.0)  # drain: the last frame set goes through carving and tracking
+    finally:
+        codes = graph.stop()
+        watcher.close()
+    if not (out / "metadata.yaml").exists():
+        raise ProcessError(f"the recorder wrote no bag (exit codes {codes}, logs: {log_dir})")
+    return bag_info(out).counts
+
+
+def main_process(args) -> int:
+    try:
+        counts = run_process(Path(args.bag), Path(args.rig), Path(args.out), Path(args.params) if args.params else None,
+                             rate=args.rate, domain_id=int(os.environ["ROS_DOMAIN_ID"]) if "ROS_DOMAIN_ID" in os.environ else None)
+    except ProcessError as exc:
+        print(f"voxpose process: error: {exc}", file=sys.stderr)
+        return 2
+    print(f"recorded into {args.out}:")
+    for topic, n in sorted(counts.items()):
+        print(f"  {topic:40s} {n:6d}")
+    return 0
