@@ -3,15 +3,15 @@ rosbag2_bagfile_information:
   compression_mode: ''
   custom_data: null
   duration:
-    nanoseconds: 2600000000
+    nanoseconds: 3933333333
   files:
   - duration:
-      nanoseconds: 2600000000
-    message_count: 680
+      nanoseconds: 3933333333
+    message_count: 1020
     path: slow.mcap
     starting_time:
       nanoseconds_since_epoch: 1700000000000000000
-  message_count: 680
+  message_count: 1020
   relative_file_paths:
   - slow.mcap
   ros_distro: rosbags
@@ -19,7 +19,7 @@ rosbag2_bagfile_information:
     nanoseconds_since_epoch: 1700000000000000000
   storage_identifier: mcap
   topics_with_message_count:
-  - message_count: 40
+  - message_count: 60
     topic_metadata:
       name: /cam0/image_raw
       offered_qos_profiles:
@@ -42,7 +42,7 @@ rosbag2_bagfile_information:
       type: sensor_msgs/msg/Image
       type_description_hash: 
         RIHS01_d31d41a9a4c4bc8eae9be757b0beed306564f7526c88ea6a4588fb9582527d47
-  - message_count: 40
+  - message_count: 60
     topic_metadata:
       name: /cam0/camera_info
       offered_qos_profiles:
@@ -65,7 +65,7 @@ rosbag2_bagfile_information:
       type: sensor_msgs/msg/CameraInfo
       type_description_hash: 
         RIHS01_b3dfd68ff46c9d56c80fd3bd4ed22c7a4ddce8c8348f2f59c299e73118e7e275
-  - message_count: 40
+  - message_count: 60
     topic_metadata:
       name: /cam0/silhouette_truth
       offered_qos_profiles:
@@ -88,7 +88,7 @@ rosbag2_bagfile_information:
       type: sensor_msgs/msg/Image
       type_description_hash: 
         RIHS01_d31d41a9a4c4bc8eae9be757b0beed306564f7526c88ea6a4588fb9582527d47
-  - message_count: 40
+  - message_count: 60
     topic_metadata:
       name: /cam0/shadow_truth
       offered_qos_profiles:
@@ -111,7 +111,7 @@ rosbag2_bagfile_information:
       type: sensor_msgs/msg/Image
       type_description_hash: 
         RIHS01_d31d41a9a4c4bc8eae9be757b0beed306564f7526c88ea6a4588fb9582527d47
-  - message_count: 40
+  - message_count: 60
     topic_metadata:
       name: /cam1/image_raw
       offered_qos_profiles:
@@ -134,7 +134,7 @@ rosbag2_bagfile_information:
       type: sensor_msgs/msg/Image
       type_description_hash: 
         RIHS01_d31d41a9a4c4bc8eae9be757b0beed306564f7526c88ea6a4588fb9582527d47
-  - message_count: 40
+  - message_count: 60
     topic_metadata:
       name: /cam1/camera_info
       offered_qos_profiles:
@@ -157,7 +157,7 @@ rosbag2_bagfile_information:
       type: sensor_msgs/msg/CameraInfo
       type_description_hash: 
         RIHS01_b3dfd68ff46c9d56c80fd3bd4ed22c7a4ddce8c8348f2f59c299e73118e7e275
-  - message_count: 40
+  - message_count: 60
     topic_metadata:
       name: /cam1/silhouette_truth
       offered_qos_profiles:
@@ -180,7 +180,7 @@ rosbag2_bagfile_information:
       type: sensor_msgs/msg/Image
       type_description_hash: 
         RIHS01_d31d41a9a4c4bc8eae9be757b0beed306564f7526c88ea6a4588fb9582527d47
-  - message_count: 40
+  - message_count: 60
     topic_metadata:
       name: /cam1/shadow_truth
       offered_qos_profiles:
@@ -203,7 +203,7 @@ rosbag2_bagfile_information:
       type: sensor_msgs/msg/Image
       type_description_hash: 
         RIHS01_d31d41a9a4c4bc8eae9be757b0beed306564f7526c88ea6a4588fb9582527d47
-  - message_count: 40
+  - message_count: 60
     topic_metadata:
       name: /cam2/image_raw
       offered_qos_profiles:
@@ -226,7 +226,7 @@ rosbag2_bagfile_information:
       type: sensor_msgs/msg/Image
       type_description_hash: 
         RIHS01_d31d41a9a4c4bc8eae9be757b0beed306564f7526c88ea6a4588fb9582527d47
-  - message_count: 40
+  - message_count: 60
     topic_metadata:
       name: /cam2/camera_info
       offered_qos_profiles:
@@ -249,7 +249,7 @@ rosbag2_bagfile_information:
       type: sensor_msgs/msg/CameraInfo
       type_description_hash: 
         RIHS01_b3dfd68ff46c9d56c80fd3bd4ed22c7a4ddce8c8348f2f59c299e73118e7e275
-  - message_count: 40
+  - message_count: 60
     topic_metadata:
       name: /cam2/silhouette_truth
       offered_qos_profiles:
@@ -272,7 +272,7 @@ rosbag2_bagfile_information:
       type: sensor_msgs/msg/Image
       type_description_hash: 
         RIHS01_d31d41a9a4c4bc8eae9be757b0beed306564f7526c88ea6a4588fb9582527d47
-  - message_count: 40
+  - message_count: 60
     topic_metadata:
       name: /cam2/shadow_truth
       offered_qos_profiles:
@@ -295,7 +295,7 @@ rosbag2_bagfile_information:
       type: sensor_msgs/msg/Image
       type_description_hash: 
         RIHS01_d31d41a9a4c4bc8eae9be757b0beed306564f7526c88ea6a4588fb9582527d47
-  - message_count: 40
+  - message_count: 60
     topic_metadata:
       name: /cam3/image_raw
       offered_qos_profiles:
@@ -318,7 +318,7 @@ rosbag2_bagfile_information:
       type: sensor_msgs/msg/Image
       type_description_hash: 
         RIHS01_d31d41a9a4c4bc8eae9be757b0beed306564f7526c88ea6a4588fb9582527d47
-  - message_count: 40
+  - message_count: 60
     topic_metadata:
       name: /cam3/camera_info
       offered_qos_profiles:
@@ -341,7 +341,7 @@ rosbag2_bagfile_information:
       type: sensor_msgs/msg/CameraInfo
       type_description_hash: 
         RIHS01_b3dfd68ff46c9d56c80fd3bd4ed22c7a4ddce8c8348f2f59c299e73118e7e275
-  - message_count: 40
+  - message_count: 60
     topic_metadata:
       name: /cam3/silhouette_truth
       offered_qos_profiles:
@@ -364,7 +364,7 @@ rosbag2_bagfile_information:
       type: sensor_msgs/msg/Image
       type_description_hash: 
         RIHS01_d31d41a9a4c4bc8eae9be757b0beed306564f7526c88ea6a4588fb9582527d47
-  - message_count: 40
+  - message_count: 60
     topic_metadata:
       name: /cam3/shadow_truth
       offered_qos_profiles:
@@ -387,7 +387,7 @@ rosbag2_bagfile_information:
       type: sensor_msgs/msg/Image
       type_description_hash: 
         RIHS01_d31d41a9a4c4bc8eae9be757b0beed306564f7526c88ea6a4588fb9582527d47
-  - message_count: 40
+  - message_count: 60
     topic_metadata:
       name: /ground_truth/body_pose
       offered_qos_profiles:

@@ -13,7 +13,7 @@ from rclpy.node import Node
 from sensor_msgs.msg import Image, PointCloud2, PointField
 
 from voxpose_common.image_conversions import ImageFormatError, image_to_array
-from voxpose_common.qos import RESULT_QOS, STAGE_INPUT_QOS
+from voxpose_common.qos import RESULT_QOS, STAGE_INPUT_QOS, input_qos
 from voxpose_common.rig import RigError, load_rig
 from voxpose_common.ros_node import DropCounter, declare, run_node
 from voxpose_common.stamps import stamp_to_ns
@@ -32,6 +32,7 @@ class CarvingNode(Node):
         self.room_max = np.array(declare(self, "room_max", [1.75, 1.75, 2.2], "room volume max corner, m"))
         self.frame_id = "world"
         self.drops = DropCounter(self)
+        self.input_qos = input_qos(self, STAGE_INPUT_QOS)
         self.pending: dict[int, dict[str, np.ndarray]] = {}
         self.cameras: list[str] = []
         self.pub = self.create_publisher(VoxelGrid, "voxpose/voxels", RESULT_QOS)
@@ -47,7 +48,7 @@ class CarvingNode(Node):
         self.frame_id = rig.frame_id
         self.cameras = rig.names
         self.subs = [
-            self.create_subscription(Image, c.silhouette_topic.lstrip("/"), partial(self.on_silhouette, c.name), STAGE_INPUT_QOS)
+            self.create_subscription(Image, c.silhouette_topic.lstrip("/"), partial(self.on_silhouette, c.name), self.input_qos)
             for c in rig.cameras
         ]
         self.get_logger().info(f"carving {len(self.cameras)} cameras: {', '.join(self.cameras)}")

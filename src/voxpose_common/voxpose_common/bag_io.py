@@ -131,3 +131,58 @@ def open_reader(path: str | Path):
     from rosbags.highlevel import AnyReader
 
     return AnyReader([Path(path)], default_typestore=typestore())
+
+
+class _LongRangeZstd:
+    """Stands in for the zstandard module inside mcap.writer: level 9 with long-distance matching.
+
+    Frames of a static camera repeat most of their bytes from frame to frame; a 128 MiB window
+    over large chunks finds those repeats, the default (level 3, 1 MiB chunks) cannot.
+    """
+
+    def __init__(self, level: int = 9, window_log: int = 27) -> None:
+        import zstandard
+
+        params = zstandard.ZstdCompressionParameters.from_level(level, window_log=window_log, enable_ldm=True)
+        self._compressor = zstandard.ZstdCompressor(compression_params=params)
+
+    def compress(self, data: bytes) -> bytes:
+        return self._compressor.compress(data)
+
+
+def recompress_mcap(path: str | Path, chunk_size: int = 48 * 2**20) -> None:
+    """Rewrite an mcap file in place with large zstd chunks and long-range matching.
+
+    Schemas, channels (with their QoS metadata), messages and metadata records are copied as they
+    are, so rosbags, rosbag2 and the mcap readers read the same bag as before, only smaller.
+    Decompression needs a 128 MiB window, within zstd's default limit.
+    """
+    import mcap.writer as mw
+    from mcap.reader import make_reader
+
+    src = Path(path)
+    tmp = src.with_suffix(".tmp.mcap")
+    with open(src, "rb") as f_in, open(tmp, "wb") as f_out:
+        reader = make_reader(f_in)
+        header = reader.get_header()
+        saved = mw.zstandard
+        mw.zstandard = _LongRangeZstd()  # the writer calls zstandard.compress(chunk)
+        try:
+            w = mw.Writer(f_out, chunk_size=chunk_size, compression=mw.CompressionType.ZSTD)
+            w.start(profile=header.profile, library=header.library)
+            schema_ids: dict[int, int] = {}
+            channel_ids: dict[int, int] = {}
+            for schema, channel, message in reader.iter_messages(log_time_order=False):
+                if schema is not None and schema.id not in schema_ids:
+                    schema_ids[schema.id] = w.register_schema(schema.name, schema.encoding, schema.data)
+                if channel.id not in channel_ids:
+                    channel_ids[channel.id] = w.register_channel(
+                        channel.topic, channel.message_encoding, schema_ids.get(channel.schema_id, 0), channel.metadata)
+                w.add_message(channel_ids[channel.id], message.log_time, message.data, message.publish_time,
+                              message.sequence)
+            for meta in reader.iter_metadata():
+                w.add_metadata(meta.name, meta.metadata)
+            w.finish()
+        finally:
+            mw.zstandard = saved
+    tmp.replace(src)

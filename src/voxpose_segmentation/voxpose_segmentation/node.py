@@ -6,7 +6,7 @@ from rclpy.node import Node
 from sensor_msgs.msg import Image
 
 from voxpose_common.image_conversions import ImageFormatError, fill_image, image_to_array
-from voxpose_common.qos import RESULT_QOS, SENSOR_QOS
+from voxpose_common.qos import RESULT_QOS, SENSOR_QOS, input_qos
 from voxpose_common.ros_node import DropCounter, declare, run_node
 from voxpose_segmentation.mean_difference import MeanDifferenceBackground
 
@@ -20,9 +20,10 @@ class SegmentationNode(Node):
         thr = declare(self, "difference_threshold", 40.0, "per-channel difference (0-255) that makes a pixel foreground")
         self.background = MeanDifferenceBackground(n, thr)
         self.drops = DropCounter(self)
+        self.input_qos = input_qos(self, SENSOR_QOS)
         self.frames = 0
         self.pub = self.create_publisher(Image, "silhouette", RESULT_QOS)
-        self.sub = self.create_subscription(Image, "image_raw", self.on_image, SENSOR_QOS)
+        self.sub = self.create_subscription(Image, "image_raw", self.on_image, self.input_qos)
         self.get_logger().info(f"segmentation on '{self.sub.topic_name}' -> '{self.pub.topic_name}', training on {n} frames")
 
     def on_image(self, msg: Image) -> None:

@@ -6,6 +6,7 @@ Joint arrays are (14, 3) in JOINT_NAMES order with NaN rows for joints not estim
 from __future__ import annotations
 
 import itertools
+import warnings
 
 import numpy as np
 
@@ -96,7 +97,8 @@ def evaluate_poses(preds: list[np.ndarray | None], truths: list[np.ndarray], hea
             pcp_tol[p].append(ok)
         head_ok.append(hp is not None and bool(np.linalg.norm(hp - ht) <= 0.100))
     pj = np.array(per_joint) if per_joint else np.full((0, len(JOINT_NAMES)), np.nan)
-    with np.errstate(all="ignore"):
+    with np.errstate(all="ignore"), warnings.catch_warnings():
+        warnings.simplefilter("ignore", RuntimeWarning)  # nanmean of a joint never estimated: NaN
         return {
             "frames": len(truths),
             "lost_frames": lost,

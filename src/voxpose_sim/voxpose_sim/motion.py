@@ -61,7 +61,7 @@ def turn(t: float) -> PoseParams:
 
 
 def squat(t: float) -> PoseParams:
-    """Bending and squatting, with a reach forward."""
+    """Bending and squatting, reaching forward with both arms."""
     p, k = initial_pose(), _ramp(t)
     w = k * (0.5 - 0.5 * np.cos(0.8 * (t - 1.0)))
     p.knee = (0.18 + 1.0 * w, 0.18 + 1.0 * w)
@@ -73,10 +73,10 @@ def squat(t: float) -> PoseParams:
 
 
 def hard(t: float) -> PoseParams:
-    """Arms against the body, legs together, then a quick turn."""
+    """Arms against the body, legs together, then a fast half turn (pi in 1.25 s)."""
     p = PoseParams(shoulder_abd=(0.06, 0.06), elbow=(0.05, 0.05), hip_abd=(0.0, 0.0), knee=(0.02, 0.02))
-    if t > 3.0:
-        p.heading = min(np.pi / 2, (t - 3.0) * 1.6)
+    if t > 1.0:
+        p.heading = min(np.pi, (t - 1.0) * 2.5)
     return p
 
 

@@ -66,12 +66,13 @@ class CameraView:
     model: TsaiCamera
     background: np.ndarray  # (H, W, 3) float32
     world: np.ndarray  # (H, W, 3) the floor/wall point seen by each pixel
+    rays: np.ndarray  # (H, W, 3) unit world direction of each pixel centre's ray
 
 
 def make_view(spec: CameraSpec) -> CameraView:
     cam = TsaiCamera(spec)
     v, u = np.mgrid[0: spec.height, 0: spec.width].astype(float)
-    centre, d = cam.ray(u.ravel() + 0.5 - 0.5, v.ravel())
+    centre, d = cam.ray(u.ravel(), v.ravel())  # pixel centres at integer coordinates
     t_best = np.full(d.shape[0], np.inf)
     axis_best = np.zeros(d.shape[0], int)
     with np.errstate(divide="ignore", invalid="ignore"):
@@ -89,77 +90,121 @@ def make_view(spec: CameraSpec) -> CameraView:
     # soft fall-off of the room light towards the walls
     col *= (1.0 - 0.08 * np.clip(np.linalg.norm(pts[:, :2], axis=1) / ROOM_HALF, 0, 1.5))[:, None]
     h, w = spec.height, spec.width
-    return CameraView(cam, col.reshape(h, w, 3).astype(np.float32), pts.reshape(h, w, 3))
+    return CameraView(cam, col.reshape(h, w, 3).astype(np.float32), pts.reshape(h, w, 3), d.reshape(h, w, 3))
 
 
-def _capsule_polygon(view: CameraView, a: np.ndarray, b: np.ndarray, r: float, n: int = 14) -> np.ndarray | None:
-    """Projected outline of a capsule: hull of circles sampled around both end spheres."""
+def ray_cast_capsules(origin: np.ndarray, d: np.ndarray, caps: list[Capsule]) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Nearest capsule hit along each ray: (index or -1, entry distance, surface normal).
+
+    Closest approach of the ray o + s d (s > 0) and each capsule axis a + t (b - a); a ray hits
+    when that distance is within the radius; the entry point is s - sqrt(r^2 - dist^2) back.
+    """
+    n = d.shape[0]
+    best = np.full(n, np.inf)
+    idx = np.full(n, -1)
+    normal = np.zeros((n, 3))
+    w0 = origin - np.stack([c.a for c in caps]) if caps else None
+    for i, c in enumerate(caps):
+        ab = c.b - c.a
+        B, C = d @ ab, float(ab @ ab) + 1e-12
+        D, E = d @ w0[i], float(ab @ w0[i])
+        den = C - B * B
+        t = np.clip((E - B * D) / np.where(den > 1e-12, den, 1e-12), 0, 1)
+        sd = np.maximum(t * B - D, 0)
+        t = np.clip((sd * B + E) / C, 0, 1)
+        sd = np.maximum(t * B - D, 0)
+        p = origin + sd[:, None] * d
+        q = c.a + t[:, None] * ab
+        dist2 = np.sum((p - q) ** 2, axis=1)
+        hit = dist2 <= c.radius**2
+        entry = sd - np.sqrt(np.maximum(c.radius**2 - dist2, 0))
+        closer = hit & (entry < best)
+        best[closer], idx[closer] = entry[closer], i
+        surf = origin + entry[closer, None] * d[closer] - q[closer]
+        normal[closer] = surf / (np.linalg.norm(surf, axis=1, keepdims=True) + 1e-12)
+    return idx, best, normal
+
+
+def _person_box(view: CameraView, caps: list[Capsule]) -> tuple[int, int, int, int] | None:
+    """Pixel bounding box (u0, v0, u1, v1) that contains the projection of every capsule."""
     cam = view.model
-    pts = []
-    for c in (a, b):
-        xc = cam.to_camera(c[None])[0]
-        if xc[2] <= 0.05:
-            return None
-        # a circle of radius r perpendicular to the viewing ray approximates the sphere's outline
-        ray = xc / np.linalg.norm(xc)
-        e1 = np.cross(ray, [0.0, 1.0, 0.0])
-        e1 /= np.linalg.norm(e1)
-        e2 = np.cross(ray, e1)
-        ang = np.linspace(0, 2 * np.pi, n, endpoint=False)
-        circ = xc + r * (np.cos(ang)[:, None] * e1 + np.sin(ang)[:, None] * e2)
-        pts.append((circ - cam.T) @ cam.R)  # back to world for the full (distorting) projection
-    uv, z = cam.project(np.concatenate(pts))
-    if np.any(z <= 0):
+    pts = np.concatenate([[c.a, c.b] for c in caps])
+    rad = np.repeat([c.radius for c in caps], 2)
+    uv, z = cam.project(pts)
+    if np.any(z <= 0.05):
         return None
-    return cv2.convexHull(np.round(uv * 16).astype(np.int32))
+    r_px = rad * cam.f / (z * min(cam.dx, cam.dy)) * 1.3 + 3
+    h, w = view.background.shape[:2]
+    u0, v0 = np.floor(np.min(uv - r_px[:, None], axis=0)).astype(int)
+    u1, v1 = np.ceil(np.max(uv + r_px[:, None], axis=0)).astype(int)
+    u0, v0, u1, v1 = max(u0, 0), max(v0, 0), min(u1, w - 1), min(v1, h - 1)
+    return (u0, v0, u1, v1) if u1 >= u0 and v1 >= v0 else None
 
 
-def render(view: CameraView, caps: list[Capsule], rng: np.random.Generator, gain: float = 1.0,
-           noise_sigma: float = 2.0, shadow_strength: float = 0.45) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Image (H, W, 3 uint8 RGB), ground-truth silhouette (uint8 255) and shadow mask (bool)."""
+# Planes that catch the cast shadow: (axis, value) of the floor and the four walls.
+SHADOW_PLANES = [(2, 0.0)] + [(ax, sgn * ROOM_HALF) for ax in (0, 1) for sgn in (1.0, -1.0)]
+
+
+def shadow_mask(view: CameraView, caps: list[Capsule]) -> np.ndarray:
+    """Background pixels in the person's cast shadow (on the floor and walls), bool (H, W)."""
+    h, w = view.background.shape[:2]
+    out = np.zeros((h, w), bool)
+    ang = np.linspace(0, 2 * np.pi, 12, endpoint=False)
+    layer = np.zeros((h, w), np.uint8)
+    for ax, val in SHADOW_PLANES:
+        if abs(LIGHT_DIR[ax]) < 1e-6:
+            continue
+        # the two axes spanning the plane, for the rings around the shadow end points
+        e = [np.eye(3)[i] for i in range(3) if i != ax]
+        ring = (np.cos(ang)[:, None] * e[0] + np.sin(ang)[:, None] * e[1])
+        layer[:] = 0
+        for c in caps:
+            ends = []
+            for p in (c.a, c.b):
+                t = (val - p[ax]) / LIGHT_DIR[ax]
+                if t > 0:
+                    ends.append(p + t * LIGHT_DIR)
+            if len(ends) < 2:
+                continue
+            pts = np.concatenate([ends[0] + c.radius * ring, ends[1] + c.radius * ring])
+            uv, z = view.model.project(pts)
+            if np.all(z > 0):
+                cv2.fillConvexPoly(layer, cv2.convexHull(np.round(uv * 16).astype(np.int32)), 1, cv2.LINE_8, 4)
+        on_plane = np.abs(view.world[..., ax] - val) < 1e-3
+        out |= layer.astype(bool) & on_plane
+    return out
+
+
+def render(view: CameraView, caps: list[Capsule], gain: float = 1.0, noise: np.ndarray | None = None,
+           shadow_strength: float = 0.45) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Image (H, W, 3 uint8 RGB), ground-truth silhouette (uint8 255) and shadow mask (bool).
+
+    The shadow multiplies the background by (1 - shadow_strength): darker, same chromaticity.
+    """
     h, w = view.background.shape[:2]
     img = view.background.copy()
-    # cast shadow: each capsule's end spheres projected along the light onto floor and walls
-    shadow = np.zeros((h, w), np.uint8)
-    for c in caps:
-        ends = []
-        for p in (c.a, c.b):
-            t = -p[2] / LIGHT_DIR[2]  # onto the floor z = 0
-            ends.append(p + t * LIGHT_DIR)
-        ang = np.linspace(0, 2 * np.pi, 12, endpoint=False)
-        ring = np.stack([np.cos(ang), np.sin(ang), np.zeros_like(ang)], 1) * c.radius
-        floor_pts = np.concatenate([ends[0] + ring, ends[1] + ring])
-        uv, z = view.model.project(floor_pts)
-        if np.all(z > 0):
-            cv2.fillConvexPoly(shadow, cv2.convexHull(np.round(uv * 16).astype(np.int32)), 1, cv2.LINE_8, 4)
-    shadow_mask = shadow.astype(bool) & (view.world[..., 2] < 0.02)
-    img[shadow_mask] *= 1.0 - shadow_strength
-    # the person, far to near
-    cam = view.model
-    depth = [float(cam.to_camera((0.5 * (c.a + c.b))[None])[0, 2]) for c in caps]
+    shadow = shadow_mask(view, caps) if caps else np.zeros((h, w), bool)
+    img[shadow] *= 1.0 - shadow_strength
+    # the person: ray cast, so the silhouette is exact (pixel-centre sampling) and occlusion right
     person = np.zeros((h, w), np.uint8)
-    layer = np.zeros((h, w), np.uint8)
-    for i in np.argsort(depth)[::-1]:
-        c = caps[i]
-        poly = _capsule_polygon(view, c.a, c.b, c.radius)
-        if poly is None:
-            continue
-        layer[:] = 0
-        cv2.fillConvexPoly(layer, poly, 1, cv2.LINE_8, 4)
-        m = layer.astype(bool)
-        axis = c.b - c.a
-        axis = axis / (np.linalg.norm(axis) + 1e-9)
-        lit = 0.55 + 0.45 * np.sqrt(max(0.0, 1.0 - float(axis @ LIGHT_DIR) ** 2))
-        ys, xs = np.nonzero(m)
-        if len(xs):
-            # shading across the part: brighter towards the side facing the light, plus a highlight
-            cx, cy = xs.mean(), ys.mean()
-            span = max(1.0, float(np.ptp(xs) + np.ptp(ys)) / 4)
-            fall = np.clip(1.0 - 0.25 * ((xs - cx) / span) ** 2 - 0.25 * ((ys - cy) / span) ** 2, 0.6, 1.0)
-            colour = np.asarray(c.colour, np.float32)[None, :] * (lit * fall)[:, None]
-            spec = np.exp(-(((xs - cx + 0.4 * span) ** 2 + (ys - cy + 0.4 * span) ** 2) / (0.18 * span**2 + 1)))
-            colour += 60.0 * spec[:, None]
-            img[ys, xs] = colour
-        person |= layer
-    img = img * gain + rng.normal(0.0, noise_sigma, img.shape)
-    return np.clip(img, 0, 255).astype(np.uint8), person * np.uint8(255), shadow_mask & ~person.astype(bool)
+    box = _person_box(view, caps) if caps else None
+    if box is not None:
+        u0, v0, u1, v1 = box
+        d = view.rays[v0: v1 + 1, u0: u1 + 1].reshape(-1, 3)
+        idx, _, nrm = ray_cast_capsules(view.model.spec.centre, d, caps)
+        hit = idx >= 0
+        if np.any(hit):
+            base = np.array([c.colour for c in caps], np.float32)[idx[hit]]
+            diffuse = np.clip(-(nrm[hit] @ LIGHT_DIR), 0, 1)
+            half = -LIGHT_DIR - d[hit]
+            half /= np.linalg.norm(half, axis=1, keepdims=True)
+            spec = np.clip(np.sum(nrm[hit] * half, axis=1), 0, 1) ** 24  # Blinn-Phong highlight
+            colour = base * (0.45 + 0.6 * diffuse)[:, None] + 90.0 * spec[:, None]
+            block = img[v0: v1 + 1, u0: u1 + 1].reshape(-1, 3)
+            block[hit] = colour
+            img[v0: v1 + 1, u0: u1 + 1] = block.reshape(v1 - v0 + 1, u1 - u0 + 1, 3)
+            person[v0: v1 + 1, u0: u1 + 1] = hit.reshape(v1 - v0 + 1, u1 - u0 + 1)
+    img = img * gain
+    if noise is not None:
+        img += noise
+    return np.clip(np.round(img), 0, 255).astype(np.uint8), person * np.uint8(255), shadow & ~person.astype(bool)

@@ -24,11 +24,13 @@ def _frame(z: np.ndarray, forward: np.ndarray) -> np.ndarray:
     return np.stack([x, np.cross(z, x), z], axis=1)
 
 
-def parts_truth(joints: dict[str, np.ndarray], heading: float, height: float) -> dict[str, tuple]:
-    """part -> (centroid, R (columns = local axes in world), half_lengths, shape)."""
-    fwd = np.array([np.cos(heading), np.sin(heading), 0.0])
+def parts_truth(joints: dict[str, np.ndarray], fwd: np.ndarray) -> dict[str, tuple]:
+    """part -> (centroid, R (columns = local axes in world), half_lengths, shape).
+
+    Sizes follow the studio's capsules; limbs' z axes point from the distal to the proximal joint.
+    """
     out = {}
-    s = height / 1.75
+    s = np.linalg.norm(joints["neck"] - joints["head"]) / (0.065 * 1.75)
     mid_hip = 0.5 * (joints["hip_left"] + joints["hip_right"])
     z = joints["neck"] - mid_hip
     out["torso"] = (0.5 * (joints["neck"] + mid_hip), _frame(z, fwd), np.array([0.1 * s, 0.17 * s, 0.5 * np.linalg.norm(z)]), 1)

@@ -1,8 +1,8 @@
 """Bag player node: a rosbag2 (mcap or sqlite3, read with rosbags) -> rclpy publishers.
 
-Parameters: bag, rate (1.0 = original timing; 0 = as fast as subscribers take it), loop,
-start_offset (s), topics (empty = all), publish_clock, wait_for_subscribers (s to wait until
-every topic has a subscriber before starting), exit_when_done.
+Parameters: bag, rate (1.0 = original timing; 0 = unpaced), loop, start_offset (s), topics
+(empty = all), publish_clock, reliable (publish reliably whatever the bag's QoS),
+wait_for_subscribers (s to wait until every topic has a subscriber before starting), exit_when_done.
 """
 
 from __future__ import annotations
@@ -12,6 +12,7 @@ import time
 
 import rclpy
 from rclpy.node import Node
+from rclpy.qos import ReliabilityPolicy
 from rosgraph_msgs.msg import Clock
 
 from voxpose_common.bag_io import open_reader
@@ -33,6 +34,7 @@ class BagPlayer(Node):
         self.topics = [t for t in self.topics if t]
         self.publish_clock = bool(declare(self, "publish_clock", False, "publish /clock from the bag time"))
         self.wait_s = float(declare(self, "wait_for_subscribers", 0.0, "seconds to wait for a subscriber on every topic"))
+        self.reliable = bool(declare(self, "reliable", False, "publish every topic reliably (else the bag's QoS)"))
         self.exit_when_done = bool(declare(self, "exit_when_done", False, "shut down when playback ends"))
         self.drops = DropCounter(self)
         self.published = 0
@@ -73,6 +75,8 @@ class BagPlayer(Node):
                         self.drops.drop("unknown_type", f"{c.topic} [{c.msgtype}]: {exc}")
                         continue
                     qos = qos_from_bag(getattr(c.ext, "offered_qos_profiles", None))
+                    if self.reliable:
+                        qos.reliability, qos.depth = ReliabilityPolicy.RELIABLE, 100
                     pubs[c.topic] = self.create_publisher(cls, c.topic, qos)
             self._wait_for_subscribers(pubs)
             t_bag0 = reader.start_time + int(self.start_offset * 1e9)

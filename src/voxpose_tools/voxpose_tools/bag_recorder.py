@@ -7,6 +7,7 @@ Messages are stored as received (serialized CDR), stamped with the receive time.
 
 from __future__ import annotations
 
+import sys
 from functools import partial
 from pathlib import Path
 
@@ -67,7 +68,8 @@ class BagRecorder(Node):
         if self.writer is not None:
             self.writer.__exit__(None, None, None)
             self.writer = None
-            self.get_logger().info(f"bag closed: {self.counts}")
+            # the context may already be shut down (Ctrl-C): print rather than log to /rosout
+            print(f"[bag_recorder] bag {self.output} closed: {self.counts}", file=sys.stderr, flush=True)
         super().destroy_node()
 
 

@@ -26,7 +26,8 @@ def build_parser() -> argparse.ArgumentParser:
     s = sub.add_parser("sim", help="render a synthetic recording with ground truth")
     s.add_argument("--committed", action="store_true", help="(re)generate every committed recording in --out")
     s.add_argument("--name", default="recording", help="recording (bag folder) name")
-    s.add_argument("--motion", default="slow", help="slow, walk, arms, turn, squat, hard")
+    s.add_argument("--motion", default="slow",
+                   help="slow, walk, arms, turn, squat, hard, or bvh:<clip>@<start s> (e.g. bvh:131_02.bvh@4.0)")
     s.add_argument("--frames", type=int, default=60, help="frames with the person")
     s.add_argument("--empty-frames", type=int, default=20, help="frames of the empty room first")
     s.add_argument("--rate", type=float, default=15.0, help="frame rate, Hz")
@@ -34,7 +35,12 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("--width", type=int, default=320)
     s.add_argument("--height", type=int, default=240)
     s.add_argument("--subject-height", type=float, default=1.75, help="body height, m")
-    s.add_argument("--seed", type=int, default=0)
+    s.add_argument("--seed", type=int, default=0, help="noise / drops / jitter seed")
+    s.add_argument("--subject-seed", type=int, default=0, help="body girth and clothing colours")
+    s.add_argument("--noise", type=float, default=2.0, help="sensor noise sigma (grey levels)")
+    s.add_argument("--noise-pool", type=int, default=8, help="noise fields per camera to draw from (0: fresh per frame)")
+    s.add_argument("--drop", type=float, default=0.0, help="probability that a camera drops a frame")
+    s.add_argument("--jitter-ms", type=float, default=0.0, help="per-camera stamp jitter, +- ms")
     s.add_argument("--out", default="bags", help="folder to write into")
     return ap
 
@@ -48,7 +54,8 @@ def main_sim(args) -> int:
     out = Path(args.out)
     specs = list(COMMITTED.values()) if args.committed else [RecordingSpec(
         args.name, args.motion, args.frames, args.empty_frames, args.rate, args.cameras, args.width, args.height,
-        args.subject_height, args.seed)]
+        args.subject_height, args.seed, noise_sigma=args.noise, noise_pool=args.noise_pool,
+        drop_probability=args.drop, jitter_ms=args.jitter_ms, subject_seed=args.subject_seed)]
     for spec in specs:
         if (out / spec.name).exists():
             import shutil

@@ -75,8 +75,13 @@ class Progress:
 
 
 def run_process(bag: Path, rig_path: Path, out: Path, params: Path | None = None, rate: float = 1.0,
-                log_dir: Path | None = None, domain_id: int | None = None, quiet: bool = False) -> dict[str, int]:
-    """Run the graph on the bag; returns the message counts recorded per output topic."""
+                log_dir: Path | None = None, domain_id: int | None = None, quiet: bool = False,
+                lossless: bool = True) -> dict[str, int]:
+    """Run the graph on the bag; returns the message counts recorded per output topic.
+
+    lossless: the player and every stage use reliable QoS, so a busy machine slows the job down
+    instead of dropping frame sets (what offline processing wants; live cameras use sensor QoS).
+    """
     info = bag_info(bag)
     try:
         rig = load_rig(rig_path)
@@ -93,7 +98,8 @@ def run_process(bag: Path, rig_path: Path, out: Path, params: Path | None = None
     topic_list = "[" + ",".join(f"'{t}'" for t in topics) + "]"
     recorder = NodeSpec("/bag_recorder", [executable("voxpose_tools", "bag_recorder"), "--ros-args",
                                           "-p", f"output:={out.resolve()}", "-p", f"topics:={topic_list}"])
-    graph = Graph(rig_path, params, log_dir, domain_id=domain_id, segmentation=segmentation, extra=[recorder])
+    graph = Graph(rig_path, params, log_dir, domain_id=domain_id, segmentation=segmentation, lossless=lossless,
+                  extra=[recorder])
     watcher = GraphWatcher(domain_id)
     try:
         graph.start()
@@ -107,6 +113,7 @@ def run_process(bag: Path, rig_path: Path, out: Path, params: Path | None = None
         player = NodeSpec("/bag_player", [executable("voxpose_tools", "bag_player"), "--ros-args",
                                           "-p", f"bag:={bag.resolve()}", "-p", f"rate:={float(rate)}",
                                           "-p", "exit_when_done:=true", "-p", "wait_for_subscribers:=10.0",
+                                          "-p", f"reliable:={str(lossless).lower()}",
                                           "-p", "topics:=[" + ",".join(f"'{t}'" for t in inputs) + "]"])
         graph.start([player])
         progress = Progress()

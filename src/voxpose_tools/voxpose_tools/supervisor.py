@@ -43,6 +43,7 @@ class Graph:
     log_dir: Path = Path("log")
     domain_id: int | None = None
     segmentation: bool = True
+    lossless: bool = False  # every stage subscribes reliably (offline processing)
     extra: list[NodeSpec] = field(default_factory=list)
     procs: dict[str, subprocess.Popen] = field(default_factory=dict)
 
@@ -53,6 +54,8 @@ class Graph:
         args = ["--ros-args", *more]
         if self.params_path is not None:
             args += ["--params-file", str(self.params_path)]
+        if self.lossless:
+            args += ["-p", "reliable_input:=true"]
         return args
 
     def specs(self) -> list[NodeSpec]:
