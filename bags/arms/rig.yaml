@@ -10,8 +10,8 @@ cameras:
   model: tsai
   f: 0.003
   kappa1: 2500.0
-  cx: 161.5
-  cy: 119.0
+  cx: 161.37
+  cy: 119.17
   sx: 1.0
   dx: 1.6e-05
   dy: 1.6e-05
@@ -24,8 +24,8 @@ cameras:
   model: tsai
   f: 0.003
   kappa1: 2500.0
-  cx: 158.5
-  cy: 119.0
+  cx: 158.63
+  cy: 119.17
   sx: 1.0
   dx: 1.6e-05
   dy: 1.6e-05
@@ -38,8 +38,8 @@ cameras:
   model: tsai
   f: 0.003
   kappa1: 2500.0
-  cx: 161.5
-  cy: 119.0
+  cx: 161.37
+  cy: 119.17
   sx: 1.0
   dx: 1.6e-05
   dy: 1.6e-05
@@ -52,8 +52,8 @@ cameras:
   model: tsai
   f: 0.003
   kappa1: 2500.0
-  cx: 158.5
-  cy: 119.0
+  cx: 158.63
+  cy: 119.17
   sx: 1.0
   dx: 1.6e-05
   dy: 1.6e-05

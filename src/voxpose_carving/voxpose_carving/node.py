@@ -1,7 +1,11 @@
 """Carving node: N silhouette topics -> voxpose/voxels (VoxelGrid) and voxpose/voxels/points.
 
-Foundation version: it groups silhouettes with identical stamps into sets and publishes an empty
-grid of the configured room volume per set. The lookup-table carving arrives with issue 9.
+Silhouettes are grouped by an approximate-time synchroniser (message_filters semantics), carved
+through the cameras' lookup tables over the person's bounding volume, and published with the
+stamp of the newest silhouette of the set. With min_cameras < N, a camera that stalls for more
+than camera_timeout is left out and the grid says which cameras it was carved from.
+Extrinsics can change at run time (pan/tilt): geometry_msgs/TransformStamped on
+<camera>/extrinsics, the world -> camera transform (x_c = R x_w + T: rotation R, translation T).
 """
 
 from __future__ import annotations
@@ -9,49 +13,78 @@ from __future__ import annotations
 from functools import partial
 
 import numpy as np
+from geometry_msgs.msg import TransformStamped
 from rclpy.node import Node
-from sensor_msgs.msg import Image, PointCloud2, PointField
+from sensor_msgs.msg import CameraInfo, Image, PointCloud2, PointField
 
+from voxpose_carving.camera_models import make_camera
+from voxpose_carving.carve import VoxelCarver
+from voxpose_carving.sync import ApproximateTimeSync
 from voxpose_common.image_conversions import ImageFormatError, image_to_array
 from voxpose_common.qos import RESULT_QOS, STAGE_INPUT_QOS, input_qos
 from voxpose_common.rig import RigError, load_rig
 from voxpose_common.ros_node import DropCounter, declare, run_node
-from voxpose_common.stamps import stamp_to_ns
-from voxpose_common.voxel_conversions import Grid, fill_point_cloud, grid_to_msg
+from voxpose_common.stamps import set_stamp, stamp_to_ns
+from voxpose_common.voxel_conversions import fill_point_cloud, grid_to_msg
 from voxpose_msgs.msg import VoxelGrid
 
 
+def quaternion_to_matrix(x: float, y: float, z: float, w: float) -> np.ndarray:
+    n = np.sqrt(x * x + y * y + z * z + w * w)
+    x, y, z, w = x / n, y / n, z / n, w / n
+    return np.array([[1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)],
+                     [2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)],
+                     [2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)]])
+
+
 class CarvingNode(Node):
-    """Subscribes every camera's silhouette, publishes one voxel grid per complete set."""
+    """Subscribes every camera's silhouette, publishes one voxel grid per synchronised set."""
 
     def __init__(self) -> None:
         super().__init__("carving")
         rig_file = declare(self, "rig_file", "", "rig calibration file (contract section 2)")
-        self.voxel_size = declare(self, "voxel_size", 0.05, "voxel edge length, metres")
-        self.room_min = np.array(declare(self, "room_min", [-1.75, -1.75, 0.0], "room volume min corner, m"))
-        self.room_max = np.array(declare(self, "room_max", [1.75, 1.75, 2.2], "room volume max corner, m"))
-        self.frame_id = "world"
-        self.drops = DropCounter(self)
+        voxel_size = declare(self, "voxel_size", 0.05, "voxel edge length, metres")
+        room_min = declare(self, "room_min", [-1.75, -1.75, 0.0], "volume of interest, min corner (m)")
+        room_max = declare(self, "room_max", [1.75, 1.75, 2.2], "volume of interest, max corner (m)")
+        slop = declare(self, "slop", 0.02, "seconds within which silhouettes belong to one set")
+        queue_size = declare(self, "queue_size", 10, "silhouettes kept per camera while waiting for a set")
+        self.min_cameras = declare(self, "min_cameras", 0, "cameras needed for a set (0: all of the rig)")
+        timeout = declare(self, "camera_timeout", 0.5, "seconds of stamps after which a silent camera is left out")
+        self.coarse_to_fine = declare(self, "coarse_to_fine", True, "decide whole blocks first (same result, faster)")
+        use_info = declare(self, "use_camera_info", False, "replace a camera's intrinsics by its CameraInfo (plumb_bob)")
+        self.publish_points = declare(self, "publish_points", True, "also publish voxpose/voxels/points")
         self.input_qos = input_qos(self, STAGE_INPUT_QOS)
-        self.pending: dict[int, dict[str, np.ndarray]] = {}
-        self.cameras: list[str] = []
+        self.drops = DropCounter(self)
+        self.frame_id = "world"
         self.pub = self.create_publisher(VoxelGrid, "voxpose/voxels", RESULT_QOS)
         self.pub_points = self.create_publisher(PointCloud2, "voxpose/voxels/points", RESULT_QOS)
+        self.carver: VoxelCarver | None = None
         if not rig_file:
             self.get_logger().error("no rig_file parameter: carving is idle until restarted with one")
             return
         try:
-            rig = load_rig(rig_file)
-        except RigError as exc:
-            self.get_logger().error(f"bad rig file: {exc}; carving is idle")
+            self.rig = load_rig(rig_file)
+            self.carver = VoxelCarver([make_camera(c) for c in self.rig.cameras], room_min, room_max, voxel_size)
+        except (RigError, ValueError) as exc:
+            self.get_logger().error(f"cannot carve: {exc}; carving is idle")
             return
-        self.frame_id = rig.frame_id
-        self.cameras = rig.names
-        self.subs = [
-            self.create_subscription(Image, c.silhouette_topic.lstrip("/"), partial(self.on_silhouette, c.name), self.input_qos)
-            for c in rig.cameras
-        ]
-        self.get_logger().info(f"carving {len(self.cameras)} cameras: {', '.join(self.cameras)}")
+        n = len(self.rig.cameras)
+        k = self.min_cameras if 0 < self.min_cameras <= n else n
+        self.sync = ApproximateTimeSync(self.rig.names, queue_size=queue_size, slop_ns=int(slop * 1e9),
+                                        min_streams=k, stall_timeout_ns=int(timeout * 1e9))
+        self.frame_id = self.rig.frame_id
+        self.subs = []
+        for c in self.rig.cameras:
+            self.subs.append(self.create_subscription(Image, c.silhouette_topic.lstrip("/"),
+                                                      partial(self.on_silhouette, c.name), self.input_qos))
+            self.subs.append(self.create_subscription(TransformStamped, f"{c.name}/extrinsics",
+                                                      partial(self.on_extrinsics, c.name), 10))
+            if use_info:
+                self.subs.append(self.create_subscription(CameraInfo, c.camera_info_topic.lstrip("/"),
+                                                          partial(self.on_camera_info, c.name), 10))
+        self.create_timer(10.0, self.report)
+        self.get_logger().info(f"carving {n} cameras ({', '.join(self.rig.names)}), {k} needed, "
+                               f"{voxel_size * 1000:.0f} mm voxels, grid {self.carver.shape}")
 
     def on_silhouette(self, camera: str, msg: Image) -> None:
         try:
@@ -59,26 +92,65 @@ class CarvingNode(Node):
         except ImageFormatError as exc:
             self.drops.drop("bad_silhouette", f"{camera}: {exc}")
             return
-        t = stamp_to_ns(msg.header.stamp)
-        frame = self.pending.setdefault(t, {})
-        frame[camera] = sil
-        if len(frame) == len(self.cameras):
-            del self.pending[t]
-            self.publish(msg.header.stamp)
-        while len(self.pending) > 30:  # bounded memory
-            self.pending.pop(min(self.pending))
-            self.drops.drop("incomplete_set", "a silhouette set never completed")
+        cam = self.carver.cameras[camera]
+        if sil.shape != (cam.height, cam.width):
+            self.drops.drop("wrong_size", f"{camera}: {sil.shape[1]}x{sil.shape[0]}, rig says {cam.width}x{cam.height}")
+            return
+        before = self.sync.counts["stale"]
+        done = self.sync.add(camera, stamp_to_ns(msg.header.stamp), sil)
+        if self.sync.counts["stale"] > before:
+            self.drops.drop("stale_stamp", f"{camera}: stamp older than the last carved set")
+        if done is not None:
+            self.carve_and_publish(done)
 
-    def publish(self, stamp) -> None:
-        shape = np.maximum(np.ceil((self.room_max - self.room_min) / self.voxel_size).astype(int), 1)
-        grid = Grid(np.zeros(tuple(shape), bool), self.room_min.astype(float), float(self.voxel_size),
-                    cameras_used=list(self.cameras), cameras_expected=len(self.cameras))
+    def carve_and_publish(self, done) -> None:
+        try:
+            grid = self.carver.carve(done.messages, coarse_to_fine=self.coarse_to_fine)
+        except ValueError as exc:
+            self.drops.drop("carve_error", str(exc))
+            return
+        if len(done.messages) < len(self.rig.cameras):
+            missing = sorted(set(self.rig.names) - set(done.messages))
+            self.get_logger().warn(f"carving without {', '.join(missing)} ({len(done.messages)} cameras)",
+                                   throttle_duration_sec=5.0)
         out = grid_to_msg(grid, VoxelGrid())
-        out.header.stamp, out.header.frame_id = stamp, self.frame_id
+        set_stamp(out.header.stamp, done.stamp_ns)
+        out.header.frame_id = self.frame_id
         self.pub.publish(out)
-        pts = fill_point_cloud(PointCloud2(), PointField, grid.centres())
-        pts.header = out.header
-        self.pub_points.publish(pts)
+        if self.publish_points:
+            pts = fill_point_cloud(PointCloud2(), PointField, grid.centres())
+            pts.header = out.header
+            self.pub_points.publish(pts)
+
+    def on_extrinsics(self, camera: str, msg: TransformStamped) -> None:
+        q, t = msg.transform.rotation, msg.transform.translation
+        R = quaternion_to_matrix(q.x, q.y, q.z, q.w)
+        self.carver.set_extrinsics(camera, R, np.array([t.x, t.y, t.z]))
+        self.get_logger().info(f"{camera}: new extrinsics")
+
+    def on_camera_info(self, camera: str, msg: CameraInfo) -> None:
+        spec = self.rig.camera(camera)
+        if msg.distortion_model not in ("plumb_bob", "") or msg.width != spec.width or msg.height != spec.height:
+            self.drops.drop("bad_camera_info", f"{camera}: {msg.distortion_model} {msg.width}x{msg.height}")
+            return
+        K = np.asarray(msg.k, float).reshape(3, 3)
+        D = list(msg.d) or [0.0] * 5
+        if spec.model == "pinhole" and np.allclose(spec.intrinsics["K"], K) and np.allclose(spec.intrinsics["D"], D[:5]):
+            return
+        from voxpose_common.rig import CameraSpec
+
+        new = CameraSpec(camera, spec.width, spec.height, "pinhole", {"K": K, "D": D[:5]}, self.carver.cameras[camera].R,
+                         self.carver.cameras[camera].T)
+        self.rig.cameras[self.rig.names.index(camera)] = new
+        self.carver = VoxelCarver([make_camera(c) for c in self.rig.cameras],
+                                  self.carver.origin, self.carver.origin + np.array(self.carver.shape) * self.carver.voxel_size,
+                                  self.carver.voxel_size)
+        self.get_logger().info(f"{camera}: intrinsics from CameraInfo")
+
+    def report(self) -> None:
+        c = self.sync.counts
+        self.get_logger().info(f"sets {c['sets']} (partial {c['partial_sets']}), unused silhouettes {c['dropped']}, "
+                               f"dropped input {dict(self.drops.counts)}")
 
 
 def main(args: list[str] | None = None) -> int:

@@ -41,7 +41,8 @@ def default_rig(n_cameras: int = 4, width: int = 320, height: int = 240, height_
         a = np.pi / 4 + 2 * np.pi * i / n_cameras
         eye = np.array([radius * np.cos(a), radius * np.sin(a), height_m])
         R, T = look_at(eye, np.array([0.0, 0.0, 0.95]))
-        intr = {"f": 0.0030, "kappa1": 2500.0, "cx": width / 2 + 1.5 * (-1) ** i, "cy": height / 2 - 1.0,
+        # principal point a little off centre, as calibrations find it
+        intr = {"f": 0.0030, "kappa1": 2500.0, "cx": width / 2 + 1.37 * (-1) ** i, "cy": height / 2 - 0.83,
                 "sx": 1.0, "dx": 1.6e-5 / scale, "dy": 1.6e-5 / scale}
         cams.append(CameraSpec(f"cam{i}", width, height, "tsai", intr, R, T))
     return Rig("world", cams)

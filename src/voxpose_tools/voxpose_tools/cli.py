@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import argparse
 import sys
+import time
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -19,6 +20,9 @@ def build_parser() -> argparse.ArgumentParser:
     d.add_argument("--bag", help="recording to use (default: bags/README.md's default)")
     d.add_argument("--out", help="report folder (default: out/demo-<time>)")
     d.add_argument("--rate", type=float, default=1.0, help="playback rate factor")
+    b = sub.add_parser("bench", help="benchmarks (median timings; results table to stdout and --out)")
+    b.add_argument("what", choices=["carving"], help="which benchmark")
+    b.add_argument("--out", help="markdown file to write the table to")
     e = sub.add_parser("eval", help="accuracy of a prediction bag against a studio recording's ground truth")
     e.add_argument("--pred", required=True, help="output bag of voxpose process")
     e.add_argument("--truth", required=True, help="the studio recording it was computed from")
@@ -43,6 +47,25 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("--jitter-ms", type=float, default=0.0, help="per-camera stamp jitter, +- ms")
     s.add_argument("--out", default="bags", help="folder to write into")
     return ap
+
+
+def main_bench(args) -> int:
+    import os
+    import platform
+    from pathlib import Path
+
+    if args.what == "carving":
+        from voxpose_carving.benchmark import accuracy, format_accuracy, format_rows, run
+
+        table = format_rows(run()) + "\n\nIoU of carving the ground-truth silhouettes (50 mm voxels):\n\n" + \
+            format_accuracy(accuracy())
+    header = (f"voxpose bench {args.what}: {platform.processor() or platform.machine()}, {os.cpu_count()} cores, "
+              f"Python {platform.python_version()}, {time.strftime('%Y-%m-%d')}")
+    print(header)
+    print(table)
+    if args.out:
+        Path(args.out).write_text(header + "\n\n" + table + "\n")
+    return 0
 
 
 def main_sim(args) -> int:
@@ -71,6 +94,8 @@ def main(argv: list[str] | None = None) -> int:
         from voxpose_tools.process import main_process
 
         return main_process(args)
+    if args.command == "bench":
+        return main_bench(args)
     if args.command == "eval":
         from voxpose_sim.evaluate import main_eval
 

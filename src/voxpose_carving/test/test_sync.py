@@ -1,0 +1,74 @@
+"""Synchroniser semantics: slop edges, out-of-order and missing messages, queue bounds, k-of-N."""
+
+from __future__ import annotations
+
+import pytest
+
+from voxpose_carving.sync import ApproximateTimeSync
+
+MS = 1_000_000
+
+
+def feed(sync, events):
+    out = []
+    for name, t in events:
+        s = sync.add(name, t * MS, f"{name}@{t}")
+        if s is not None:
+            out.append(s)
+    return out
+
+
+def test_exact_and_within_slop_sets() -> None:
+    sync = ApproximateTimeSync(["a", "b", "c"], slop_ns=20 * MS)
+    sets = feed(sync, [("a", 0), ("b", 0), ("c", 0), ("a", 66), ("c", 70), ("b", 80)])
+    assert [s.stamps for s in sets] == [{"a": 0, "b": 0, "c": 0}, {"a": 66 * MS, "b": 80 * MS, "c": 70 * MS}]
+    assert sets[1].stamp_ns == 80 * MS
+
+
+def test_slop_edge_is_exclusive() -> None:
+    sync = ApproximateTimeSync(["a", "b"], slop_ns=20 * MS)
+    assert feed(sync, [("a", 0), ("b", 20)]) == []  # span == slop: no set (message_filters: < slop)
+    assert len(feed(sync, [("b", 19)])) == 1
+
+
+def test_nearest_candidate_is_chosen() -> None:
+    sync = ApproximateTimeSync(["a", "b"], slop_ns=30 * MS)
+    (s,) = feed(sync, [("b", 90), ("b", 100), ("a", 99)])
+    assert s.stamps == {"a": 99 * MS, "b": 100 * MS}
+    assert sync.counts["dropped"] == 1  # b@90 can no longer be used
+
+
+def test_out_of_order_and_stale() -> None:
+    sync = ApproximateTimeSync(["a", "b"], slop_ns=10 * MS)
+    sets = feed(sync, [("a", 100), ("a", 33), ("b", 33), ("b", 100), ("a", 66)])
+    # a@33 arrived after a@100 but still pairs with b@33; a@66 then is stale? no: 66 > 33 emitted
+    assert [s.stamps["a"] for s in sets] == [33 * MS, 100 * MS]
+    assert feed(sync, [("b", 66)]) == [] and sync.counts["stale"] == 2
+
+
+def test_missing_message_leaves_the_set_incomplete_and_queue_is_bounded() -> None:
+    sync = ApproximateTimeSync(["a", "b"], queue_size=3, slop_ns=5 * MS)
+    sets = feed(sync, [("a", t) for t in range(0, 500, 100)] + [("b", 400)])
+    assert [s.stamps for s in sets] == [{"a": 400 * MS, "b": 400 * MS}]
+    assert sync.counts["dropped"] >= 2 and all(len(q) <= 3 for q in sync.queues.values())
+
+
+def test_k_of_n_when_a_stream_stalls_and_resumes() -> None:
+    sync = ApproximateTimeSync(["a", "b", "c"], slop_ns=10 * MS, min_streams=2, stall_timeout_ns=200 * MS)
+    ev = []
+    for t in range(0, 1000, 50):
+        ev += [("a", t), ("b", t)] + ([("c", t)] if t < 300 or t >= 700 else [])
+    sets = feed(sync, ev)
+    by_t = {s.stamp_ns // MS: s.streams for s in sets}
+    assert by_t[250] == ["a", "b", "c"]
+    assert by_t[600] == ["a", "b"]  # c stalled for more than 200 ms
+    assert by_t[750] == ["a", "b", "c"]  # c back
+    assert 300 not in by_t or by_t[300] == ["a", "b", "c"]
+    assert sync.counts["partial_sets"] >= 5
+
+
+def test_all_streams_required_by_default() -> None:
+    sync = ApproximateTimeSync(["a", "b"], slop_ns=10 * MS, stall_timeout_ns=100 * MS)
+    assert feed(sync, [("a", t) for t in range(0, 1000, 50)]) == []
+    with pytest.raises(ValueError):
+        ApproximateTimeSync(["a"], min_streams=2)

@@ -1,0 +1,109 @@
+"""Approximate-time synchronisation of N silhouette streams (message_filters cannot be installed).
+
+Semantics of message_filters' Python ApproximateTimeSynchronizer: each stream keeps its newest
+`queue_size` messages by stamp; when a message arrives, the candidates of every other stream
+within `slop` of it are tried, nearest first, and the first combination whose stamps span less
+than `slop` is emitted and removed from the queues. Added here:
+- messages older than the last emitted set are stale: dropped and counted;
+- a message pushed out of a full queue without being used is counted as dropped;
+- k-of-N: a stream whose newest stamp lags the newest stamp of all streams by more than
+  `stall_timeout` is stalled; while at least `min_streams` are live, sets over the live streams
+  alone are emitted (and say so). A stalled stream becomes live again with its next fresh message.
+Stamps are integer nanoseconds, so replays at any rate behave like live input.
+"""
+
+from __future__ import annotations
+
+import itertools
+from collections import Counter
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+from typing import Any
+
+
+@dataclass
+class SyncedSet:
+    stamp_ns: int  # the newest stamp of the set
+    messages: dict[str, Any]  # stream name -> message
+    stamps: dict[str, int]
+
+    @property
+    def streams(self) -> list[str]:
+        return list(self.messages)
+
+
+@dataclass
+class ApproximateTimeSync:
+    names: Sequence[str]
+    queue_size: int = 10
+    slop_ns: int = 20_000_000
+    min_streams: int | None = None
+    stall_timeout_ns: int = 500_000_000
+    counts: Counter = field(default_factory=Counter)
+
+    def __post_init__(self) -> None:
+        self.queues: dict[str, dict[int, Any]] = {n: {} for n in self.names}
+        self.latest: dict[str, int] = {}
+        self.first: dict[str, int] = {}
+        self.last_emitted: int | None = None
+        if self.min_streams is None:
+            self.min_streams = len(self.names)
+        if not 1 <= self.min_streams <= len(self.names):
+            raise ValueError(f"min_streams must be in 1..{len(self.names)}")
+
+    def live(self) -> list[str]:
+        """Streams that are not stalled. One that never delivered counts as live for the first
+        stall_timeout after the first message of any stream."""
+        if not self.latest:
+            return list(self.names)
+        newest = max(self.latest.values())
+        first = min(self.first.values())
+        return [n for n in self.names
+                if (newest - self.latest[n] <= self.stall_timeout_ns if n in self.latest
+                    else newest - first <= self.stall_timeout_ns)]
+
+    def add(self, name: str, stamp_ns: int, msg: Any) -> SyncedSet | None:
+        """Add one message; returns the set it completes, if any."""
+        if name not in self.queues:
+            raise KeyError(name)
+        # even a stale message shows that its stream is alive
+        self.latest[name] = max(stamp_ns, self.latest.get(name, stamp_ns))
+        self.first.setdefault(name, stamp_ns)
+        if self.last_emitted is not None and stamp_ns <= self.last_emitted:
+            self.counts["stale"] += 1
+            return None
+        q = self.queues[name]
+        if stamp_ns in q:
+            self.counts["duplicate"] += 1
+        q[stamp_ns] = msg
+        while len(q) > self.queue_size:
+            del q[min(q)]
+            self.counts["dropped"] += 1
+        live = self.live()
+        if name not in live or len(live) < self.min_streams:
+            return None
+        others = [n for n in live if n != name]
+        candidates = []
+        for n in others:
+            near = sorted((abs(s - stamp_ns), s) for s in self.queues[n] if abs(s - stamp_ns) <= self.slop_ns)
+            if not near:
+                return None
+            candidates.append([s for _, s in near])
+        for combo in itertools.product(*candidates):
+            stamps = dict(zip(others, combo, strict=True))
+            stamps[name] = stamp_ns
+            if max(stamps.values()) - min(stamps.values()) < self.slop_ns or len(stamps) == 1:
+                msgs = {n: self.queues[n].pop(stamps[n]) for n in live}
+                newest = max(stamps.values())
+                self.last_emitted = newest
+                # anything at or before the emitted set can no longer be used
+                for n in self.names:
+                    for s in [s for s in self.queues[n] if s <= newest]:
+                        del self.queues[n][s]
+                        self.counts["dropped"] += 1
+                if len(live) < len(self.names):
+                    self.counts["partial_sets"] += 1
+                self.counts["sets"] += 1
+                return SyncedSet(newest, {n: msgs[n] for n in self.names if n in msgs},
+                                 {n: stamps[n] for n in self.names if n in stamps})
+        return None
