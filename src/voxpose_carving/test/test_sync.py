@@ -67,6 +67,19 @@ def test_k_of_n_when_a_stream_stalls_and_resumes() -> None:
     assert sync.counts["partial_sets"] >= 5
 
 
+def test_a_late_stream_is_not_stalled() -> None:
+    """Stream c delivers its silhouettes late (arrival after the others' later frames)."""
+    sync = ApproximateTimeSync(["a", "b", "c"], slop_ns=10 * MS, min_streams=2, stall_timeout_ns=200 * MS, queue_size=30)
+    sets = []
+    for t in range(0, 1000, 50):
+        for n in ("a", "b"):
+            s = sync.add(n, t * MS, n, now_ns=t * MS)
+            sets += [s] if s else []
+        s = sync.add("c", t * MS, "c", now_ns=t * MS + 120 * MS)  # 120 ms late, every frame
+        sets += [s] if s else []
+    assert [s.streams for s in sets] == [["a", "b", "c"]] * 20
+
+
 def test_all_streams_required_by_default() -> None:
     sync = ApproximateTimeSync(["a", "b"], slop_ns=10 * MS, stall_timeout_ns=100 * MS)
     assert feed(sync, [("a", t) for t in range(0, 1000, 50)]) == []

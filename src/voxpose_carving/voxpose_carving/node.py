@@ -47,9 +47,9 @@ class CarvingNode(Node):
         room_min = declare(self, "room_min", [-1.75, -1.75, 0.0], "volume of interest, min corner (m)")
         room_max = declare(self, "room_max", [1.75, 1.75, 2.2], "volume of interest, max corner (m)")
         slop = declare(self, "slop", 0.02, "seconds within which silhouettes belong to one set")
-        queue_size = declare(self, "queue_size", 10, "silhouettes kept per camera while waiting for a set")
+        queue_size = declare(self, "queue_size", 30, "silhouettes kept per camera while waiting for a set")
         self.min_cameras = declare(self, "min_cameras", 0, "cameras needed for a set (0: all of the rig)")
-        timeout = declare(self, "camera_timeout", 0.5, "seconds of stamps after which a silent camera is left out")
+        timeout = declare(self, "camera_timeout", 0.5, "seconds without a silhouette after which a camera is left out")
         self.coarse_to_fine = declare(self, "coarse_to_fine", True, "decide whole blocks first (same result, faster)")
         use_info = declare(self, "use_camera_info", False, "replace a camera's intrinsics by its CameraInfo (plumb_bob)")
         self.publish_points = declare(self, "publish_points", True, "also publish voxpose/voxels/points")
@@ -97,7 +97,7 @@ class CarvingNode(Node):
             self.drops.drop("wrong_size", f"{camera}: {sil.shape[1]}x{sil.shape[0]}, rig says {cam.width}x{cam.height}")
             return
         before = self.sync.counts["stale"]
-        done = self.sync.add(camera, stamp_to_ns(msg.header.stamp), sil)
+        done = self.sync.add(camera, stamp_to_ns(msg.header.stamp), sil, self.get_clock().now().nanoseconds)
         if self.sync.counts["stale"] > before:
             self.drops.drop("stale_stamp", f"{camera}: stamp older than the last carved set")
         if done is not None:

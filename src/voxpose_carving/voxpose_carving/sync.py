@@ -6,10 +6,11 @@ within `slop` of it are tried, nearest first, and the first combination whose st
 than `slop` is emitted and removed from the queues. Added here:
 - messages older than the last emitted set are stale: dropped and counted;
 - a message pushed out of a full queue without being used is counted as dropped;
-- k-of-N: a stream whose newest stamp lags the newest stamp of all streams by more than
-  `stall_timeout` is stalled; while at least `min_streams` are live, sets over the live streams
-  alone are emitted (and say so). A stalled stream becomes live again with its next fresh message.
-Stamps are integer nanoseconds, so replays at any rate behave like live input.
+- k-of-N: a stream from which nothing has arrived for `stall_timeout` (arrival time) is stalled;
+  while at least `min_streams` are live, sets over the live streams alone are emitted (and say
+  so). A stalled stream is live again as soon as a message arrives. A stream that is merely late
+  (its stamps behind the others', still arriving) is not stalled: its sets still complete.
+Stamps and arrival times are integer nanoseconds; arrival defaults to the stamp (for tests).
 """
 
 from __future__ import annotations
@@ -51,24 +52,24 @@ class ApproximateTimeSync:
         if not 1 <= self.min_streams <= len(self.names):
             raise ValueError(f"min_streams must be in 1..{len(self.names)}")
 
-    def live(self) -> list[str]:
+    def live(self, now_ns: int) -> list[str]:
         """Streams that are not stalled. One that never delivered counts as live for the first
         stall_timeout after the first message of any stream."""
-        if not self.latest:
+        if self.min_streams == len(self.names) or not self.latest:
             return list(self.names)
-        newest = max(self.latest.values())
         first = min(self.first.values())
         return [n for n in self.names
-                if (newest - self.latest[n] <= self.stall_timeout_ns if n in self.latest
-                    else newest - first <= self.stall_timeout_ns)]
+                if (now_ns - self.latest[n] <= self.stall_timeout_ns if n in self.latest
+                    else now_ns - first <= self.stall_timeout_ns)]
 
-    def add(self, name: str, stamp_ns: int, msg: Any) -> SyncedSet | None:
-        """Add one message; returns the set it completes, if any."""
+    def add(self, name: str, stamp_ns: int, msg: Any, now_ns: int | None = None) -> SyncedSet | None:
+        """Add one message (arrival time now_ns, default its stamp); returns the set it completes."""
         if name not in self.queues:
             raise KeyError(name)
+        now = stamp_ns if now_ns is None else now_ns
         # even a stale message shows that its stream is alive
-        self.latest[name] = max(stamp_ns, self.latest.get(name, stamp_ns))
-        self.first.setdefault(name, stamp_ns)
+        self.latest[name] = max(now, self.latest.get(name, now))
+        self.first.setdefault(name, now)
         if self.last_emitted is not None and stamp_ns <= self.last_emitted:
             self.counts["stale"] += 1
             return None
@@ -79,7 +80,7 @@ class ApproximateTimeSync:
         while len(q) > self.queue_size:
             del q[min(q)]
             self.counts["dropped"] += 1
-        live = self.live()
+        live = self.live(now)
         if name not in live or len(live) < self.min_streams:
             return None
         others = [n for n in live if n != name]

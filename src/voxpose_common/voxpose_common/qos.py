@@ -20,9 +20,10 @@ RESULT_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=10, reliability=R
 STAGE_INPUT_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=10, reliability=ReliabilityPolicy.BEST_EFFORT)
 
 
-# Offline processing (voxpose process / demo): every stage subscribes reliably, and the player
-# publishes reliably, so no frame set is lost when the machine is busy.
-LOSSLESS_INPUT_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=50, reliability=ReliabilityPolicy.RELIABLE)
+# Offline processing (voxpose process / demo): every stage subscribes reliably and keeps all
+# samples until its callback takes them, and the player publishes reliably, so no frame set is
+# lost when the machine is busy (the publishers are slowed down instead).
+LOSSLESS_INPUT_QOS = QoSProfile(history=HistoryPolicy.KEEP_ALL, reliability=ReliabilityPolicy.RELIABLE)
 
 
 def input_qos(node, default: QoSProfile) -> QoSProfile:
