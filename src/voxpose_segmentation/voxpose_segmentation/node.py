@@ -1,30 +1,86 @@
-"""Segmentation node, one per camera: image_raw -> silhouette (mono8, 255 = person)."""
+"""Segmentation node, one per camera: image_raw -> silhouette (mono8, 255 = person, same header).
+
+Learns the empty scene from the first `training_frames` frames (or loads a saved background
+model), then classifies every pixel as background, shadow, highlight or foreground (Horprasert et
+al.); foreground, cleaned up, is the silhouette. `method: opencv_mog2` uses OpenCV's MOG2 instead,
+for comparison. ~/retrain (std_srvs/Trigger) learns the background again from the next frames; a
+change of image size or encoding does so automatically.
+"""
 
 from __future__ import annotations
 
+from pathlib import Path
+
+import numpy as np
 from rclpy.node import Node
 from sensor_msgs.msg import Image
+from std_srvs.srv import Trigger
 
 from voxpose_common.image_conversions import ImageFormatError, fill_image, image_to_array
 from voxpose_common.qos import RESULT_QOS, SENSOR_QOS, input_qos
 from voxpose_common.ros_node import DropCounter, declare, run_node
-from voxpose_segmentation.mean_difference import MeanDifferenceBackground
+from voxpose_segmentation.horprasert import (
+    CLASS_COLOURS,
+    CleanupParams,
+    HorprasertModel,
+    HorprasertParams,
+    Mog2Segmenter,
+    clean_silhouette,
+)
+
+METHODS = ("horprasert", "opencv_mog2")
 
 
 class SegmentationNode(Node):
-    """Learns the empty scene from the first frames, then publishes a silhouette per frame."""
+    """Background model of one camera, its silhouettes, and an optional debug image of the classes."""
 
     def __init__(self) -> None:
         super().__init__("segmentation")
-        n = declare(self, "training_frames", 20, "frames of the empty scene the background is learned from")
-        thr = declare(self, "difference_threshold", 40.0, "per-channel difference (0-255) that makes a pixel foreground")
-        self.background = MeanDifferenceBackground(n, thr)
-        self.drops = DropCounter(self)
+        self.method = declare(self, "method", "horprasert", "horprasert or opencv_mog2")
+        self.training_frames = max(2, declare(self, "training_frames", 20, "frames of the empty scene to learn from"))
+        self.params = HorprasertParams(
+            detection_rate=declare(self, "detection_rate", 0.999, "background samples that must stay background"),
+            alpha_min=declare(self, "alpha_min", 0.4, "brightness below this fraction of the background: foreground"),
+            highlight_max=declare(self, "highlight_max", 1.6, "mono8: brighter than this: foreground"),
+            sigma_floor=declare(self, "sigma_floor", 1.0, "lowest per-channel standard deviation, grey levels"),
+            dark_level=declare(self, "dark_level", 45.0, "background darker than this (sum of means): intensity only"),
+            update_rate=declare(self, "update_rate", 0.0, "slow update of the model on background pixels (0: off)"),
+        )
+        self.cleanup = CleanupParams(
+            open_size=declare(self, "open_size", 0, "morphological opening kernel, px (0: none)"),
+            close_size=declare(self, "close_size", 0, "morphological closing kernel, px (0: none)"),
+            min_blob_area=declare(self, "min_blob_area", 40, "blobs smaller than this are removed, px"),
+        )
+        self.model_file = declare(self, "background_model", "", "load the background model from this .npz if it exists")
+        self.save_file = declare(self, "save_background_model", "", "save the learned background model here (.npz)")
+        self.publish_classes = declare(self, "publish_classes", False, "publish ~/classes (rgb8 debug image)")
         self.input_qos = input_qos(self, SENSOR_QOS)
+        self.drops = DropCounter(self)
+        if self.method not in METHODS:
+            self.get_logger().error(f"unknown method '{self.method}', using horprasert")
+            self.method = "horprasert"
+        self.segmenter = None
+        self.training: list[np.ndarray] = []
+        self.layout: tuple | None = None  # (shape, encoding) the model was learned on
         self.frames = 0
         self.pub = self.create_publisher(Image, "silhouette", RESULT_QOS)
+        self.pub_classes = self.create_publisher(Image, "~/classes", 10) if self.publish_classes else None
+        self.create_service(Trigger, "~/retrain", self.on_retrain)
+        if self.model_file and Path(self.model_file).exists():
+            try:
+                self.segmenter = HorprasertModel.load(self.model_file, self.params)
+                self.get_logger().info(f"background model loaded from {self.model_file}")
+            except (OSError, KeyError, ValueError) as exc:
+                self.get_logger().error(f"cannot load {self.model_file}: {exc}; learning from the stream")
         self.sub = self.create_subscription(Image, "image_raw", self.on_image, self.input_qos)
-        self.get_logger().info(f"segmentation on '{self.sub.topic_name}' -> '{self.pub.topic_name}', training on {n} frames")
+        self.get_logger().info(f"segmentation ({self.method}) on '{self.sub.topic_name}' -> '{self.pub.topic_name}'")
+
+    def on_retrain(self, request, response):
+        self.segmenter, self.training, self.layout = None, [], None
+        response.success = True
+        response.message = f"learning the background from the next {self.training_frames} frames"
+        self.get_logger().info(response.message)
+        return response
 
     def on_image(self, msg: Image) -> None:
         try:
@@ -32,20 +88,50 @@ class SegmentationNode(Node):
         except ImageFormatError as exc:
             self.drops.drop("bad_image", str(exc))
             return
-        self.frames += 1
-        if not self.background.trained:
-            self.background.train(img)
-            if self.background.trained:
-                self.get_logger().info(f"background learned from {self.background.training_frames} frames")
+        layout = (img.shape, "mono" if img.ndim == 2 else "colour")
+        if self.segmenter is not None and getattr(self.segmenter, "shape", img.shape[:2]) != img.shape[:2]:
+            self.get_logger().warn(f"image size changed to {img.shape[1]}x{img.shape[0]}: learning the background again")
+            self.segmenter, self.training = None, []
+        if self.segmenter is None:
+            if self.training and self.layout != layout:
+                self.get_logger().warn("image size or encoding changed during training: starting again")
+                self.training = []
+            self.layout = layout
+            self.training.append(img)
+            if len(self.training) >= self.training_frames:
+                self.train()
             return
-        if self.background.mean is not None and self.background.mean.shape != img.shape:
-            self.get_logger().warn(f"image size changed to {img.shape}: re-training")
-            self.background.reset()
-            self.background.train(img)
+        if self.layout is not None and self.layout != layout:
+            self.get_logger().warn("image encoding changed: learning the background again")
+            self.segmenter, self.training, self.layout = None, [img], layout
+            return
+        self.frames += 1
+        try:
+            if self.pub_classes is not None:
+                classes = self.segmenter.classify(img)
+                fg = classes == 3
+                dbg = Image(header=msg.header)
+                fill_image(dbg, CLASS_COLOURS[classes], "rgb8")
+                self.pub_classes.publish(dbg)
+            else:
+                fg = self.segmenter.foreground(img)
+        except ValueError as exc:
+            self.drops.drop("model_mismatch", str(exc))
             return
         out = Image(header=msg.header)
-        fill_image(out, self.background.apply(img), "mono8")
+        fill_image(out, clean_silhouette(fg, self.cleanup), "mono8")
         self.pub.publish(out)
+
+    def train(self) -> None:
+        frames = np.stack(self.training)
+        self.training = []
+        seg = HorprasertModel(self.params) if self.method == "horprasert" else Mog2Segmenter()
+        seg.train(frames)
+        self.segmenter = seg
+        self.get_logger().info(f"background learned from {len(frames)} frames ({self.method})")
+        if self.save_file and isinstance(seg, HorprasertModel):
+            seg.save(self.save_file)
+            self.get_logger().info(f"background model saved to {self.save_file}")
 
 
 def main(args: list[str] | None = None) -> int:

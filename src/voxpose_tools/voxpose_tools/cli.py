@@ -21,7 +21,7 @@ def build_parser() -> argparse.ArgumentParser:
     d.add_argument("--out", help="report folder (default: out/demo-<time>)")
     d.add_argument("--rate", type=float, default=1.0, help="playback rate factor")
     b = sub.add_parser("bench", help="benchmarks (median timings; results table to stdout and --out)")
-    b.add_argument("what", choices=["carving"], help="which benchmark")
+    b.add_argument("what", choices=["carving", "segmentation"], help="which benchmark")
     b.add_argument("--out", help="markdown file to write the table to")
     e = sub.add_parser("eval", help="accuracy of a prediction bag against a studio recording's ground truth")
     e.add_argument("--pred", required=True, help="output bag of voxpose process")
@@ -59,6 +59,10 @@ def main_bench(args) -> int:
 
         table = format_rows(run()) + "\n\nIoU of carving the ground-truth silhouettes (50 mm voxels):\n\n" + \
             format_accuracy(accuracy())
+    elif args.what == "segmentation":
+        from voxpose_segmentation.benchmark import run as run_segmentation
+
+        table = run_segmentation()
     header = (f"voxpose bench {args.what}: {platform.processor() or platform.machine()}, {os.cpu_count()} cores, "
               f"Python {platform.python_version()}, {time.strftime('%Y-%m-%d')}")
     print(header)

@@ -47,6 +47,41 @@ def silhouette_figure(pred_bag: Path, truth_bag: Path, path: Path) -> None:
     cv2.imwrite(str(path), np.hstack(cols)[:, :, ::-1])
 
 
+def voxel_figure(pred_bag: Path, path: Path) -> None:
+    """The carved voxels (the 3D silhouette) of three frames, coloured by label when labelled."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    from voxpose_common.voxel_conversions import msg_to_grid
+    from voxpose_sim.evaluate import read_topics
+
+    grids = read_topics(pred_bag, lambda t: t == "/voxpose/voxels").get("/voxpose/voxels", {})
+    stamps = [t for t, m in sorted(grids.items()) if m.occupied_count > 0]
+    fig = plt.figure(figsize=(12, 4.5))
+    for i, t in enumerate([stamps[0], stamps[len(stamps) // 2], stamps[-1]] if stamps else []):
+        g = msg_to_grid(grids[t])
+        c = g.centres()
+        ax = fig.add_subplot(1, 3, i + 1, projection="3d")
+        colour = g.labels if g.labels is not None else c[:, 2]
+        ax.scatter(c[:, 0], c[:, 1], c[:, 2], c=colour, cmap="tab10" if g.labels is not None else "viridis",
+                   s=6, marker="s", depthshade=True)
+        ax.set_title(f"t = {(t - stamps[0]) / 1e9:.2f} s, {len(c)} voxels")
+        ax.set_xlabel("x (m)")
+        ax.set_ylabel("y (m)")
+        ax.set_zlabel("z (m)")
+        lo, hi = c.min(axis=0), c.max(axis=0)
+        mid, r = (lo + hi) / 2, max(hi - lo) / 2 + 0.05
+        ax.set_xlim(mid[0] - r, mid[0] + r)
+        ax.set_ylim(mid[1] - r, mid[1] + r)
+        ax.set_zlim(max(0, mid[2] - r), mid[2] + r)
+    fig.suptitle("Voxel reconstruction (3D silhouette)")
+    fig.tight_layout()
+    fig.savefig(path, dpi=90)
+    plt.close(fig)
+
+
 def main_demo(args) -> int:
     from voxpose_sim.evaluate import evaluate, format_table, plot_errors
     from voxpose_sim.recordings import DEFAULT
@@ -67,11 +102,12 @@ def main_demo(args) -> int:
     (report / "eval.json").write_text(json.dumps(result, indent=1, default=float))
     plot_errors(result, report / "error_over_time.png")
     silhouette_figure(report / "outputs", bag, report / "silhouettes.png")
+    voxel_figure(report / "outputs", report / "voxels.png")
     print("\nrecorded topics:")
     for topic, n in sorted(counts.items()):
         print(f"  {topic:32s} {n:5d}")
     print(f"\nresults ({wall:.1f} s through the DDS graph):")
     print(format_table(result))
     print(f"  pose states                 {result['states']}  (0 no person, 1 initializing, 2 tracking, 3 lost)")
-    print(f"\nreport: {report} (eval.json, error_over_time.png, silhouettes.png, logs/)")
+    print(f"\nreport: {report} (eval.json, error_over_time.png, silhouettes.png, voxels.png, logs/)")
     return 0

@@ -1,0 +1,124 @@
+"""Pixel classes on synthetic pixels with known brightness and chromaticity distortion, the
+automatic thresholds, mono8, persistence, and F1 on a short studio recording."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from voxpose_segmentation.horprasert import (
+    BACKGROUND,
+    FOREGROUND,
+    HIGHLIGHT,
+    SHADOW,
+    CleanupParams,
+    HorprasertModel,
+    HorprasertParams,
+    clean_silhouette,
+)
+
+MU = np.array([120.0, 100.0, 80.0])
+SIGMA = 2.0
+
+
+def _model(channels: int = 3, n: int = 60, seed: int = 0) -> HorprasertModel:
+    rng = np.random.default_rng(seed)
+    mu = MU if channels == 3 else MU[:1]
+    frames = np.clip(np.round(mu + rng.normal(0, SIGMA, (n, 16, 16, channels))), 0, 255).astype(np.uint8)
+    m = HorprasertModel(HorprasertParams(sigma_floor=0.5))
+    m.train(frames if channels == 3 else frames[..., 0])
+    return m
+
+
+def _pixel(alpha: float, cd_dir: np.ndarray | None = None, cd_sigma: float = 0.0) -> np.ndarray:
+    """A colour alpha * mu, moved by cd_sigma standard deviations orthogonally to mu."""
+    c = alpha * MU
+    if cd_dir is not None:
+        d = cd_dir - (cd_dir @ MU) / (MU @ MU) * MU
+        c = c + cd_sigma * SIGMA * d / np.linalg.norm(d)
+    return np.clip(np.round(c), 0, 255)
+
+
+@pytest.mark.parametrize(("alpha", "cd", "expected"), [
+    (1.0, 0.0, BACKGROUND),
+    (0.6, 0.0, SHADOW),  # darker, same chromaticity
+    (1.25, 0.0, HIGHLIGHT),  # brighter, same chromaticity
+    (1.0, 40.0, FOREGROUND),  # same brightness, other chromaticity
+    (0.6, 40.0, FOREGROUND),
+    (0.2, 0.0, FOREGROUND),  # far darker than any shadow: a dark object
+])
+def test_each_class_on_synthetic_pixels(alpha, cd, expected) -> None:
+    m = _model()
+    img = np.tile(_pixel(alpha, np.array([0.0, 1.0, 0.0]), cd), (16, 16, 1)).astype(np.uint8)
+    classes = m.classify(img)
+    assert np.mean(classes == expected) > 0.98
+    assert np.array_equal(m.foreground(img), classes == FOREGROUND)
+
+
+def test_distortions_against_the_definitions() -> None:
+    m = _model()
+    img = np.random.default_rng(1).integers(0, 255, (16, 16, 3)).astype(np.float32)
+    alpha, cd2 = m._frame_distortions(img.astype(np.uint8))
+    obs, mu, s = img.astype(np.uint8).astype(float), m.mu, m.sigma
+    ref_alpha = np.sum(obs * mu / s**2, -1) / np.sum((mu / s) ** 2, -1)
+    ref_cd = np.sqrt(np.sum(((obs - ref_alpha[..., None] * mu) / s) ** 2, -1))
+    np.testing.assert_allclose(alpha, ref_alpha, rtol=1e-4)
+    np.testing.assert_allclose(np.sqrt(np.maximum(cd2, 0)), ref_cd, rtol=1e-3, atol=1e-2)
+
+
+def test_thresholds_keep_the_detection_rate_on_fresh_background() -> None:
+    m = _model(n=100)
+    rng = np.random.default_rng(7)
+    fresh = np.clip(np.round(MU + rng.normal(0, SIGMA, (50, 16, 16, 3))), 0, 255).astype(np.uint8)
+    rate = np.mean([np.mean(m.classify(f) == BACKGROUND) for f in fresh])
+    assert rate > 0.99
+
+
+def test_mono8_fallback() -> None:
+    m = _model(channels=1)
+    assert m.classify(np.full((16, 16), 120, np.uint8)).mean() < 0.05  # background
+    assert np.all(m.classify(np.full((16, 16), 72, np.uint8)) == SHADOW)
+    assert np.all(m.classify(np.full((16, 16), 150, np.uint8)) == HIGHLIGHT)
+    assert np.all(m.classify(np.full((16, 16), 30, np.uint8)) == FOREGROUND)
+    assert np.all(m.classify(np.full((16, 16), 250, np.uint8)) == FOREGROUND)
+
+
+def test_save_load_and_size_check(tmp_path) -> None:
+    m = _model()
+    img = np.tile(_pixel(0.6), (16, 16, 1)).astype(np.uint8)
+    m.save(tmp_path / "bg.npz")
+    m2 = HorprasertModel.load(tmp_path / "bg.npz")
+    np.testing.assert_array_equal(m.classify(img), m2.classify(img))
+    with pytest.raises(ValueError, match="does not match"):
+        m2.classify(np.zeros((8, 8, 3), np.uint8))
+
+
+def test_slow_update_follows_drift() -> None:
+    m = _model()
+    frozen = _model()
+    m.p.update_rate = 0.2
+    for k in range(1, 101):  # illumination rises by 10 % over 100 frames, 0.1 % a frame
+        drifted = np.tile(np.round(MU * (1 + 0.001 * k)), (16, 16, 1)).astype(np.uint8)
+        assert np.mean(m.classify(drifted) == BACKGROUND) > 0.95
+    np.testing.assert_allclose(m.mu, np.broadcast_to(MU * 1.1, m.mu.shape), atol=1.5)
+    assert np.mean(frozen.classify(drifted) == BACKGROUND) < 0.05  # without the update: highlight
+
+
+def test_cleanup_removes_noise_and_small_blobs() -> None:
+    fg = np.zeros((60, 60), bool)
+    fg[10:40, 20:35] = True  # the person
+    fg[50, 50] = fg[5, 5] = True  # noise
+    fg[45:49, 2:6] = True  # a small blob (16 px)
+    out = clean_silhouette(fg, CleanupParams(open_size=3, close_size=3, min_blob_area=30))
+    assert out[25, 27] == 255 and out[50, 50] == 0 and out[5, 5] == 0 and out[46, 3] == 0
+    assert abs(int((out > 0).sum()) - 30 * 15) < 40
+
+
+def test_f1_on_a_studio_recording(tmp_path) -> None:
+    from voxpose_segmentation.benchmark import accuracy
+    from voxpose_sim.record import RecordingSpec, record
+
+    bag = record(RecordingSpec("seg", motion="arms", frames=6, empty_frames=20, seed=9, noise_sigma=2.0), tmp_path,
+                 progress=False)
+    r = accuracy(bag, "horprasert")
+    assert r["f1"] > 0.95 and r["shadow_as_fg_percent"] < 5.0

@@ -1,0 +1,102 @@
+"""Segmentation accuracy on the committed recordings (silhouette F1 against ground truth, shadow
+pixels called foreground) for Horprasert and OpenCV MOG2 side by side, and speed per camera."""
+
+from __future__ import annotations
+
+import time
+from dataclasses import replace
+from pathlib import Path
+
+import numpy as np
+
+from voxpose_segmentation.horprasert import (
+    CleanupParams,
+    HorprasertModel,
+    HorprasertParams,
+    Mog2Segmenter,
+    clean_silhouette,
+)
+
+
+def make_segmenter(method: str, params: HorprasertParams | None = None):
+    return HorprasertModel(params) if method == "horprasert" else Mog2Segmenter()
+
+
+def read_camera_streams(bag: Path) -> dict[str, dict[str, list[np.ndarray]]]:
+    """camera -> {"image": [...], "truth": [...], "shadow": [...]} in stamp order."""
+    from voxpose_common.image_conversions import image_to_array
+    from voxpose_sim.evaluate import read_topics
+
+    topics = read_topics(bag, lambda t: t.endswith(("/image_raw", "/silhouette_truth", "/shadow_truth")))
+    cams = sorted({t.strip("/").split("/")[0] for t in topics})
+    out = {}
+    for c in cams:
+        imgs = topics[f"/{c}/image_raw"]
+        stamps = sorted(imgs)
+        out[c] = {
+            "image": [image_to_array(imgs[t]) for t in stamps],
+            "truth": [image_to_array(topics[f"/{c}/silhouette_truth"][t], ("mono8",)) for t in stamps],
+            "shadow": [image_to_array(topics[f"/{c}/shadow_truth"][t], ("mono8",)) for t in stamps],
+        }
+    return out
+
+
+def accuracy(bag: Path, method: str, training_frames: int = 20, cleanup: CleanupParams | None = None) -> dict:
+    """Pixel counts over every camera and person frame: F1 and the shadow-as-foreground rate."""
+    cleanup = cleanup or CleanupParams()
+    tp = fp = fn = shadow_px = shadow_fg = 0
+    for cam in read_camera_streams(bag).values():
+        seg = make_segmenter(method)
+        seg.train(np.stack(cam["image"][:training_frames]))
+        for img, truth, shadow in zip(cam["image"][training_frames:], cam["truth"][training_frames:],
+                                      cam["shadow"][training_frames:], strict=True):
+            sil = clean_silhouette(seg.foreground(img), cleanup) > 0
+            t = truth > 0
+            tp += int(np.count_nonzero(sil & t))
+            fp += int(np.count_nonzero(sil & ~t))
+            fn += int(np.count_nonzero(~sil & t))
+            s = shadow > 0
+            shadow_px += int(s.sum())
+            shadow_fg += int((s & sil).sum())
+    return {"f1": 2 * tp / max(2 * tp + fp + fn, 1), "shadow_as_fg_percent": 100.0 * shadow_fg / max(shadow_px, 1),
+            "precision": tp / max(tp + fp, 1), "recall": tp / max(tp + fn, 1)}
+
+
+def speed(method: str, width: int, height: int, seconds: float = 1.0) -> float:
+    """Frames per second of classify + clean-up on one camera (median of repeated runs)."""
+    rng = np.random.default_rng(0)
+    frames = rng.integers(60, 200, (20, height, width, 3), dtype=np.uint8)
+    seg = make_segmenter(method)
+    seg.train(frames)
+    test = frames[3].copy()
+    test[height // 4: 3 * height // 4, width // 3: width // 2] = (200, 40, 40)
+    times = []
+    end = time.perf_counter() + seconds
+    while len(times) < 20 or time.perf_counter() < end:
+        t0 = time.perf_counter()
+        clean_silhouette(seg.foreground(test), CleanupParams())
+        times.append(time.perf_counter() - t0)
+    return 1.0 / float(np.median(times))
+
+
+def run(bags_dir: str = "bags") -> str:
+    """Committed recordings, plus two rendered now with fresh sensor noise every frame (sigma 2)
+    instead of the committed bags' pool of 4 noise fields, which a background model learns exactly."""
+    import tempfile
+
+    from voxpose_sim.record import record
+    from voxpose_sim.recordings import COMMITTED
+
+    tmp = Path(tempfile.mkdtemp(prefix="voxpose_seg_bench_"))
+    fresh = [record(replace(COMMITTED[n], name=f"{n}_fresh_noise", noise_pool=0, noise_sigma=2.0), tmp, progress=False)
+             for n in ("slow", "hard")]
+    rows = ["| recording | Horprasert F1 | shadow as fg | MOG2 F1 | shadow as fg |", "|---|---|---|---|---|"]
+    bags = sorted(p for p in Path(bags_dir).iterdir() if (p / "metadata.yaml").exists()) + fresh
+    for bag in bags:
+        h, m = accuracy(bag, "horprasert"), accuracy(bag, "opencv_mog2")
+        rows.append(f"| {bag.name} | {h['f1']:.3f} | {h['shadow_as_fg_percent']:.1f} % | {m['f1']:.3f} | "
+                    f"{m['shadow_as_fg_percent']:.1f} % |")
+    rows += ["", "| method | 320x240 frames/s | 640x480 frames/s |", "|---|---|---|"]
+    for method in ("horprasert", "opencv_mog2"):
+        rows.append(f"| {method} | {speed(method, 320, 240):.0f} | {speed(method, 640, 480):.0f} |")
+    return "\n".join(rows)

@@ -1,0 +1,254 @@
+"""Statistical background subtraction with shadow and highlight detection, after Horprasert,
+Harwood and Davis (ICCV'99 FRAME-RATE workshop), the segmentation the paper cites as [17].
+
+Per pixel i, from the training frames of the empty scene: expected colour E_i = (mu_R, mu_G, mu_B)
+and spread sigma_i per channel (floored). For an observed colour I_i:
+  brightness distortion    alpha_i = sum_c(I_c mu_c / sigma_c^2) / sum_c (mu_c / sigma_c)^2
+  chromaticity distortion  CD_i = sqrt(sum_c ((I_c - alpha_i mu_c) / sigma_c)^2)
+normalised per pixel by their RMS over the training frames, a_i = RMS(alpha_i - 1) and
+b_i = RMS(CD_i):  alpha_hat = (alpha - 1) / a_i,  CD_hat = CD / b_i.
+Classes: foreground when CD_hat > tau_CD or alpha < alpha_min (darker than any shadow: a dark
+object); else background when tau_alpha2 < alpha_hat < tau_alpha1; else shadow when darker,
+highlight when brighter. tau_CD, tau_alpha1, tau_alpha2 come from the training histograms so that
+`detection_rate` of the background samples are background.
+
+Pixels too dark to judge: where the expected background is darker than `dark_level` (sum of the
+channel means), chromaticity is meaningless; such pixels are judged by the normalised colour
+distance sqrt(sum_c ((I_c - mu_c)/sigma_c)^2) alone (threshold from training the same way), and
+are never called shadow or highlight.
+
+mono8 (intensity-only fallback): CD does not exist; alpha = I / mu. Foreground when alpha is below
+alpha_min or above `highlight_max`, shadow / highlight when alpha_hat is outside the background
+band but within those limits, background otherwise.
+
+Implementation note: with x_c = I_c / sigma_c and m_c = mu_c / sigma_c, alpha = (x . m) / (m . m)
+and CD^2 = x . x - alpha^2 (m . m), so a frame costs a few vectorised passes.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from pathlib import Path
+
+import cv2
+import numpy as np
+
+BACKGROUND, SHADOW, HIGHLIGHT, FOREGROUND = 0, 1, 2, 3
+CLASS_COLOURS = np.array([[0, 0, 0], [60, 60, 200], [230, 230, 60], [255, 255, 255]], np.uint8)
+
+
+@dataclass
+class HorprasertParams:
+    detection_rate: float = 0.999  # fraction of training background samples that must stay background
+    alpha_min: float = 0.4  # darker than this fraction of the background: foreground, not shadow
+    highlight_max: float = 1.6  # mono8 only: brighter than this: foreground, not highlight
+    sigma_floor: float = 1.0  # grey levels
+    dark_level: float = 45.0  # sum of channel means below which chromaticity is not used
+    update_rate: float = 0.0  # slow update of mu, sigma on background pixels (0: off)
+
+
+class HorprasertModel:
+    """Background model of one camera; train() on empty-scene frames, then classify()."""
+
+    def __init__(self, params: HorprasertParams | None = None) -> None:
+        self.p = params or HorprasertParams()
+        self.trained = False
+
+    # -- training ---------------------------------------------------------------------------
+    def train(self, frames: np.ndarray) -> None:
+        """frames: (N, H, W, 3) or (N, H, W) uint8 of the empty scene (N >= 2)."""
+        f = np.asarray(frames, np.float32)
+        if f.ndim == 3:
+            f = f[..., None]
+        if f.shape[0] < 2:
+            raise ValueError("training needs at least two frames")
+        self.channels = f.shape[-1]
+        self.shape = f.shape[1:3]
+        self.mu = f.mean(axis=0)
+        self.sigma = np.maximum(f.std(axis=0), self.p.sigma_floor)
+        self._derive()
+        alpha, cd2 = self._distortions(f)
+        self.a = np.maximum(np.sqrt(np.mean((alpha - 1) ** 2, axis=0)), 1e-3)
+        alpha_hat = (alpha - 1) / self.a
+        lo_q, hi_q = (1 - self.p.detection_rate) / 2, 1 - (1 - self.p.detection_rate) / 2
+        self.tau_alpha2, self.tau_alpha1 = (float(v) for v in np.quantile(alpha_hat, [lo_q, hi_q]))
+        if self.channels == 3:
+            self.b = np.maximum(np.sqrt(np.mean(cd2, axis=0)), 1e-3)
+            cd_hat = np.sqrt(np.maximum(cd2, 0)) / self.b
+            self.tau_cd = float(np.quantile(cd_hat, self.p.detection_rate))
+            dist = np.sqrt(np.sum(((f - self.mu) / self.sigma) ** 2, axis=-1))
+            self.tau_dark = float(np.quantile(dist, self.p.detection_rate))
+        self._thresholds()
+        self.trained = True
+
+    def _derive(self) -> None:
+        self.inv_sigma = (1.0 / self.sigma).astype(np.float32)
+        self.m = (self.mu * self.inv_sigma).astype(np.float32)  # mu_c / sigma_c
+        self.mm = np.maximum(np.sum(self.m * self.m, axis=-1), 1e-6).astype(np.float32)  # sum (mu_c / sigma_c)^2
+        self.inv_mm = (1.0 / self.mm).astype(np.float32)
+        # planar copies for the per-frame path: one contiguous plane per channel
+        self._s = [np.ascontiguousarray(self.inv_sigma[..., c]) for c in range(self.channels)]
+        self._m = [np.ascontiguousarray(self.m[..., c]) for c in range(self.channels)]
+        self.dark = np.sum(self.mu, axis=-1) < self.p.dark_level if self.channels == 3 else np.zeros(self.shape, bool)
+
+    def _thresholds(self) -> None:
+        # per-pixel thresholds on the raw alpha and CD^2, so classification needs no division
+        self.alpha_hi = (1 + self.tau_alpha1 * self.a).astype(np.float32)
+        self.alpha_lo = (1 + self.tau_alpha2 * self.a).astype(np.float32)
+        if self.channels == 3:
+            self.cd2_max = ((self.tau_cd * self.b) ** 2).astype(np.float32)
+
+    def _distortions(self, f: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """alpha (eq. brightness distortion) and CD^2 for frames (..., H, W, C) float32."""
+        x = f * self.inv_sigma
+        alpha = np.sum(x * self.m, axis=-1) / self.mm
+        cd2 = np.maximum(np.sum(x * x, axis=-1) - alpha * alpha * self.mm, 0)  # >= 0 despite rounding
+        return alpha, cd2
+
+    # -- classification ---------------------------------------------------------------------
+    def _frame_distortions(self, image: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """alpha and CD^2 of one frame, channel plane by channel plane (the hot path)."""
+        num = xx = None
+        for c in range(self.channels):
+            x = image[..., c].astype(np.float32) if image.ndim == 3 else image.astype(np.float32)
+            x *= self._s[c]
+            xm = x * self._m[c]
+            x *= x
+            num = xm if num is None else num + xm
+            xx = x if xx is None else xx + x
+        alpha = num * self.inv_mm
+        cd2 = xx - alpha * num  # x.x - alpha^2 (m.m), as alpha (m.m) = x.m
+        return alpha, cd2
+
+    def _check(self, image: np.ndarray) -> np.ndarray:
+        if not self.trained:
+            raise RuntimeError("the background model is not trained")
+        img = np.asarray(image)
+        ch = 1 if img.ndim == 2 else img.shape[-1]
+        if img.shape[:2] != self.shape or ch != self.channels:
+            raise ValueError(f"image {img.shape} does not match the model {self.shape + (self.channels,)}")
+        return img
+
+    def foreground(self, image: np.ndarray) -> np.ndarray:
+        """Boolean foreground mask (the silhouette before clean-up): the fast path for the node."""
+        img = self._check(image)
+        alpha, cd2 = self._frame_distortions(img)
+        fg = alpha < self.p.alpha_min
+        if self.channels == 3:
+            fg |= cd2 > self.cd2_max
+            if self.dark.any():
+                self._judge_dark(img, fg)
+        else:
+            fg |= alpha > self.p.highlight_max
+        if self.p.update_rate > 0:
+            self.update(img.astype(np.float32) if img.ndim == 3 else img.astype(np.float32)[..., None],
+                        ~fg & (alpha > self.alpha_lo) & (alpha < self.alpha_hi))
+        return fg
+
+    def _judge_dark(self, img: np.ndarray, fg: np.ndarray) -> None:
+        d = np.sqrt(np.sum(((img[self.dark].astype(np.float32) - self.mu[self.dark]) * self.inv_sigma[self.dark]) ** 2, axis=-1))
+        fg[self.dark] = d > self.tau_dark
+
+    def classify(self, image: np.ndarray) -> np.ndarray:
+        """(H, W) uint8 classes BACKGROUND, SHADOW, HIGHLIGHT, FOREGROUND."""
+        img = self._check(image)
+        alpha, cd2 = self._frame_distortions(img)
+        f = img.astype(np.float32) if img.ndim == 3 else img.astype(np.float32)[..., None]
+        if self.channels == 3:
+            fg = (cd2 > self.cd2_max) | (alpha < self.p.alpha_min)
+            if self.dark.any():
+                self._judge_dark(img, fg)
+        else:
+            fg = (alpha < self.p.alpha_min) | (alpha > self.p.highlight_max)
+        bg = (alpha > self.alpha_lo) & (alpha < self.alpha_hi)
+        out = np.full(self.shape, HIGHLIGHT, np.uint8)
+        out[alpha < 1] = SHADOW
+        out[bg] = BACKGROUND
+        out[self.dark & ~fg] = BACKGROUND
+        out[fg] = FOREGROUND
+        if self.p.update_rate > 0:
+            self.update(f, out == BACKGROUND)
+        return out
+
+    def update(self, f: np.ndarray, where: np.ndarray) -> None:
+        """Slow update of mu and sigma on background pixels (illumination drift)."""
+        r = self.p.update_rate
+        w = where[..., None]
+        diff = f - self.mu
+        self.mu = np.where(w, self.mu + r * diff, self.mu)
+        var = np.where(w, (1 - r) * self.sigma**2 + r * diff * diff, self.sigma**2)
+        self.sigma = np.maximum(np.sqrt(var), self.p.sigma_floor)
+        self._derive()
+
+    # -- persistence ------------------------------------------------------------------------
+    def save(self, path: str | Path) -> None:
+        arrays = {"mu": self.mu, "sigma": self.sigma, "a": self.a,
+                  "taus": np.array([self.tau_alpha1, self.tau_alpha2, getattr(self, "tau_cd", 0.0),
+                                    getattr(self, "tau_dark", 0.0)])}
+        if self.channels == 3:
+            arrays["b"] = self.b
+        np.savez_compressed(path, **arrays)
+
+    @classmethod
+    def load(cls, path: str | Path, params: HorprasertParams | None = None) -> HorprasertModel:
+        z = np.load(path)
+        m = cls(params)
+        m.mu, m.sigma, m.a = z["mu"], z["sigma"], z["a"]
+        m.channels, m.shape = m.mu.shape[-1], m.mu.shape[:2]
+        m.tau_alpha1, m.tau_alpha2, m.tau_cd, m.tau_dark = (float(v) for v in z["taus"])
+        if m.channels == 3:
+            m.b = z["b"]
+        m._derive()
+        m._thresholds()
+        m.trained = True
+        return m
+
+
+@dataclass
+class CleanupParams:
+    # On the studio recordings any opening or closing lowered F1 (0.99 -> 0.96 with 3 / 5 px):
+    # the thresholds already keep 99.9 % of the background, so only the blob filter is on by default.
+    open_size: int = 0  # morphological opening kernel (0: none)
+    close_size: int = 0  # closing kernel (0: none)
+    min_blob_area: int = 40  # connected components smaller than this (pixels) are removed
+
+
+def clean_silhouette(fg: np.ndarray, p: CleanupParams) -> np.ndarray:
+    """Morphological opening and closing, then removal of small blobs; uint8 0/255."""
+    m = np.where(fg, 255, 0).astype(np.uint8)
+    if p.open_size > 1:
+        m = cv2.morphologyEx(m, cv2.MORPH_OPEN, cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (p.open_size,) * 2))
+    if p.close_size > 1:
+        m = cv2.morphologyEx(m, cv2.MORPH_CLOSE, cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (p.close_size,) * 2))
+    if p.min_blob_area > 0:
+        n, labels, stats, _ = cv2.connectedComponentsWithStats(m, connectivity=8)
+        keep = (stats[:, cv2.CC_STAT_AREA] >= p.min_blob_area).astype(np.uint8) * 255
+        keep[0] = 0
+        if n > 1 and not keep[1:].all():
+            m = keep[labels]
+    return m
+
+
+class Mog2Segmenter:
+    """OpenCV's MOG2 with shadow detection, for comparison: trained on the same empty frames,
+    then frozen (learning rate 0), so a still person is not absorbed into the background."""
+
+    def __init__(self, history: int = 100, var_threshold: float = 16.0) -> None:
+        self.mog = cv2.createBackgroundSubtractorMOG2(history=history, varThreshold=var_threshold, detectShadows=True)
+        self.trained = False
+
+    def train(self, frames: np.ndarray) -> None:
+        self.shape = np.asarray(frames[0]).shape[:2]
+        for f in frames:
+            self.mog.apply(np.ascontiguousarray(f), learningRate=-1)
+        self.trained = True
+
+    def foreground(self, image: np.ndarray) -> np.ndarray:
+        return self.classify(image) == FOREGROUND
+
+    def classify(self, image: np.ndarray) -> np.ndarray:
+        out = self.mog.apply(np.ascontiguousarray(image), learningRate=0)
+        cls = np.full(out.shape, BACKGROUND, np.uint8)
+        cls[out == 127] = SHADOW
+        cls[out == 255] = FOREGROUND
+        return cls

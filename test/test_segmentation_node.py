@@ -1,0 +1,69 @@
+"""The segmentation node over DDS: bad input is dropped and counted without a crash, valid
+frames give silhouettes after training, and ~/retrain learns the background again."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from graph_helpers import executable
+from voxpose_common.image_conversions import fill_image
+
+
+def _frame(rng, person: bool) -> np.ndarray:
+    img = np.clip(np.round(np.array([120, 100, 80]) + rng.normal(0, 2, (48, 64, 3))), 0, 255).astype(np.uint8)
+    if person:
+        img[10:40, 20:36] = (30, 160, 40)
+    return img
+
+
+def test_bad_input_good_frames_and_retrain(domain_id, probe, start_node) -> None:
+    from rclpy.qos import QoSProfile, ReliabilityPolicy
+    from sensor_msgs.msg import Image
+    from std_srvs.srv import Trigger
+
+    node = start_node([executable("voxpose_segmentation", "segmentation_node"), "--ros-args", "-r", "__ns:=/cam0",
+                       "-p", "reliable_input:=true"], domain_id, "seg")
+    got: list = []
+    qos = QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE)
+    probe.node.create_subscription(Image, "/cam0/silhouette", got.append, qos)
+    pub = probe.node.create_publisher(Image, "/cam0/image_raw", qos)
+    assert probe.spin_until(lambda: pub.get_subscription_count() > 0, 20), node.output()
+    rng = np.random.default_rng(0)
+
+    def send(img=None, enc="rgb8", cut=0, step=None, stamp=0):
+        m = Image()
+        fill_image(m, img if img is not None else _frame(rng, False), "rgb8")
+        m.encoding = enc
+        if step is not None:
+            m.step = step
+        if cut:
+            m.data = bytes(m.data)[:-cut]
+        m.header.stamp.sec = stamp
+        pub.publish(m)
+        probe.spin_until(lambda: False, 0.02)
+
+    send(enc="rgb16")
+    send(cut=100)
+    send(step=10)
+    for k in range(20):
+        send(stamp=k)
+    for k in range(5):
+        send(_frame(rng, True), stamp=100 + k)
+    assert probe.spin_until(lambda: len(got) >= 5, 10), node.output()
+    assert [m.header.stamp.sec for m in got] == [100, 101, 102, 103, 104]
+    sil = np.frombuffer(bytes(got[-1].data), np.uint8).reshape(48, 64)
+    assert sil[25, 28] == 255 and sil[2, 2] == 0 and got[-1].encoding == "mono8"
+    log = node.output()
+    assert "bad_image" in log and "unsupported encoding" in log
+    assert node.proc.poll() is None
+    # retrain: the next 20 frames are learned again, with the person in them it becomes background
+    cli = probe.node.create_client(Trigger, "/cam0/segmentation/retrain")
+    assert cli.wait_for_service(timeout_sec=10)
+    fut = cli.call_async(Trigger.Request())
+    assert probe.spin_until(fut.done, 10) and fut.result().success
+    for k in range(20):
+        send(_frame(rng, True), stamp=200 + k)
+    send(_frame(rng, True), stamp=300)
+    assert probe.spin_until(lambda: got[-1].header.stamp.sec == 300, 10), node.output()
+    assert np.frombuffer(bytes(got[-1].data), np.uint8).max() == 0
+    assert node.interrupt() == 0
