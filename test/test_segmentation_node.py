@@ -22,7 +22,7 @@ def test_bad_input_good_frames_and_retrain(domain_id, probe, start_node) -> None
     from std_srvs.srv import Trigger
 
     node = start_node([executable("voxpose_segmentation", "segmentation_node"), "--ros-args", "-r", "__ns:=/cam0",
-                       "-p", "reliable_input:=true"], domain_id, "seg")
+                       "-p", "lossless:=true"], domain_id, "seg")
     got: list = []
     qos = QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE)
     probe.node.create_subscription(Image, "/cam0/silhouette", got.append, qos)

@@ -85,3 +85,27 @@ def test_all_streams_required_by_default() -> None:
     assert feed(sync, [("a", t) for t in range(0, 1000, 50)]) == []
     with pytest.raises(ValueError):
         ApproximateTimeSync(["a"], min_streams=2)
+
+
+def test_ordered_mode_loses_nothing_when_streams_lag_each_other() -> None:
+    """Stream c runs two frames behind a and b; every set comes out, in stamp order."""
+    sync = ApproximateTimeSync(["a", "b", "c"], slop_ns=10 * MS, ordered=True, queue_size=30)
+    ev = []
+    for t in range(0, 1000, 50):
+        ev += [("a", t), ("b", t)]
+        if t >= 100:
+            ev.append(("c", t - 100))
+    ev += [("c", 900), ("c", 950)]
+    # b is late on frame 450 only (still in order): frame 450 completes after a and c moved on
+    i = ev.index(("b", 450))
+    ev[i:i + 1] = []
+    ev.insert(ev.index(("c", 450)), ("b", 450))
+    sets = feed(sync, ev)
+    stamps = [s.stamp_ns // MS for s in sets]
+    assert stamps == list(range(0, 1000, 50)) and sync.counts["dropped"] == 0
+
+
+def test_ordered_mode_gives_up_on_a_frame_that_cannot_complete() -> None:
+    sync = ApproximateTimeSync(["a", "b"], slop_ns=10 * MS, ordered=True)
+    sets = feed(sync, [("a", 0), ("a", 50), ("b", 50), ("b", 100), ("a", 100)])  # b never sends 0
+    assert [s.stamp_ns // MS for s in sets] == [50, 100] and sync.counts["dropped"] == 1

@@ -30,7 +30,7 @@ class VoxelCarver:
     With coarse_to_fine (for small voxels), a summed-area table per silhouette first rejects every
     block whose footprint holds no silhouette pixel in some camera and accepts whole every block
     whose footprint is entirely silhouette in every camera; only the mixed blocks' voxels are
-    looked up.
+    looked up. carve() reuses per-frame buffers: one carver per thread.
     """
 
     def __init__(self, cameras: Sequence[CameraModel], room_min: Sequence[float], room_max: Sequence[float],
@@ -77,6 +77,9 @@ class VoxelCarver:
             self._corner_all = np.zeros((len(sizes), 4, *self.nblocks), np.int64)
             self._area_all = np.zeros((len(sizes), *self.nblocks), np.int64)
             self._inimg_all = np.zeros((len(sizes), *self.nblocks), bool)
+            # per-frame buffers: every camera's silhouette (+ one False) and summed-area table
+            self._sil_buf = np.zeros(int(sum(a for a, _ in sizes)), bool)
+            self._sat_buf = np.zeros(int(sum(b for _, b in sizes)), np.int32)
         ci = self._order.index(name)
         cam, table, b = self.cameras[name], self.tables[name], self.block
         w, h = cam.width, cam.height
@@ -139,18 +142,25 @@ class VoxelCarver:
             if silhouettes[n].shape[:2] != (cam.height, cam.width):
                 raise ValueError(f"{n}: silhouette {silhouettes[n].shape[:2]} does not match the camera {cam.height}x{cam.width}")
         used = [self._order.index(n) for n in names]
-        fg = {n: np.ascontiguousarray(silhouettes[n] > 0, dtype=np.uint8) for n in names}
+        fg = {n: (silhouettes[n] > 0).view(np.uint8) for n in names}
         whole = tuple(slice(0, n) for n in self.nblocks)
         if coarse_to_fine:
             # block decisions over the whole volume; the person's blocks are the non-empty ones
-            sat_cat = np.concatenate([cv2.integral(fg[n]).ravel() if n in fg else
-                                      np.zeros((c.height + 1) * (c.width + 1), np.int32)
-                                      for n, c in self.cameras.items()])
-            vals = sat_cat[self._corner_all[used]]  # (k, 4, bx, by, bz)
+            sat_cat = self._sat_buf
+            for n, c in self.cameras.items():
+                i = self._order.index(n)
+                view = sat_cat[self._sat_off[i]: self._sat_off[i] + (c.height + 1) * (c.width + 1)]
+                if n in fg:
+                    cv2.integral(fg[n], sum=view.reshape(c.height + 1, c.width + 1), sdepth=cv2.CV_32S)
+                else:
+                    view[:] = 0
+            # every camera (the usual case): the stacked caches as they are, no fancy-index copy
+            sel = slice(None) if len(used) == len(self._order) else used
+            vals = sat_cat[self._corner_all[sel]]  # (k, 4, bx, by, bz)
             count = vals[:, 0] - vals[:, 1] - vals[:, 2] + vals[:, 3]
-            inimg = self._inimg_all[used]
+            inimg = self._inimg_all[sel]
             empty = np.any((count == 0) & inimg, axis=0)  # no silhouette pixel under a whole footprint
-            full = np.all((count == self._area_all[used]) & inimg, axis=0)
+            full = np.all((count == self._area_all[sel]) & inimg, axis=0)
             idx = np.nonzero(~empty)
             bsl = tuple(slice(int(i.min()), int(i.max()) + 1) for i in idx) if idx[0].size else None
         else:
@@ -158,8 +168,11 @@ class VoxelCarver:
         if bsl is None:  # some camera sees nobody: nothing is occupied
             return Grid(np.zeros((0, 0, 0), bool), self.origin.copy(), self.voxel_size, cameras_used=names,
                         cameras_expected=len(self.cameras))
-        sil_cat = np.concatenate([np.append(fg[n].ravel().view(bool), False) if n in fg else
-                                  np.zeros(c.height * c.width + 1, bool) for n, c in self.cameras.items()])
+        sil_cat = self._sil_buf
+        for n, c in self.cameras.items():
+            i = self._order.index(n)
+            seg = sil_cat[self._pix_off[i]: self._pix_off[i] + c.height * c.width]  # the next one stays False
+            seg[:] = fg[n].reshape(-1).view(bool) if n in fg else False
         sub = tuple(s.stop - s.start for s in bsl)
         blk = self.block
         out = np.zeros(sub + (blk**3,), bool)

@@ -10,18 +10,20 @@ Extrinsics can change at run time (pan/tilt): geometry_msgs/TransformStamped on
 
 from __future__ import annotations
 
+import sys
 from functools import partial
 
 import numpy as np
 from geometry_msgs.msg import TransformStamped
 from rclpy.node import Node
+from rclpy.qos import HistoryPolicy
 from sensor_msgs.msg import CameraInfo, Image, PointCloud2, PointField
 
 from voxpose_carving.camera_models import make_camera
 from voxpose_carving.carve import VoxelCarver
 from voxpose_carving.sync import ApproximateTimeSync
 from voxpose_common.image_conversions import ImageFormatError, image_to_array
-from voxpose_common.qos import RESULT_QOS, STAGE_INPUT_QOS, input_qos
+from voxpose_common.qos import STAGE_INPUT_QOS, stage_qos
 from voxpose_common.rig import RigError, load_rig
 from voxpose_common.ros_node import DropCounter, declare, run_node
 from voxpose_common.stamps import set_stamp, stamp_to_ns
@@ -53,11 +55,11 @@ class CarvingNode(Node):
         self.coarse_to_fine = declare(self, "coarse_to_fine", True, "decide whole blocks first (same result, faster)")
         use_info = declare(self, "use_camera_info", False, "replace a camera's intrinsics by its CameraInfo (plumb_bob)")
         self.publish_points = declare(self, "publish_points", True, "also publish voxpose/voxels/points")
-        self.input_qos = input_qos(self, STAGE_INPUT_QOS)
+        self.input_qos, self.output_qos = stage_qos(self, STAGE_INPUT_QOS)
         self.drops = DropCounter(self)
         self.frame_id = "world"
-        self.pub = self.create_publisher(VoxelGrid, "voxpose/voxels", RESULT_QOS)
-        self.pub_points = self.create_publisher(PointCloud2, "voxpose/voxels/points", RESULT_QOS)
+        self.pub = self.create_publisher(VoxelGrid, "voxpose/voxels", self.output_qos)
+        self.pub_points = self.create_publisher(PointCloud2, "voxpose/voxels/points", self.output_qos)
         self.carver: VoxelCarver | None = None
         if not rig_file:
             self.get_logger().error("no rig_file parameter: carving is idle until restarted with one")
@@ -70,8 +72,13 @@ class CarvingNode(Node):
             return
         n = len(self.rig.cameras)
         k = self.min_cameras if 0 < self.min_cameras <= n else n
+        # offline (lossless) processing releases sets in stamp order even when cameras lag each other
+        # (and keeps up to 300 silhouettes a camera: a camera that lags must not push others out)
+        ordered = self.input_qos.history == HistoryPolicy.KEEP_ALL
+        if ordered:
+            queue_size = max(queue_size, 300)
         self.sync = ApproximateTimeSync(self.rig.names, queue_size=queue_size, slop_ns=int(slop * 1e9),
-                                        min_streams=k, stall_timeout_ns=int(timeout * 1e9))
+                                        min_streams=k, stall_timeout_ns=int(timeout * 1e9), ordered=ordered)
         self.frame_id = self.rig.frame_id
         self.subs = []
         for c in self.rig.cameras:
@@ -146,6 +153,14 @@ class CarvingNode(Node):
                                   self.carver.origin, self.carver.origin + np.array(self.carver.shape) * self.carver.voxel_size,
                                   self.carver.voxel_size)
         self.get_logger().info(f"{camera}: intrinsics from CameraInfo")
+
+    def destroy_node(self) -> None:
+        if self.carver is not None:
+            c = self.sync.counts  # printed: the context may already be shut down (Ctrl-C)
+            print(f"[carving] final: sets {c['sets']} (partial {c['partial_sets']}), unused silhouettes "
+                  f"{c['dropped']}, stale {c['stale']}, held {len(self.sync.ready)}, dropped input {dict(self.drops.counts)}",
+                  file=sys.stderr, flush=True)
+        super().destroy_node()
 
     def report(self) -> None:
         c = self.sync.counts

@@ -11,6 +11,12 @@ than `slop` is emitted and removed from the queues. Added here:
   so). A stalled stream is live again as soon as a message arrives. A stream that is merely late
   (its stamps behind the others', still arriving) is not stalled: its sets still complete.
 Stamps and arrival times are integer nanoseconds; arrival defaults to the stamp (for tests).
+
+ordered=True (offline processing): sets are released in stamp order. A completed set is held
+while an older queued message could still complete its own set (some live stream has not yet
+delivered past it); once every such stream has, the older messages are dropped and the set is
+released. Streams are assumed to deliver in stamp order each. Costs up to one frame of latency;
+loses nothing when the streams merely lag one another.
 """
 
 from __future__ import annotations
@@ -40,12 +46,15 @@ class ApproximateTimeSync:
     slop_ns: int = 20_000_000
     min_streams: int | None = None
     stall_timeout_ns: int = 500_000_000
+    ordered: bool = False
     counts: Counter = field(default_factory=Counter)
 
     def __post_init__(self) -> None:
         self.queues: dict[str, dict[int, Any]] = {n: {} for n in self.names}
         self.latest: dict[str, int] = {}
         self.first: dict[str, int] = {}
+        self.latest_stamp: dict[str, int] = {}
+        self.ready: dict[int, SyncedSet] = {}
         self.last_emitted: int | None = None
         if self.min_streams is None:
             self.min_streams = len(self.names)
@@ -70,9 +79,10 @@ class ApproximateTimeSync:
         # even a stale message shows that its stream is alive
         self.latest[name] = max(now, self.latest.get(name, now))
         self.first.setdefault(name, now)
+        self.latest_stamp[name] = max(stamp_ns, self.latest_stamp.get(name, stamp_ns))
         if self.last_emitted is not None and stamp_ns <= self.last_emitted:
             self.counts["stale"] += 1
-            return None
+            return self._release(now) if self.ordered else None
         q = self.queues[name]
         if stamp_ns in q:
             self.counts["duplicate"] += 1
@@ -81,6 +91,36 @@ class ApproximateTimeSync:
             del q[min(q)]
             self.counts["dropped"] += 1
         live = self.live(now)
+        done = self._match(name, stamp_ns, live)
+        if not self.ordered:
+            return done
+        if done is not None:
+            self.ready[done.stamp_ns] = done
+        return self._release(now)
+
+    def _release(self, now: int) -> SyncedSet | None:
+        """ordered mode: the oldest held set, once no older queued message can complete."""
+        if not self.ready:
+            return None
+        oldest = min(self.ready)
+        live = self.live(now)
+        for a in live:
+            for s in self.queues[a]:
+                if s >= oldest:
+                    continue
+                # could the set of this older message still complete?
+                if all(any(abs(t - s) < self.slop_ns for t in self.queues[b]) or
+                       self.latest_stamp.get(b, -1) < s + self.slop_ns for b in live if b != a):
+                    return None  # wait for it
+        for n in self.names:
+            for s in [s for s in self.queues[n] if s < oldest]:
+                del self.queues[n][s]
+                self.counts["dropped"] += 1
+        out = self.ready.pop(oldest)
+        self.last_emitted = max(self.last_emitted or oldest, oldest)
+        return out
+
+    def _match(self, name: str, stamp_ns: int, live: list[str]) -> SyncedSet | None:
         if name not in live or len(live) < self.min_streams:
             return None
         others = [n for n in live if n != name]
@@ -96,12 +136,13 @@ class ApproximateTimeSync:
             if max(stamps.values()) - min(stamps.values()) < self.slop_ns or len(stamps) == 1:
                 msgs = {n: self.queues[n].pop(stamps[n]) for n in live}
                 newest = max(stamps.values())
-                self.last_emitted = newest
-                # anything at or before the emitted set can no longer be used
-                for n in self.names:
-                    for s in [s for s in self.queues[n] if s <= newest]:
-                        del self.queues[n][s]
-                        self.counts["dropped"] += 1
+                if not self.ordered:
+                    self.last_emitted = newest
+                    # anything at or before the emitted set can no longer be used
+                    for n in self.names:
+                        for s in [s for s in self.queues[n] if s <= newest]:
+                            del self.queues[n][s]
+                            self.counts["dropped"] += 1
                 if len(live) < len(self.names):
                     self.counts["partial_sets"] += 1
                 self.counts["sets"] += 1

@@ -20,16 +20,16 @@ RESULT_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=10, reliability=R
 STAGE_INPUT_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=10, reliability=ReliabilityPolicy.BEST_EFFORT)
 
 
-# Offline processing (voxpose process / demo): every stage subscribes reliably and keeps all
-# samples until its callback takes them, and the player publishes reliably, so no frame set is
-# lost when the machine is busy (the publishers are slowed down instead).
-LOSSLESS_INPUT_QOS = QoSProfile(history=HistoryPolicy.KEEP_ALL, reliability=ReliabilityPolicy.RELIABLE)
+# Offline processing (voxpose process / demo): every stage subscribes and publishes reliably and
+# keeps all samples (KEEP_ALL), so a busy machine slows the publishers down instead of losing frame
+# sets. Live cameras keep SENSOR_QOS in and RESULT_QOS (depth 10) out.
+LOSSLESS_QOS = QoSProfile(history=HistoryPolicy.KEEP_ALL, reliability=ReliabilityPolicy.RELIABLE)
 
 
-def input_qos(node, default: QoSProfile) -> QoSProfile:
-    """The node's input QoS: default, or LOSSLESS_INPUT_QOS when its reliable_input parameter is true."""
+def stage_qos(node, default_input: QoSProfile) -> tuple[QoSProfile, QoSProfile]:
+    """(input QoS, output QoS) of a stage node, from its `lossless` parameter."""
     from voxpose_common.ros_node import declare
 
-    lossless = declare(node, "reliable_input", False,
-                       "subscribe reliably (offline processing: lossless, but needs reliable publishers)")
-    return LOSSLESS_INPUT_QOS if lossless else default
+    lossless = declare(node, "lossless", False,
+                       "offline processing: reliable KEEP_ALL in and out, no frame lost (needs reliable publishers)")
+    return (LOSSLESS_QOS, LOSSLESS_QOS) if lossless else (default_input, RESULT_QOS)

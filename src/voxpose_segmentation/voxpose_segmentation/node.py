@@ -17,7 +17,7 @@ from sensor_msgs.msg import Image
 from std_srvs.srv import Trigger
 
 from voxpose_common.image_conversions import ImageFormatError, fill_image, image_to_array
-from voxpose_common.qos import RESULT_QOS, SENSOR_QOS, input_qos
+from voxpose_common.qos import SENSOR_QOS, stage_qos
 from voxpose_common.ros_node import DropCounter, declare, run_node
 from voxpose_segmentation.horprasert import (
     CLASS_COLOURS,
@@ -54,7 +54,7 @@ class SegmentationNode(Node):
         self.model_file = declare(self, "background_model", "", "load the background model from this .npz if it exists")
         self.save_file = declare(self, "save_background_model", "", "save the learned background model here (.npz)")
         self.publish_classes = declare(self, "publish_classes", False, "publish ~/classes (rgb8 debug image)")
-        self.input_qos = input_qos(self, SENSOR_QOS)
+        self.input_qos, self.output_qos = stage_qos(self, SENSOR_QOS)
         self.drops = DropCounter(self)
         if self.method not in METHODS:
             self.get_logger().error(f"unknown method '{self.method}', using horprasert")
@@ -63,7 +63,7 @@ class SegmentationNode(Node):
         self.training: list[np.ndarray] = []
         self.layout: tuple | None = None  # (shape, encoding) the model was learned on
         self.frames = 0
-        self.pub = self.create_publisher(Image, "silhouette", RESULT_QOS)
+        self.pub = self.create_publisher(Image, "silhouette", self.output_qos)
         self.pub_classes = self.create_publisher(Image, "~/classes", 10) if self.publish_classes else None
         self.create_service(Trigger, "~/retrain", self.on_retrain)
         if self.model_file and Path(self.model_file).exists():

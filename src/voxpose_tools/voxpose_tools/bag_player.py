@@ -12,7 +12,7 @@ import time
 
 import rclpy
 from rclpy.node import Node
-from rclpy.qos import ReliabilityPolicy
+from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
 from rosgraph_msgs.msg import Clock
 
 from voxpose_common.bag_io import open_reader
@@ -75,8 +75,8 @@ class BagPlayer(Node):
                         self.drops.drop("unknown_type", f"{c.topic} [{c.msgtype}]: {exc}")
                         continue
                     qos = qos_from_bag(getattr(c.ext, "offered_qos_profiles", None))
-                    if self.reliable:
-                        qos.reliability, qos.depth = ReliabilityPolicy.RELIABLE, 100
+                    if self.reliable:  # lossless: the player waits for slow subscribers
+                        qos = QoSProfile(history=HistoryPolicy.KEEP_ALL, reliability=ReliabilityPolicy.RELIABLE)
                     pubs[c.topic] = self.create_publisher(cls, c.topic, qos)
             self._wait_for_subscribers(pubs)
             t_bag0 = reader.start_time + int(self.start_offset * 1e9)

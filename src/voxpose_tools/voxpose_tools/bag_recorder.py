@@ -12,7 +12,7 @@ from functools import partial
 from pathlib import Path
 
 from rclpy.node import Node
-from rclpy.qos import QoSProfile, ReliabilityPolicy
+from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
 
 from voxpose_common.bag_io import BagWriter
 from voxpose_common.ros_node import DropCounter, declare, run_node
@@ -49,7 +49,8 @@ class BagRecorder(Node):
             typename = types[topic][0]
             infos = self.get_publishers_info_by_topic(topic)
             reliable = bool(infos) and all(i.qos_profile.reliability == ReliabilityPolicy.RELIABLE for i in infos)
-            qos = QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE if reliable else ReliabilityPolicy.BEST_EFFORT)
+            qos = (QoSProfile(history=HistoryPolicy.KEEP_ALL, reliability=ReliabilityPolicy.RELIABLE) if reliable
+                   else QoSProfile(depth=100, reliability=ReliabilityPolicy.BEST_EFFORT))
             try:
                 cls = message_class(typename)
                 self.writer.add_topic(topic, typename, reliable=reliable)

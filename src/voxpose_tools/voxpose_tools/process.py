@@ -106,15 +106,24 @@ def run_process(bag: Path, rig_path: Path, out: Path, params: Path | None = None
         missing = watcher.wait_for_nodes([s.name for s in graph.specs()], 60.0, graph)
         if missing or graph.dead():
             raise ProcessError(f"graph did not come up: missing {missing}, exited {graph.dead()} (logs: {log_dir})")
-        missing = watcher.wait_for_subscribers([t for t in topics if t != "/voxpose/voxels/points"], 30.0, graph)
+        # every stage's input and the recorder must be connected before the first frame: a
+        # silhouette published before carving subscribes would be lost (volatile durability)
+        need = {t: 1 for t in topics if t != "/voxpose/voxels/points"}
+        need["/voxpose/voxels"] = 2  # tracker + recorder
+        for c in rig.cameras:
+            need[c.silhouette_topic] = 2 if segmentation else 1  # carving (+ recorder)
+        missing = watcher.wait_for_subscribers(need, 60.0, graph)
         if missing:
-            raise ProcessError(f"recorder did not subscribe to {missing} (logs: {log_dir})")
+            raise ProcessError(f"graph not connected: no (or too few) subscribers on {missing} (logs: {log_dir})")
         inputs = [c.image_topic if segmentation else c.silhouette_topic for c in rig.cameras]
         player = NodeSpec("/bag_player", [executable("voxpose_tools", "bag_player"), "--ros-args",
                                           "-p", f"bag:={bag.resolve()}", "-p", f"rate:={float(rate)}",
                                           "-p", "exit_when_done:=true", "-p", "wait_for_subscribers:=10.0",
                                           "-p", f"reliable:={str(lossless).lower()}",
                                           "-p", "topics:=[" + ",".join(f"'{t}'" for t in inputs) + "]"])
+        from voxpose_msgs.msg import BodyPose
+
+        poses = watcher.count_messages("/voxpose/body_pose", BodyPose)
         graph.start([player])
         progress = Progress()
         t0 = time.monotonic()
@@ -126,12 +135,16 @@ def run_process(bag: Path, rig_path: Path, out: Path, params: Path | None = None
             if not quiet and expected > 0:
                 el = time.monotonic() - t0
                 progress(min(el / expected, 0.99), f"{el:5.1f} s of about {expected:.1f} s")
-            time.sleep(0.2)
+            watcher.spin_for(0.2)
         if not quiet:
             progress(1.0, "playback done")
             if progress.tty:
                 sys.stderr.write("\n")
-        time.sleep(2.0)  # drain: the last frame set goes through carving and tracking
+        # drain: wait until the graph has been quiet (no pose) for 4 s, so that a busy machine's
+        # backlog still goes through segmentation, carving and tracking (at most 120 s)
+        t_end = time.monotonic()
+        while time.monotonic() - max(t_end, poses[-1] if poses else t_end) < 4.0 and time.monotonic() - t_end < 120:
+            watcher.spin_for(0.1)
     finally:
         codes = graph.stop()
         watcher.close()

@@ -43,7 +43,7 @@ class Graph:
     log_dir: Path = Path("log")
     domain_id: int | None = None
     segmentation: bool = True
-    lossless: bool = False  # every stage subscribes reliably (offline processing)
+    lossless: bool = False  # every stage reliable KEEP_ALL in and out (offline processing)
     extra: list[NodeSpec] = field(default_factory=list)
     procs: dict[str, subprocess.Popen] = field(default_factory=dict)
 
@@ -55,7 +55,7 @@ class Graph:
         if self.params_path is not None:
             args += ["--params-file", str(self.params_path)]
         if self.lossless:
-            args += ["-p", "reliable_input:=true"]
+            args += ["-p", "lossless:=true"]
         return args
 
     def specs(self) -> list[NodeSpec]:
@@ -115,6 +115,10 @@ class GraphWatcher:
         dom = domain_id if domain_id is not None else int(os.environ.get("ROS_DOMAIN_ID", "0"))
         rclpy.init(context=self.ctx, domain_id=dom)
         self.node = rclpy.create_node("voxpose_supervisor_watch", context=self.ctx)
+        from rclpy.executors import SingleThreadedExecutor
+
+        self.executor = SingleThreadedExecutor(context=self.ctx)
+        self.executor.add_node(self.node)
 
     def node_names(self) -> set[str]:
         return {(ns.rstrip("/") + "/" + n) for n, ns in self.node.get_node_names_and_namespaces()}
@@ -131,10 +135,28 @@ class GraphWatcher:
     def wait_for_nodes(self, names: list[str], timeout: float, graph: Graph | None = None) -> list[str]:
         return self.wait(lambda: [n for n in names if n not in self.node_names()], timeout, graph)
 
-    def wait_for_subscribers(self, topics: list[str], timeout: float, graph: Graph | None = None) -> list[str]:
-        return self.wait(lambda: [t for t in topics if self.node.count_subscribers(t) == 0], timeout, graph)
+    def wait_for_subscribers(self, topics: list[str] | dict[str, int], timeout: float,
+                             graph: Graph | None = None) -> list[str]:
+        """Wait until every topic has a subscriber (or, for a dict, the given number of them)."""
+        need = topics if isinstance(topics, dict) else dict.fromkeys(topics, 1)
+        return self.wait(lambda: [t for t, n in need.items() if self.node.count_subscribers(t) < n], timeout, graph)
+
+    def count_messages(self, topic: str, msg_type) -> list[float]:
+        """Start counting messages on topic (reliable, depth 100); returns the list of arrival times."""
+        from rclpy.qos import QoSProfile, ReliabilityPolicy
+
+        arrivals: list[float] = []
+        self.node.create_subscription(msg_type, topic, lambda _m: arrivals.append(time.monotonic()),
+                                      QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE))
+        return arrivals
+
+    def spin_for(self, seconds: float) -> None:
+        end = time.monotonic() + seconds
+        while time.monotonic() < end:
+            self.executor.spin_once(timeout_sec=max(0.0, min(0.05, end - time.monotonic())))
 
     def close(self) -> None:
+        self.executor.shutdown()
         self.node.destroy_node()
         self._rclpy.shutdown(context=self.ctx)
 

@@ -9,7 +9,7 @@ from __future__ import annotations
 from rclpy.node import Node
 from visualization_msgs.msg import MarkerArray
 
-from voxpose_common.qos import RESULT_QOS, STAGE_INPUT_QOS, input_qos
+from voxpose_common.qos import STAGE_INPUT_QOS, stage_qos
 from voxpose_common.ros_node import DropCounter, declare, run_node
 from voxpose_common.voxel_conversions import msg_to_grid
 from voxpose_msgs.msg import BodyPose, VoxelGrid
@@ -22,9 +22,9 @@ class TrackerNode(Node):
         super().__init__("tracker")
         self.min_voxels = declare(self, "min_voxels", 20, "fewer occupied voxels than this: no person in view")
         self.drops = DropCounter(self)
-        self.input_qos = input_qos(self, STAGE_INPUT_QOS)
-        self.pub = self.create_publisher(BodyPose, "voxpose/body_pose", RESULT_QOS)
-        self.pub_markers = self.create_publisher(MarkerArray, "voxpose/body_markers", RESULT_QOS)
+        self.input_qos, self.output_qos = stage_qos(self, STAGE_INPUT_QOS)
+        self.pub = self.create_publisher(BodyPose, "voxpose/body_pose", self.output_qos)
+        self.pub_markers = self.create_publisher(MarkerArray, "voxpose/body_markers", self.output_qos)
         self.sub = self.create_subscription(VoxelGrid, "voxpose/voxels", self.on_voxels, self.input_qos)
 
     def on_voxels(self, msg: VoxelGrid) -> None:
