@@ -76,11 +76,13 @@ class Progress:
 
 def run_process(bag: Path, rig_path: Path, out: Path, params: Path | None = None, rate: float = 1.0,
                 log_dir: Path | None = None, domain_id: int | None = None, quiet: bool = False,
-                lossless: bool = True) -> dict[str, int]:
+                lossless: bool = True, training_frames: int = 20) -> dict[str, int]:
     """Run the graph on the bag; returns the message counts recorded per output topic.
 
     lossless: the player and every stage use reliable QoS, so a busy machine slows the job down
     instead of dropping frame sets (what offline processing wants; live cameras use sensor QoS).
+    training_frames: segmentation's training length (as in the parameters), to know how many
+    frame sets to wait for before stopping the graph.
     """
     info = bag_info(bag)
     try:
@@ -140,11 +142,15 @@ def run_process(bag: Path, rig_path: Path, out: Path, params: Path | None = None
             progress(1.0, "playback done")
             if progress.tty:
                 sys.stderr.write("\n")
-        # drain: wait until the graph has been quiet (no pose) for 4 s, so that a busy machine's
-        # backlog still goes through segmentation, carving and tracking (at most 120 s)
+        # drain: every frame set the graph can produce (the frames after segmentation's training)
+        # goes through carving and tracking; give up after 10 s without a pose (at most 120 s)
+        inputs_n = min(info.counts.get(t, 0) for t in inputs)
+        expected = max(inputs_n - (training_frames if segmentation else 0), 0)
         t_end = time.monotonic()
-        while time.monotonic() - max(t_end, poses[-1] if poses else t_end) < 4.0 and time.monotonic() - t_end < 120:
+        while len(poses) < expected and time.monotonic() - t_end < 120 and \
+                time.monotonic() - max(t_end, poses[-1] if poses else t_end) < 10.0:
             watcher.spin_for(0.1)
+        watcher.spin_for(0.5)  # the recorder receives what the watcher received
     finally:
         codes = graph.stop()
         watcher.close()
