@@ -134,10 +134,3 @@ def fill_point_cloud(msg: Any, point_field_cls: Any, xyz: np.ndarray, labels: np
     msg.data = buf.tobytes()
     return msg
 
-
-def read_point_cloud_xyz(msg: Any) -> np.ndarray:
-    """(N, 3) float32 x, y, z of a PointCloud2 whose x, y, z fields are float32."""
-    offs = {f.name: int(f.offset) for f in msg.fields}
-    n = int(msg.width) * int(msg.height)
-    raw = np.frombuffer(bytes(msg.data), np.uint8).reshape(n, int(msg.point_step))
-    return np.stack([raw[:, offs[a]: offs[a] + 4].copy().view("<f4")[:, 0] for a in "xyz"], axis=1)
