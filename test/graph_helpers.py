@@ -28,10 +28,10 @@ def next_domain_id() -> int:
 
 
 def executable(pkg: str, exe: str) -> Path:
-    """Resolve an executable the way `ros2 run PKG EXE` does: lib/PKG/EXE under the package prefix."""
-    from ament_index_python.packages import get_package_prefix
+    """Resolve an executable the way `ros2 run PKG EXE` does (the supervisor's resolution)."""
+    from voxpose_tools.supervisor import executable as resolve
 
-    return Path(get_package_prefix(pkg)) / "lib" / pkg / exe
+    return Path(resolve(pkg, exe))
 
 
 class NodeProcess:
@@ -89,7 +89,9 @@ class Probe:
         return cond()
 
     def node_names(self) -> set[str]:
-        return {(ns.rstrip("/") + "/" + n) for n, ns in self.node.get_node_names_and_namespaces()}
+        from voxpose_tools.supervisor import qualified_node_names
+
+        return qualified_node_names(self.node)
 
     def close(self) -> None:
         self.executor.shutdown()

@@ -28,6 +28,11 @@ def executable(pkg: str, exe: str) -> str:
     return str(Path(get_package_prefix(pkg)) / "lib" / pkg / exe)
 
 
+def qualified_node_names(node) -> set[str]:
+    """Fully qualified names (/ns/name) of the nodes an rclpy node sees in the graph."""
+    return {(ns.rstrip("/") + "/" + n) for n, ns in node.get_node_names_and_namespaces()}
+
+
 @dataclass
 class NodeSpec:
     name: str  # fully qualified node name, e.g. /cam0/segmentation
@@ -121,7 +126,7 @@ class GraphWatcher:
         self.executor.add_node(self.node)
 
     def node_names(self) -> set[str]:
-        return {(ns.rstrip("/") + "/" + n) for n, ns in self.node.get_node_names_and_namespaces()}
+        return qualified_node_names(self.node)
 
     def wait(self, missing_fn, timeout: float, graph: Graph | None = None) -> list[str]:
         """Poll missing_fn() until it returns [] (or a node of graph died); returns what is missing."""
