@@ -41,8 +41,8 @@ class AcquisitionParams:
     torso_length: float = 0.55
     seed_radius: float = 0.05  # the shrunk template, m
     seed_length: float = 0.12
-    max_empty_fraction: float = 0.25  # growth stops when more of the new volume is empty
-    min_limb_voxels: int = 3
+    max_empty_fraction: float = 0.4  # growth stops when more of the new volume is empty
+    min_limb_voxels: int = 8  # smaller components (hull corners beside the torso) are not limbs
 
 
 @dataclass
@@ -67,26 +67,43 @@ class Acquisition:
 
 
 def measure(name: str, pts: np.ndarray, shape: int, toward: np.ndarray | None = None,
-            forward: np.ndarray | None = None) -> PartMeasurement:
+            forward: np.ndarray | None = None, elongation: float = 1.3, keep_roll: bool = False) -> PartMeasurement:
     """Centroid and covariance eigen-decomposition -> orientation and size (section 3).
 
     Uniform voxels: ellipsoid l = sqrt(5) sigma; cylinder l = 2 sigma (base), sqrt(3) sigma (height).
-    Axes in ascending order of extent (z longest); z turned to point towards `toward` (the
-    proximal joint / the neck), x towards `forward` when given; right-handed.
+    Axes in ascending order of extent (z longest), checked against the model of Figure 5:
+    - z is turned to point towards `toward` (a limb's proximal joint, the torso's neck); for the
+      head (toward = a point beyond the head from the neck) and for a part whose voxels are not
+      elongated (sigma_z / sigma_y < `elongation`: at 50 mm a thigh can be a round blob, widest
+      front to back), or whose long axis is more than 45 degrees off the direction to `toward`,
+      z is the direction from the centroid to `toward` itself;
+    - x is the eigenvector of least extent, turned towards `forward`; with `keep_roll`, or when
+      the cross-section is round (sigma_y / sigma_x < 1.15), x is `forward` made orthogonal to z;
+    - a limb is round: one radius for both base axes.
     """
     c = pts.mean(axis=0)
     cov = np.cov((pts - c).T) if len(pts) > 1 else np.zeros((3, 3))
     w, v = np.linalg.eigh(cov + 1e-9 * np.eye(3))  # ascending
     sig = np.sqrt(np.maximum(w, 0))
-    x, z = v[:, 0], v[:, 2]
-    if toward is not None and z @ (toward - c) < 0:
-        z = -z
-    if forward is not None and x @ forward < 0:
-        x = -x
-    y = np.cross(z, x)
-    R = np.stack([x, y, z], axis=1)
-    cylinder = np.array([2.0 * sig[0], 2.0 * sig[1], np.sqrt(3.0) * sig[2]])
-    half = np.sqrt(5.0) * sig if shape == ELLIPSOID else cylinder
+    z = v[:, 2]
+    if toward is not None:
+        d = toward - c
+        far = np.linalg.norm(d) > 1e-6
+        if far and (name == "head" or sig[2] < elongation * sig[1] or abs(z @ d) < np.cos(np.pi / 4) * np.linalg.norm(d)):
+            z = d
+        elif z @ d < 0:
+            z = -z
+    x = v[:, 0]
+    if forward is not None:
+        if keep_roll or sig[1] < 1.15 * sig[0]:
+            x = forward
+        elif x @ forward < 0:
+            x = -x
+    R = _frame(z, x)
+    s = np.sqrt(np.maximum(np.mean(((pts - c) @ R) ** 2, axis=0), 1e-8))
+    if shape == CYLINDER and name != "torso":
+        s[:2] = np.sqrt(0.5 * (s[0] ** 2 + s[1] ** 2))
+    half = np.sqrt(5.0) * s if shape == ELLIPSOID else np.array([2.0 * s[0], 2.0 * s[1], np.sqrt(3.0) * s[2]])
     return PartMeasurement(name, c, R, half, shape, len(pts))
 
 
@@ -95,6 +112,21 @@ def crust_kernel(r_in: float, r_out: float, vs: float) -> np.ndarray:
     g = np.arange(-n, n + 1) * vs
     d = np.sqrt(g[:, None, None] ** 2 + g[None, :, None] ** 2 + g[None, None, :] ** 2)
     return ((d >= r_in) & (d <= r_out)).astype(np.float32)
+
+
+def crust_score_at(grid: Grid, centre: np.ndarray, p: AcquisitionParams) -> float:
+    """The crust template score at one head centre: surface voxels inside the crust over crust voxels
+    (the paper's measure, as used in tracking to check that the tracked head is still a head)."""
+    vs = grid.voxel_size
+    n = int(np.ceil(p.head_diameter_max / 2 / vs))
+    c = np.floor((np.asarray(centre) - grid.origin) / vs).astype(int)
+    lo, hi = c - n, c + n + 1
+    kern = crust_kernel(p.head_diameter_min / 2, p.head_diameter_max / 2, vs)
+    surf = np.pad(surface_voxels(grid.occupancy), n)
+    win = surf[lo[0] + n:hi[0] + n, lo[1] + n:hi[1] + n, lo[2] + n:hi[2] + n]
+    if win.shape != kern.shape:
+        return 0.0
+    return float(np.sum(win * kern) / kern.sum())
 
 
 def _cylinder_mask(centres: np.ndarray, base: np.ndarray, axis: np.ndarray, ex: np.ndarray, hx: float, hy: float,
@@ -117,7 +149,9 @@ def fit_axis(pts: np.ndarray, base: np.ndarray, start: np.ndarray, radius: float
     """Template anchored at base; its axis is turned through the centroid of the points inside
     until it stops moving (paper Figure 3). Returns the unit axis."""
     axis = start - base
-    axis = axis / (np.linalg.norm(axis) + 1e-12)
+    if np.linalg.norm(axis) < 1e-6:  # centroid at the anchor: start straight down
+        axis = np.array([0.0, 0.0, -1.0])
+    axis = axis / np.linalg.norm(axis)
     for _ in range(iters):
         ex = _perpendicular(axis)
         inside = _cylinder_mask(pts, base, axis, ex, radius, radius, length)
@@ -132,30 +166,53 @@ def fit_axis(pts: np.ndarray, base: np.ndarray, start: np.ndarray, radius: float
     return axis
 
 
-def grow(occ_at, centres_all: np.ndarray, base: np.ndarray, axis: np.ndarray, ex: np.ndarray, p: AcquisitionParams,
-         vs: float, max_length: float) -> tuple[float, float, float]:
-    """Shrink the template to a small size, then grow each dimension while the added volume is
-    mostly occupied (paper section 3). occ_at: bool per row of centres_all."""
-    dims = [p.seed_radius, p.seed_radius, p.seed_length]
-    step = 0.5 * vs
-    inside = _cylinder_mask(centres_all, base, axis, ex, *dims)
-    growing = [True, True, True]
-    while any(growing):
-        for k in range(3):
-            if not growing[k]:
-                continue
-            trial = list(dims)
-            trial[k] += step
-            if trial[k] > (max_length if k == 2 else 0.5 * max_length):
-                growing[k] = False
-                continue
-            new_inside = _cylinder_mask(centres_all, base, axis, ex, *trial)
-            added = new_inside & ~inside
-            if added.any() and np.mean(~occ_at[added]) > p.max_empty_fraction:
-                growing[k] = False
-            else:
-                dims, inside = trial, new_inside
-    return dims[0], dims[1], dims[2]
+def grow_box(avail: np.ndarray, local: np.ndarray, lo: np.ndarray, hi: np.ndarray, step: float,
+             lo_max: np.ndarray, hi_max: np.ndarray, max_empty: float) -> tuple[np.ndarray, np.ndarray]:
+    """Grow a box template face by face (paper section 3: shrink, then grow in every dimension
+    until growth starts taking in empty voxels).
+
+    local: (M, 3) every grid position in the template frame; avail: which of them are occupied
+    and not taken by another part. lo/hi: the seed's extents. A face moves out by `step` while the
+    slab it adds is at most `max_empty` emptier than the template already is (a relative test: the
+    4-view hull of a torso is a rounded diamond, so even the best box is partly empty), and never
+    beyond lo_max / hi_max."""
+    lo, hi = lo.astype(float).copy(), hi.astype(float).copy()
+    inside = np.all((local >= lo) & (local <= hi), axis=1)
+    # across the axis first, while the template is still short, then along it: grown together,
+    # a long template's side slabs reach past the torso's ends (neck, between the legs) and stop
+    # the width early, while its end slabs grow into the limbs
+    for faces in ((0, 1, 2, 3), (4, 5)):
+        growing = {f: True for f in faces}
+        while any(growing.values()):
+            for face in [f for f, g in growing.items() if g]:
+                k, upper = face // 2, face % 2 == 1
+                tlo, thi = lo.copy(), hi.copy()
+                if upper:
+                    thi[k] += step
+                    beyond = thi[k] > hi_max[k]
+                else:
+                    tlo[k] -= step
+                    beyond = tlo[k] < lo_max[k]
+                if beyond:
+                    growing[face] = False
+                    continue
+                new = np.all((local >= tlo) & (local <= thi), axis=1)
+                added = new & ~inside
+                if added.any() and np.mean(avail[added]) < (1.0 - max_empty) * np.mean(avail[inside]):
+                    growing[face] = False
+                else:
+                    lo, hi, inside = tlo, thi, new
+    return lo, hi
+
+
+def _frame(z: np.ndarray, x_hint: np.ndarray) -> np.ndarray:
+    """Right-handed frame (columns x, y, z) with the given z and x as near x_hint as possible."""
+    z = z / np.linalg.norm(z)
+    x = x_hint - (x_hint @ z) * z
+    if np.linalg.norm(x) < 1e-6:
+        x = _perpendicular(z)
+    x = x / np.linalg.norm(x)
+    return np.stack([x, np.cross(z, x), z], axis=1)
 
 
 def acquire(grid: Grid, p: AcquisitionParams | None = None) -> Acquisition:
@@ -210,21 +267,19 @@ def acquire(grid: Grid, p: AcquisitionParams | None = None) -> Acquisition:
         return res
     # -- torso: fit about the neck, then shrink and grow ----------------------------------------
     axis = fit_axis(centres[rest], neck, centres[rest].mean(axis=0), p.torso_radius, p.torso_length)
-    # all voxel positions of the grid (occupied or not) near the body, for the growth test
+    # every grid position (occupied or not), for the growth test; head voxels are not available
     all_idx = np.stack(np.meshgrid(*[np.arange(n) for n in occ.shape], indexing="ij"), -1).reshape(-1, 3)
     all_c = grid.origin + (all_idx + 0.5) * vs
-    all_occ = occ.reshape(-1)
-    inside0 = _cylinder_mask(centres[rest], neck, axis, _perpendicular(axis), p.torso_radius, p.torso_radius,
-                             p.torso_length)
-    tp = centres[rest][inside0]
-    # lateral axis: the widest direction across the torso axis
-    flat = (tp - tp.mean(0)) - np.outer((tp - tp.mean(0)) @ axis, axis)
-    w, v = np.linalg.eigh(np.cov(flat.T) + 1e-9 * np.eye(3))
-    ey = v[:, 2]
-    ex = np.cross(ey, axis)
-    hx, hy, length = grow(all_occ, all_c, neck, axis, ex / np.linalg.norm(ex), p, vs, 1.2)
-    # the template axis ex carries the smaller half-width; make sure ey is the wider one
-    is_torso = rest & _cylinder_mask(centres, neck, axis, ex / np.linalg.norm(ex), hx, hy, length)
+    avail = occ.copy()
+    avail[tuple(idx[is_head].T)] = False
+    height = float(centres[:, 2].max() - centres[:, 2].min() + vs)
+    for _ in range(2):  # grow, re-aim the axis at the grown torso's centroid, grow again
+        R_t, seed_c, lo, hi, is_torso = _grow_torso(centres, rest, all_c, avail, neck, axis, p, vs, height)
+        if is_torso.sum() < 4:
+            break
+        c = centres[is_torso].mean(axis=0)
+        axis = (c - neck) / (np.linalg.norm(c - neck) + 1e-12)
+    up = R_t[:, 2]
     labels[is_torso] = PART_IDS["torso"]
     torso_pts = centres[is_torso]
     # -- limbs: the largest connected components of what remains -------------------------------
@@ -234,27 +289,34 @@ def acquire(grid: Grid, p: AcquisitionParams | None = None) -> Acquisition:
     comp, n = ndimage.label(comp_grid, structure=np.ones((3, 3, 3), bool))
     comp_of = comp[tuple(idx.T)]
     sizes = np.bincount(comp_of[remain], minlength=n + 1) if n else np.zeros(1, int)
-    order = [k for k in np.argsort(sizes)[::-1] if k > 0 and sizes[k] >= p.min_limb_voxels][:4]
+    order = [k for k in np.argsort(sizes)[::-1] if k > 0 and sizes[k] >= p.min_limb_voxels]
     torso_grid = np.zeros(occ.shape, bool)
     torso_grid[tuple(idx[is_torso].T)] = True
     near_torso = ndimage.binary_dilation(torso_grid, structure=np.ones((3, 3, 3), bool))[tuple(idx.T)]
-    up = -axis  # from the hips to the neck
-    torso_c = torso_pts.mean(axis=0) if len(torso_pts) else neck - 0.3 * up
+    torso_c = torso_pts.mean(axis=0) if len(torso_pts) else seed_c
+    loc_all = (centres - seed_c) @ R_t
+    box_dist = np.linalg.norm(np.maximum(np.maximum(lo - loc_all, loc_all - hi), 0.0), axis=1)
     limbs = []
     for k in order:
         sel = comp_of == k
         attach = sel & near_torso
-        pts = centres[sel]
-        if attach.any():
-            joint = centres[attach].mean(axis=0)
-        else:  # detached: the voxel closest to the torso axis
-            d = pts - neck
-            radial = np.linalg.norm(d - np.outer(d @ axis, axis), axis=1)
-            joint = pts[np.argmin(radial)]
-        along = (joint - neck) @ axis  # distance below the neck along the torso
-        limbs.append({"sel": sel, "joint": joint, "kind": "arm" if along < 0.5 * length else "leg"})
+        # where it joins the torso (or, detached, its voxel nearest the torso template)
+        joint = centres[attach].mean(axis=0) if attach.any() else centres[sel][np.argmin(box_dist[sel])]
+        # an arm reaches up beside the torso; a leg starts at the torso's bottom and reaches well
+        # below it; anything else (a fragment of hull beside the torso) is neither
+        top_z, low_z = loc_all[sel, 2].max(), loc_all[sel, 2].min()
+        if top_z > lo[2] + 0.15:
+            kind = "arm"
+        elif low_z < lo[2] - 0.15:
+            kind = "leg"
+        else:
+            continue
+        if sum(limb["kind"] == kind for limb in limbs) < 2:  # the two largest of each kind
+            limbs.append({"sel": sel, "joint": joint, "kind": kind})
+    legs = [limb for limb in limbs if limb["kind"] == "leg"]
+    if len(legs) == 1:  # the 50 mm hull often joins the thighs: split at the mid-sagittal plane
+        limbs += _split_joined_legs(legs[0], limbs, centres, idx, occ, near_torso, torso_pts, R_t[:, 1])
     # forward from the feet: lowest voxels of each leg against its shin
-    fwd = None
     feet = []
     for limb in limbs:
         if limb["kind"] != "leg":
@@ -266,20 +328,18 @@ def acquire(grid: Grid, p: AcquisitionParams | None = None) -> Acquisition:
         if len(foot) and len(shin):
             f = foot.mean(0) - shin.mean(0)
             feet.append(f - (f @ up) * up)
-    if feet:
-        fsum = np.sum(feet, axis=0)
-        if np.linalg.norm(fsum) > 1e-6:
-            fwd = fsum / np.linalg.norm(fsum)
-    if fwd is not None:
-        ex_f = fwd - (fwd @ up) * up
-        ex_f /= np.linalg.norm(ex_f)
-    else:
-        ex_f = ex / np.linalg.norm(ex)
-    left = np.cross(up, ex_f)  # y = z cross x: the person's left when x is forward
-    res.parts["head"] = measure("head", head_pts, ELLIPSOID, toward=2 * head_pts.mean(0) - neck, forward=ex_f)
+    fsum = np.sum(feet, axis=0) if feet else np.zeros(3)
+    ex_f = fsum - (fsum @ up) * up
+    if np.linalg.norm(ex_f) > 1e-6:
+        R_t = _frame(up, ex_f / np.linalg.norm(ex_f))
+    fwd = R_t[:, 0]
+    left = R_t[:, 1]  # y = z cross x: the person's left when x is forward
+    res.parts["head"] = measure("head", head_pts, ELLIPSOID, toward=2 * head_pts.mean(0) - neck, forward=fwd)
     if len(torso_pts) >= 4:
-        res.parts["torso"] = measure("torso", torso_pts, CYLINDER, toward=neck, forward=ex_f)
-    # side of each limb; two of a kind on the same side: the one further out keeps the side
+        # roll from the whole body's lateral spread: the hull's own cross-section is a diamond
+        res.parts["torso"] = measure("torso", torso_pts, CYLINDER, toward=neck, forward=fwd, keep_roll=True)
+    # side of each limb; two of a kind: the one further to the left is the left one (the
+    # remaining components, such as hull corners beside the torso, stay unlabelled)
     for kind in ("arm", "leg"):
         group = [limb for limb in limbs if limb["kind"] == kind]
         group.sort(key=lambda limb: (limb["joint"] - torso_c) @ left, reverse=True)
@@ -290,40 +350,106 @@ def acquire(grid: Grid, p: AcquisitionParams | None = None) -> Acquisition:
         for limb in group[2:]:
             limb["side"] = None
     for limb in limbs:
-        side = limb.get("side")
-        if side is None:
-            continue
-        upper, lower = ("upper_arm", "lower_arm") if limb["kind"] == "arm" else ("thigh", "calf")
-        joint_name = ("shoulder" if limb["kind"] == "arm" else "hip") + f"_{side}"
-        res.joints[joint_name] = limb["joint"]
-        sel = limb["sel"]
-        pts = centres[sel]
-        ax = fit_axis(pts, limb["joint"], pts.mean(axis=0), 0.08, 0.45)
-        e1 = _perpendicular(ax)
-        r1, r2, ln = grow(all_occ, all_c, limb["joint"], ax, e1, p, vs, 0.6)
-        in_upper = sel & _cylinder_mask(centres, limb["joint"], ax, e1, r1, r2, ln)
-        if in_upper.sum() >= 2:
-            labels[in_upper] = PART_IDS[f"{upper}_{side}"]
-            res.parts[f"{upper}_{side}"] = measure(f"{upper}_{side}", centres[in_upper], CYLINDER,
-                                                   toward=limb["joint"], forward=ex_f)
-        low = sel & ~in_upper
-        if low.sum() >= p.min_limb_voxels:
-            g = np.zeros(occ.shape, bool)
-            g[tuple(idx[low].T)] = True
-            lc, ln_ = ndimage.label(g, structure=np.ones((3, 3, 3), bool))
-            lab = lc[tuple(idx.T)]
-            up_grid = np.zeros(occ.shape, bool)
-            up_grid[tuple(idx[in_upper].T)] = True
-            touch = ndimage.binary_dilation(up_grid, structure=np.ones((3, 3, 3), bool))[tuple(idx.T)]
-            cands = [c for c in range(1, ln_ + 1) if np.any((lab == c) & touch)]
-            if cands:
-                best_c = max(cands, key=lambda c: int(np.sum(lab == c)))
-                in_lower = lab == best_c
-                if in_lower.sum() >= p.min_limb_voxels:
-                    labels[in_lower] = PART_IDS[f"{lower}_{side}"]
-                    joint2 = centres[in_lower & touch].mean(axis=0)
-                    res.joints[("elbow" if limb["kind"] == "arm" else "knee") + f"_{side}"] = joint2
-                    res.parts[f"{lower}_{side}"] = measure(f"{lower}_{side}", centres[in_lower], CYLINDER,
-                                                           toward=joint2, forward=ex_f)
+        if limb.get("side") is not None:
+            _split_limb(limb, res, labels, centres, idx, occ, neck, R_t, p, height)
     res.labels = labels
     return res
+
+
+def _grow_torso(centres: np.ndarray, rest: np.ndarray, all_c: np.ndarray, avail: np.ndarray, neck: np.ndarray,
+                axis: np.ndarray, p: AcquisitionParams, vs: float, height: float):
+    """The torso box: lateral axis = widest spread across the axis of the voxels in the average
+    template (arms included, which is what makes it reliable), seed half-way down the template,
+    grown across and then down, its top anchored at the neck."""
+    up = -axis  # torso z: from the hips towards the neck
+    inside0 = _cylinder_mask(centres[rest], neck, axis, _perpendicular(axis), p.torso_radius, p.torso_radius,
+                             p.torso_length)
+    tp = centres[rest][inside0] if inside0.sum() >= 3 else centres[rest]
+    flat = (tp - tp.mean(0)) - np.outer((tp - tp.mean(0)) @ up, up)
+    lateral = np.linalg.eigh(np.cov(flat.T) + 1e-9 * np.eye(3))[1][:, 2]
+    R_t = _frame(up, np.cross(lateral, up))
+    seed_c = neck + axis * 0.5 * p.torso_length
+    local = (all_c - seed_c) @ R_t
+    seed = np.array([p.seed_radius, p.seed_radius, p.seed_length])
+    # from the neck at most down to the crotch (0.40 H below it): a 4-view hull fills in between
+    # the thighs, which would otherwise grow into the torso
+    top = (neck - seed_c) @ R_t[:, 2]
+    lo, hi = grow_box(avail.reshape(-1), local, -seed, seed, vs, -np.array([0.35, 0.35, 0.40 * height - top]),
+                      np.array([0.35, 0.35, top]), p.max_empty_fraction)
+    hi[2] = top  # anchored to the neck: the shoulder girdle above the grown box is torso too
+    loc_v = (centres - seed_c) @ R_t
+    is_torso = rest & np.all((loc_v >= lo - 1e-9) & (loc_v <= hi + 1e-9), axis=1)
+    return R_t, seed_c, lo, hi, is_torso
+
+
+def _split_joined_legs(leg: dict, limbs: list[dict], centres: np.ndarray, idx: np.ndarray, occ: np.ndarray,
+                       near_torso: np.ndarray, torso_pts: np.ndarray, lateral: np.ndarray) -> list[dict]:
+    """One leg component with two separate feet is two legs: split it by the plane through the
+    torso centroid across the lateral axis. Returns the new right-hand piece (the input keeps
+    the left one), or nothing when the feet are together (then it stays one piece)."""
+    sel = leg["sel"]
+    pts = centres[sel]
+    low = sel & (centres[:, 2] < pts[:, 2].min() + 0.25)
+    g = np.zeros(occ.shape, bool)
+    g[tuple(idx[low].T)] = True
+    _, n_feet = ndimage.label(g, structure=np.ones((3, 3, 3), bool))
+    if n_feet < 2 or len(torso_pts) == 0:
+        return []
+    side = (centres - torso_pts.mean(axis=0)) @ lateral
+    out = []
+    for piece in (sel & (side >= 0), sel & (side < 0)):
+        att = piece & near_torso
+        top = centres[piece][np.argmax(centres[piece, 2])] if piece.any() else None
+        out.append({"sel": piece, "joint": centres[att].mean(axis=0) if att.any() else top, "kind": "leg"})
+    if any(o["joint"] is None for o in out):
+        return []
+    leg.update(out[0])
+    return [out[1]]
+
+
+UPPER_FRACTION = {"arm": 0.186, "leg": 0.245}  # upper arm, thigh length / body height (anthropometry)
+
+
+def _split_limb(limb: dict, res: Acquisition, labels: np.ndarray, centres: np.ndarray, idx: np.ndarray,
+                occ: np.ndarray, neck: np.ndarray, R_t: np.ndarray, p: AcquisitionParams, height: float) -> None:
+    """Upper arm / thigh and lower arm / calf of one limb component.
+
+    At 50 mm a limb is one or two voxels thick, and a grown box cannot tell the elbow from the
+    rest of the arm (tried: the upper arms came out 2-4 voxels long). So the upper part is the
+    component's voxels within the anthropometric upper length of the expected proximal joint
+    (placed on the torso template: shoulders 0.05 H below the neck and 0.10 H to the side, hips
+    0.34 H below it and 0.05 H to the side), and the lower part is the largest remaining piece
+    that touches it. The EKF adjustment then fits the articulated model to these measurements."""
+    kind, side, sel = limb["kind"], limb["side"], limb["sel"]
+    upper, lower = ("upper_arm", "lower_arm") if kind == "arm" else ("thigh", "calf")
+    sgn = 1.0 if side == "left" else -1.0
+    below, out = (0.05, 0.10) if kind == "arm" else (0.34, 0.05)
+    joint = neck - R_t[:, 2] * below * height + R_t[:, 1] * sgn * out * height
+    res.joints[("shoulder" if kind == "arm" else "hip") + f"_{side}"] = joint
+    fwd = R_t[:, 0]
+    in_upper = sel & (np.linalg.norm(centres - joint, axis=1) <= UPPER_FRACTION[kind] * height)
+    if in_upper.sum() < 2:
+        return
+    labels[in_upper] = PART_IDS[f"{upper}_{side}"]
+    res.parts[f"{upper}_{side}"] = measure(f"{upper}_{side}", centres[in_upper], CYLINDER, toward=joint, forward=fwd)
+    low = sel & ~in_upper
+    if low.sum() < p.min_limb_voxels:
+        return
+    g = np.zeros(occ.shape, bool)
+    g[tuple(idx[low].T)] = True
+    lc, _ = ndimage.label(g, structure=np.ones((3, 3, 3), bool))
+    lab = lc[tuple(idx.T)]
+    up_grid = np.zeros(occ.shape, bool)
+    up_grid[tuple(idx[in_upper].T)] = True
+    touch = ndimage.binary_dilation(up_grid, structure=np.ones((3, 3, 3), bool))[tuple(idx.T)]
+    cands = np.unique(lab[low & touch])
+    if len(cands) == 0:
+        return
+    best_c = max(cands, key=lambda c: int(np.sum(lab == c)))
+    in_lower = lab == best_c
+    if in_lower.sum() < p.min_limb_voxels:
+        return
+    labels[in_lower] = PART_IDS[f"{lower}_{side}"]
+    joint2 = centres[in_lower & touch].mean(axis=0)
+    res.joints[("elbow" if kind == "arm" else "knee") + f"_{side}"] = joint2
+    res.parts[f"{lower}_{side}"] = measure(f"{lower}_{side}", centres[in_lower], CYLINDER, toward=joint2, forward=fwd)

@@ -1,0 +1,199 @@
+"""The articulated body model of the paper's Figure 5 and its kinematic chains (eq. 3); no ROS.
+
+Parts use the ids of ``voxpose_common.body.PART_NAMES`` (0 torso, 1 head, 2/3 upper arms, 4/5 lower
+arms, 6/7 thighs, 8/9 calves; the paper's 0, 1, 2a/b, 4a/b, 3a/b, 5a/b). Each part has a local
+frame (columns of R: x, y, z in the world) and half-lengths l = (l^(0), l^(1), l^(2)). Joints sit
+in the local frames at positions that are linear in the part dimensions (Figure 5):
+
+    neck      J01 = [0, 0, l0z]                 J10 = [0, 0, -l1z]
+    shoulder  J02 = [0, +-w_S l0y, d_S l0z]      J20 = [0, 0, l2z]
+    elbow     J24 = [0, 0, -l2z]                J42 = [0, 0, l4z]
+    hip       J03 = [0, +-d_H l0y, -l0z]         J30 = [0, 0, l3z]
+    knee      J35 = [0, 0, -l3z]                J53 = [0, 0, l5z]
+
+(+ for the left side: the torso's y axis points to the person's left). w_S = 1 is the paper's
+model; it is a parameter because a 50 mm hull makes the torso wider than the shoulders are apart.
+Every other centroid follows from the torso centroid through the chain, e.g. (eq. 3)
+
+    mu_4 = mu_0 + R_0 J02 - R_2 J20 + R_2 J24 - R_4 J42.
+
+Quaternions are [w, x, y, z]; R(q) uses the homogeneous form (R(s q) = s^2 R(q)), which equals the
+rotation matrix for unit q and makes dR/dq a simple polynomial.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from voxpose_common.body import FULL_MODEL_PARTS, PART_ID
+
+N_PARTS = 10
+TORSO, HEAD = 0, 1
+ELLIPSOID, CYLINDER = 0, 1
+SHAPES = (CYLINDER, ELLIPSOID) + (CYLINDER,) * 8
+# parent of each part and the joint that connects them
+PARENT = {1: 0, 2: 0, 3: 0, 4: 2, 5: 3, 6: 0, 7: 0, 8: 6, 9: 7}
+JOINT_OF = {1: "neck", 2: "shoulder_left", 3: "shoulder_right", 4: "elbow_left", 5: "elbow_right",
+            6: "hip_left", 7: "hip_right", 8: "knee_left", 9: "knee_right"}
+CHILDREN = {p: [c for c, q in PARENT.items() if q == p] for p in range(N_PARTS)}
+# root-first order, so that a part's parent is always computed before it
+CHAIN_ORDER = (0, 1, 2, 3, 6, 7, 4, 5, 8, 9)
+
+
+@dataclass
+class ModelParams:
+    """Constants of the joint positions (Figure 5) and of the end joints."""
+
+    # defaults: the anthropometry notes with l0 = (0.06, 0.10, 0.17) H (tracker.PRIOR_HALF):
+    # shoulders 0.052 H below the neck and 0.106 H to the side, hips 0.05 H to the side
+    d_S: float = 0.694  # shoulder height on the torso axis, as a fraction of l0z
+    w_S: float = 1.06  # shoulder distance from the axis, as a fraction of l0y
+    d_H: float = 0.50  # hip distance from the axis, as a fraction of l0y
+    # wrist and ankle along the lower arm / calf from the elbow / knee, as a fraction of the part
+    # length 2 l_z: the hand is in the lower arm's voxels and the foot in the calf's (contract §4)
+    wrist_fraction: float = 0.64
+    ankle_fraction: float = 0.88
+
+
+def side_sign(part: int) -> float:
+    """+1 for the person's left (even limb ids), -1 for the right."""
+    return 1.0 if part % 2 == 0 else -1.0
+
+
+def offset_matrices(part: int, p: ModelParams) -> tuple[np.ndarray, np.ndarray]:
+    """(A_parent, A_child) with J_parent->part = A_parent l_parent and J_part->parent = A_child l_part."""
+    A_par = np.zeros((3, 3))
+    A_own = np.zeros((3, 3))
+    if part == HEAD:
+        A_par[2, 2], A_own[2, 2] = 1.0, -1.0
+        return A_par, A_own
+    A_own[2, 2] = 1.0  # limbs: the proximal joint at +l_z
+    s = side_sign(part)
+    if part in (2, 3):
+        A_par[1, 1], A_par[2, 2] = s * p.w_S, p.d_S
+    elif part in (6, 7):
+        A_par[1, 1], A_par[2, 2] = s * p.d_H, -1.0
+    else:  # elbow / knee: the distal end of the parent
+        A_par[2, 2] = -1.0
+    return A_par, A_own
+
+
+def quat_to_R(q: np.ndarray) -> np.ndarray:
+    """Homogeneous quaternion -> matrix ([w, x, y, z]); a rotation when |q| = 1."""
+    w, x, y, z = q
+    return np.array([
+        [w * w + x * x - y * y - z * z, 2 * (x * y - w * z), 2 * (x * z + w * y)],
+        [2 * (x * y + w * z), w * w - x * x + y * y - z * z, 2 * (y * z - w * x)],
+        [2 * (x * z - w * y), 2 * (y * z + w * x), w * w - x * x - y * y + z * z],
+    ])
+
+
+def R_to_quat(R: np.ndarray) -> np.ndarray:
+    """Rotation matrix -> unit quaternion [w, x, y, z] with w >= 0."""
+    tr = np.trace(R)
+    if tr > 0:
+        s = 2.0 * np.sqrt(tr + 1.0)
+        q = np.array([0.25 * s, (R[2, 1] - R[1, 2]) / s, (R[0, 2] - R[2, 0]) / s, (R[1, 0] - R[0, 1]) / s])
+    else:
+        i = int(np.argmax(np.diag(R)))
+        j, k = (i + 1) % 3, (i + 2) % 3
+        s = 2.0 * np.sqrt(max(1.0 + R[i, i] - R[j, j] - R[k, k], 1e-12))
+        q = np.zeros(4)
+        q[0] = (R[k, j] - R[j, k]) / s
+        q[1 + i] = 0.25 * s
+        q[1 + j] = (R[j, i] + R[i, j]) / s
+        q[1 + k] = (R[k, i] + R[i, k]) / s
+    q /= np.linalg.norm(q)
+    return q if q[0] >= 0 else -q
+
+
+def skew(v: np.ndarray) -> np.ndarray:
+    return np.array([[0, -v[2], v[1]], [v[2], 0, -v[0]], [-v[1], v[0], 0]])
+
+
+def dRv_dq(q: np.ndarray, v: np.ndarray) -> np.ndarray:
+    """d(R(q) v)/dq, 3x4. R(q) v = (w^2 - u.u) v + 2 (u.v) u + 2 w (u x v), u = q[1:]."""
+    w, u = q[0], q[1:]
+    J = np.empty((3, 4))
+    J[:, 0] = 2 * w * v + 2 * np.cross(u, v)
+    J[:, 1:] = -2 * np.outer(v, u) + 2 * (u @ v) * np.eye(3) + 2 * np.outer(u, v) - 2 * w * skew(v)
+    return J
+
+
+@dataclass
+class Configuration:
+    """The non-redundant model parameters: torso centroid, quaternions and half-lengths of all parts."""
+
+    mu0: np.ndarray  # (3,)
+    q: np.ndarray  # (10, 4)
+    l: np.ndarray  # (10, 3)
+
+    def copy(self) -> Configuration:
+        return Configuration(self.mu0.copy(), self.q.copy(), self.l.copy())
+
+
+class BodyModel:
+    """Forward kinematics of Figure 5 and its Jacobians."""
+
+    def __init__(self, params: ModelParams | None = None) -> None:
+        self.params = params or ModelParams()
+        self.A = {i: offset_matrices(i, self.params) for i in PARENT}
+
+    def rotations(self, cfg: Configuration) -> np.ndarray:
+        return np.stack([quat_to_R(q) for q in cfg.q])
+
+    def centroids(self, cfg: Configuration) -> np.ndarray:
+        """(10, 3) part centroids through the kinematic chains (eq. 3)."""
+        R = self.rotations(cfg)
+        mu = np.zeros((N_PARTS, 3))
+        mu[TORSO] = cfg.mu0
+        for i in CHAIN_ORDER[1:]:
+            p = PARENT[i]
+            A_par, A_own = self.A[i]
+            mu[i] = mu[p] + R[p] @ (A_par @ cfg.l[p]) - R[i] @ (A_own @ cfg.l[i])
+        return mu
+
+    def centroid_jacobian(self, cfg: Configuration) -> np.ndarray:
+        """d mu_i / d(mu0, q_0..q_9, l_0..l_9): (10, 3, 3 + 40 + 30), analytic (the paper's linearisation of eq. 3)."""
+        n = 3 + 4 * N_PARTS + 3 * N_PARTS
+        J = np.zeros((N_PARTS, 3, n))
+        J[TORSO, :, 0:3] = np.eye(3)
+        R = self.rotations(cfg)
+        for i in CHAIN_ORDER[1:]:
+            p = PARENT[i]
+            A_par, A_own = self.A[i]
+            J[i] = J[p]
+            qp, qi = slice(3 + 4 * p, 7 + 4 * p), slice(3 + 4 * i, 7 + 4 * i)
+            lp, li = slice(43 + 3 * p, 46 + 3 * p), slice(43 + 3 * i, 46 + 3 * i)
+            J[i, :, qp] += dRv_dq(cfg.q[p], A_par @ cfg.l[p])
+            J[i, :, lp] += R[p] @ A_par
+            J[i, :, qi] -= dRv_dq(cfg.q[i], A_own @ cfg.l[i])
+            J[i, :, li] -= R[i] @ A_own
+        return J
+
+    def joints(self, cfg: Configuration) -> dict[str, np.ndarray]:
+        """The 14 anatomical joints of contract section 4, from the model."""
+        R = self.rotations(cfg)
+        mu = self.centroids(cfg)
+        out = {"head": mu[HEAD].copy()}
+        for i, name in JOINT_OF.items():
+            A_par, _ = self.A[i]
+            out[name] = mu[PARENT[i]] + R[PARENT[i]] @ (A_par @ cfg.l[PARENT[i]])
+        for part, prox, name, frac in ((4, "elbow_left", "wrist_left", self.params.wrist_fraction),
+                                       (5, "elbow_right", "wrist_right", self.params.wrist_fraction),
+                                       (8, "knee_left", "ankle_left", self.params.ankle_fraction),
+                                       (9, "knee_right", "ankle_right", self.params.ankle_fraction)):
+            out[name] = out[prox] - R[part][:, 2] * (2.0 * cfg.l[part, 2] * frac)
+        return out
+
+
+def part_index(name: str) -> int:
+    i = PART_ID[name]
+    if i >= N_PARTS:
+        raise ValueError(f"{name} is not a part of the 10-part model")
+    return i
+
+
+assert FULL_MODEL_PARTS[TORSO] == "torso" and FULL_MODEL_PARTS[HEAD] == "head"

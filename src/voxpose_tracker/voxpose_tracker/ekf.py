@@ -1,0 +1,196 @@
+"""Extended Kalman filter for model adjustment and tracking (paper section 4, eqs. 3-5); no ROS.
+
+State x = [mu_0 (3), q_0..q_9 (40), l_0..l_9 (30), mu_0 velocity (3)] = 76: the non-redundant
+model parameters plus the torso velocity used in tracking. Measurement z = centroid, quaternion and
+half-lengths of each part found in the frame; a part not found contributes no rows. The centroid
+rows are the kinematic chains (eq. 3), linearised about the current estimate with analytic
+Jacobians (``BodyModel.centroid_jacobian``); quaternion and size rows are linear.
+
+The update is iterated (Gauss-Newton, "iterated EKF") from the same prior, so that the first-frame
+adjustment with F = I converges to a valid model. Quaternions are re-normalised after each update
+and a measured quaternion is given the sign nearer the estimate (q and -q are the same rotation).
+The covariance is kept symmetric and positive definite; a non-finite result is rejected.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from voxpose_tracker.body_model import N_PARTS, BodyModel, Configuration
+
+N_STATE = 3 + 4 * N_PARTS + 3 * N_PARTS + 3
+MU0 = slice(0, 3)
+VEL = slice(73, 76)
+
+
+def q_slice(i: int) -> slice:
+    return slice(3 + 4 * i, 7 + 4 * i)
+
+
+def l_slice(i: int) -> slice:
+    return slice(43 + 3 * i, 46 + 3 * i)
+
+
+@dataclass
+class NoiseParams:
+    """Standard deviations of the process (per second) and measurement noise."""
+
+    q_position: float = 0.02  # m / sqrt(s): torso centroid random walk beyond constant velocity
+    q_velocity: float = 0.5  # m / s / sqrt(s): torso acceleration
+    q_orientation: float = 0.8  # quaternion components / sqrt(s)
+    q_size: float = 0.003  # m / sqrt(s): the body does not change size
+    r_centroid: float = 0.03  # m
+    r_quaternion: float = 0.15
+    r_size: float = 0.1  # m: voxel-measured sizes are weak (see the size priors)
+    torso_centroid_weight: float = 1.0  # r_centroid multiplier for the torso
+
+
+def to_state(cfg: Configuration, velocity: np.ndarray | None = None) -> np.ndarray:
+    x = np.zeros(N_STATE)
+    x[MU0] = cfg.mu0
+    x[3:43] = cfg.q.reshape(-1)
+    x[43:73] = cfg.l.reshape(-1)
+    if velocity is not None:
+        x[VEL] = velocity
+    return x
+
+
+def to_config(x: np.ndarray) -> Configuration:
+    return Configuration(x[MU0].copy(), x[3:43].reshape(N_PARTS, 4).copy(), x[43:73].reshape(N_PARTS, 3).copy())
+
+
+@dataclass
+class PartObservation:
+    centroid: np.ndarray
+    q: np.ndarray
+    half_lengths: np.ndarray
+
+
+class BodyEKF:
+    """The filter: x, P and the predict / update steps of eq. 4."""
+
+    def __init__(self, model: BodyModel, noise: NoiseParams | None = None) -> None:
+        self.model = model
+        self.noise = noise or NoiseParams()
+        self.x = np.zeros(N_STATE)
+        self.P = np.eye(N_STATE)
+        self.last_nis = 0.0
+        self.last_dof = 0
+        # optional pseudo-measurements of part half-lengths: part -> (axis, mean, sigma)
+        self.size_priors: list[tuple[int, int, float, float]] = []
+
+    def reset(self, cfg: Configuration, P0: np.ndarray) -> None:
+        self.x = to_state(cfg)
+        self.P = P0.copy()
+
+    @property
+    def config(self) -> Configuration:
+        return to_config(self.x)
+
+    def process_noise(self, dt: float) -> np.ndarray:
+        n = self.noise
+        d = np.zeros(N_STATE)
+        d[MU0] = n.q_position**2 * dt
+        d[3:43] = n.q_orientation**2 * dt
+        d[43:73] = n.q_size**2 * dt
+        d[VEL] = n.q_velocity**2 * dt
+        return np.diag(d)
+
+    def predict(self, dt: float, tracking: bool = True) -> None:
+        """x <- F x (eq. 5: mu_0 += velocity dt when tracking; F = I for the first-frame adjustment)."""
+        dt = float(max(dt, 0.0))
+        F = np.eye(N_STATE)
+        if tracking:
+            F[MU0, VEL] = dt * np.eye(3)
+        self.x = F @ self.x
+        self.P = F @ self.P @ F.T + self.process_noise(max(dt, 1e-3))
+        self._condition()
+
+    def measurement(self, x: np.ndarray, obs: dict[int, PartObservation]) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """(z, h(x), H, R diagonal) for the parts observed, plus the size priors; quaternion signs
+        aligned with x."""
+        cfg = to_config(x)
+        mu = self.model.centroids(cfg)
+        Jc = self.model.centroid_jacobian(cfg)
+        n = self.noise
+        z, h, rows, r = [], [], [], []
+        for i in sorted(obs):
+            o = obs[i]
+            qx = x[q_slice(i)]
+            qm = o.q if o.q @ qx >= 0 else -o.q
+            z += [o.centroid, qm, o.half_lengths]
+            h += [mu[i], qx, x[l_slice(i)]]
+            Hc = np.zeros((3, N_STATE))
+            Hc[:, :73] = Jc[i]
+            Hq = np.zeros((4, N_STATE))
+            Hq[:, q_slice(i)] = np.eye(4)
+            Hl = np.zeros((3, N_STATE))
+            Hl[:, l_slice(i)] = np.eye(3)
+            rows += [Hc, Hq, Hl]
+            rc = n.r_centroid * (n.torso_centroid_weight if i == 0 else 1.0)
+            r += [np.full(3, rc**2), np.full(4, n.r_quaternion**2), np.full(3, n.r_size**2)]
+        for i, k, mean, sigma in self.size_priors:
+            row = np.zeros((1, N_STATE))
+            row[0, l_slice(i).start + k] = 1.0
+            z.append(np.array([mean]))
+            h.append(np.array([x[l_slice(i).start + k]]))
+            rows.append(row)
+            r.append(np.array([sigma**2]))
+        return np.concatenate(z), np.concatenate(h), np.vstack(rows), np.concatenate(r)
+
+    def update(self, obs: dict[int, PartObservation], iterations: int = 1, tol: float = 1e-5,
+               gate: float | None = None) -> bool:
+        """Iterated EKF update from the current prior. False (state unchanged) when rejected by
+        the innovation gate (normalised innovation squared per degree of freedom) or non-finite."""
+        if not obs:
+            return True
+        x_prior, P_prior = self.x.copy(), self.P.copy()
+        xi = x_prior.copy()
+        for it in range(max(1, iterations)):
+            z, h, H, rdiag = self.measurement(xi, obs)
+            innov = z - h - H @ (x_prior - xi)
+            S = H @ P_prior @ H.T + np.diag(rdiag)
+            try:
+                cho = np.linalg.cholesky(S)
+            except np.linalg.LinAlgError:
+                return False
+            PHt = P_prior @ H.T
+            K = np.linalg.solve(cho.T, np.linalg.solve(cho, PHt.T)).T  # P H^T S^-1
+            if it == 0:
+                w = np.linalg.solve(cho, z - h)
+                self.last_nis, self.last_dof = float(w @ w), len(z)
+                if gate is not None and self.last_nis / len(z) > gate:
+                    return False
+            x_new = x_prior + K @ innov
+            x_new = self._normalise(x_new)
+            step = np.max(np.abs(x_new - xi))
+            xi = x_new
+            if step < tol:
+                break
+        I_KH = np.eye(N_STATE) - K @ H
+        P_new = I_KH @ P_prior @ I_KH.T + (K * rdiag) @ K.T  # Joseph form
+        if not (np.all(np.isfinite(xi)) and np.all(np.isfinite(P_new))):
+            return False
+        self.x, self.P = xi, P_new
+        self._condition()
+        return True
+
+    @staticmethod
+    def _normalise(x: np.ndarray) -> np.ndarray:
+        q = x[3:43].reshape(N_PARTS, 4)
+        norms = np.linalg.norm(q, axis=1, keepdims=True)
+        x = x.copy()
+        x[3:43] = (q / np.maximum(norms, 1e-9)).reshape(-1)
+        x[43:73] = np.maximum(x[43:73], 0.01)  # a part never shrinks to nothing
+        return x
+
+    def _condition(self) -> None:
+        """Symmetric and positive definite; fall back to the diagonal if not."""
+        P = 0.5 * (self.P + self.P.T)
+        try:
+            np.linalg.cholesky(P)
+        except np.linalg.LinAlgError:
+            P = np.diag(np.maximum(np.abs(np.diag(P)), 1e-8))
+        self.P = P

@@ -1,0 +1,70 @@
+"""Figures of labelled voxels and the fitted model (like the paper's Figures 4 and 6); no ROS."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+
+from voxpose_common.body import FULL_MODEL_PARTS
+
+# one colour per part id (0..9), grey for unlabelled
+PART_COLOURS = np.array([
+    [0.20, 0.45, 0.50], [0.95, 0.75, 0.20], [0.85, 0.15, 0.15], [0.15, 0.35, 0.85], [1.00, 0.55, 0.55],
+    [0.45, 0.65, 1.00], [0.60, 0.10, 0.60], [0.10, 0.55, 0.30], [0.85, 0.45, 0.85], [0.40, 0.85, 0.50],
+])
+SKELETON = [("head", "neck"), ("neck", "shoulder_left"), ("neck", "shoulder_right"),
+            ("shoulder_left", "elbow_left"), ("elbow_left", "wrist_left"),
+            ("shoulder_right", "elbow_right"), ("elbow_right", "wrist_right"),
+            ("neck", "hip_left"), ("neck", "hip_right"), ("hip_left", "knee_left"), ("knee_left", "ankle_left"),
+            ("hip_right", "knee_right"), ("knee_right", "ankle_right")]
+
+
+def label_colours(labels: np.ndarray) -> np.ndarray:
+    out = np.full((len(labels), 3), 0.88)
+    ok = labels < len(PART_COLOURS)
+    out[ok] = PART_COLOURS[labels[ok]]
+    return out
+
+
+def draw_labelled(ax, points: np.ndarray, labels: np.ndarray, view: tuple[int, int],
+                  joints: dict[str, np.ndarray] | None = None, truth: dict[str, np.ndarray] | None = None,
+                  voxel_size: float = 0.05) -> None:
+    """One orthographic view (axes view = (horizontal, vertical) world axes) of the voxels."""
+    h, v = view
+    order = np.argsort(points[:, 3 - h - v])  # far voxels first
+    ax.scatter(points[order, h], points[order, v], c=label_colours(labels[order]), s=(voxel_size * 160) ** 2 / 4,
+               marker="s", linewidths=0)
+    for js, style in ((truth, "k:"), (joints, "k-")):
+        if not js:
+            continue
+        for a, b in SKELETON:
+            if a in js and b in js:
+                ax.plot([js[a][h], js[b][h]], [js[a][v], js[b][v]], style, lw=1.4)
+        p = np.array(list(js.values()))
+        ax.plot(p[:, h], p[:, v], "k." if style == "k-" else "kx", ms=4)
+    ax.set_aspect("equal")
+    ax.set_xlabel("xyz"[h] + " (m)")
+    ax.set_ylabel("xyz"[v] + " (m)")
+
+
+def labelled_voxels_figure(frames: list[dict], path: Path, title: str) -> None:
+    """frames: dicts with points, labels, optional joints / truth and a caption; front and side views."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    from matplotlib.patches import Patch
+
+    fig, axes = plt.subplots(2, len(frames), figsize=(3.2 * len(frames), 7.5), squeeze=False)
+    for k, f in enumerate(frames):
+        for row, view in enumerate(((0, 2), (1, 2))):
+            draw_labelled(axes[row, k], f["points"], f["labels"], view, f.get("joints"), f.get("truth"))
+        axes[0, k].set_title(f.get("caption", ""), fontsize=9)
+    handles = [Patch(color=PART_COLOURS[i], label=n) for i, n in enumerate(FULL_MODEL_PARTS)]
+    handles.append(Patch(color=(0.88, 0.88, 0.88), label="unlabelled"))
+    fig.legend(handles=handles, loc="lower center", ncol=6, fontsize=8)
+    fig.suptitle(title)
+    fig.tight_layout(rect=(0, 0.06, 1, 0.97))
+    fig.savefig(path, dpi=80)
+    plt.close(fig)

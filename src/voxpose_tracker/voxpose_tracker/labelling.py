@@ -1,0 +1,89 @@
+"""Mahalanobis labelling of voxels to the predicted parts, and the measurement from labelled
+voxels with the orientation consistency checks (paper section 4); no ROS."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from voxpose_common.body import FULL_MODEL_PARTS
+from voxpose_tracker.acquisition import measure
+from voxpose_tracker.body_model import (
+    ELLIPSOID,
+    HEAD,
+    JOINT_OF,
+    N_PARTS,
+    SHAPES,
+    TORSO,
+    BodyModel,
+    Configuration,
+    R_to_quat,
+)
+from voxpose_tracker.ekf import PartObservation
+
+UNLABELLED = 255
+SIGMA_PER_L = {ELLIPSOID: np.full(3, 1 / np.sqrt(5.0)), 1: np.array([0.5, 0.5, 1 / np.sqrt(3.0)])}
+
+
+def part_sigmas(cfg: Configuration) -> np.ndarray:
+    """(10, 3) standard deviations of a uniform voxel distribution inside each part (section 3)."""
+    return np.stack([cfg.l[i] * SIGMA_PER_L[SHAPES[i]] for i in range(N_PARTS)])
+
+
+def mahalanobis_distances(points: np.ndarray, model: BodyModel, cfg: Configuration,
+                          min_sigma: float = 0.0, log_det: bool = False) -> np.ndarray:
+    """(N, 10) Mahalanobis distances of the points to each part's voxel distribution. With
+    log_det, sqrt(d^2 + log det Sigma - min log det) instead: the Gaussian's negative
+    log-likelihood, which stops a big part (the torso) from taking its small neighbours' voxels."""
+    R = model.rotations(cfg)
+    mu = model.centroids(cfg)
+    sig = np.maximum(part_sigmas(cfg), min_sigma)
+    d = np.empty((len(points), N_PARTS))
+    for i in range(N_PARTS):
+        local = (points - mu[i]) @ R[i] / sig[i]
+        d[:, i] = np.sum(local**2, axis=1)
+    if log_det:
+        ld = 2.0 * np.sum(np.log(sig), axis=1)
+        d += ld - ld.min()
+    return np.sqrt(d)
+
+
+def label_voxels(points: np.ndarray, model: BodyModel, cfg: Configuration, gate: float,
+                 min_sigma: float = 0.0, log_det: bool = False) -> tuple[np.ndarray, np.ndarray]:
+    """Each voxel to the part of least Mahalanobis distance; farther than gate from all: UNLABELLED.
+    Returns (labels uint8, distance to the chosen part)."""
+    if len(points) == 0:
+        return np.zeros(0, np.uint8), np.zeros(0)
+    d = mahalanobis_distances(points, model, cfg, min_sigma, log_det)
+    best = np.argmin(d, axis=1)
+    dmin = d[np.arange(len(points)), best]
+    labels = best.astype(np.uint8)
+    labels[dmin > gate] = UNLABELLED
+    return labels, dmin
+
+
+def measure_parts(points: np.ndarray, labels: np.ndarray, model: BodyModel, cfg: Configuration,
+                  min_voxels: int = 3, elongation: float = 1.3) -> dict[int, PartObservation]:
+    """Centroid, orientation and size of each labelled part (``acquisition.measure``), made
+    consistent with the model of Figure 5 as predicted: the torso's z towards the predicted neck
+    and its roll kept from the prediction (the arms and legs set it through the kinematic chain);
+    a limb's z towards its predicted proximal joint (a thigh whose z points away from the hip is
+    turned by 180 degrees) and its roll from the prediction (a limb is round); the head's z from
+    the predicted neck through its centroid."""
+    R_pred = model.rotations(cfg)
+    joints = model.joints(cfg)
+    obs: dict[int, PartObservation] = {}
+    for i in range(N_PARTS):
+        pts = points[labels == i]
+        if len(pts) < min_voxels:
+            continue
+        name = FULL_MODEL_PARTS[i]
+        if i == TORSO:
+            toward = joints["neck"]
+        elif i == HEAD:
+            toward = 2.0 * pts.mean(axis=0) - joints["neck"]
+        else:
+            toward = joints[JOINT_OF[i]]
+        m = measure(name, pts, SHAPES[i], toward=toward, forward=R_pred[i][:, 0], elongation=elongation,
+                    keep_roll=True)
+        obs[i] = PartObservation(m.centroid, R_to_quat(m.R), m.half_lengths)
+    return obs
