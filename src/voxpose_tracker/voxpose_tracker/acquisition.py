@@ -329,17 +329,39 @@ def acquire(grid: Grid, p: AcquisitionParams | None = None) -> Acquisition:
             f = foot.mean(0) - shin.mean(0)
             feet.append(f - (f @ up) * up)
     fsum = np.sum(feet, axis=0) if feet else np.zeros(3)
-    ex_f = fsum - (fsum @ up) * up
-    if np.linalg.norm(ex_f) > 1e-6:
-        R_t = _frame(up, ex_f / np.linalg.norm(ex_f))
+    if fsum @ R_t[:, 0] < 0:  # the lateral axis stays; the feet choose which way is forward
+        R_t = R_t @ np.diag([-1.0, -1.0, 1.0])
+    base_labels = labels.copy()
+    for attempt in range(2):
+        labels = base_labels.copy()
+        res.parts, res.joints = {}, {"neck": neck}
+        _name_limbs(limbs, res, labels, centres, idx, occ, neck, R_t, torso_c, p, height)
+        # second cue: elbows bend forward (the lower arm's centroid is in front of the upper
+        # arm's). Measured on the studio it is right more often than the feet (which a 50 mm hull
+        # blurs), so when the two disagree the elbows win
+        elbow = sum((res.parts[f"lower_arm_{s}"].centroid - res.parts[f"upper_arm_{s}"].centroid) @ R_t[:, 0]
+                    for s in ("left", "right") if f"lower_arm_{s}" in res.parts and f"upper_arm_{s}" in res.parts)
+        if attempt == 1 or elbow >= 0:
+            break
+        R_t = R_t @ np.diag([-1.0, -1.0, 1.0])
     fwd = R_t[:, 0]
-    left = R_t[:, 1]  # y = z cross x: the person's left when x is forward
     res.parts["head"] = measure("head", head_pts, ELLIPSOID, toward=2 * head_pts.mean(0) - neck, forward=fwd)
     if len(torso_pts) >= 4:
         # roll from the whole body's lateral spread: the hull's own cross-section is a diamond
         res.parts["torso"] = measure("torso", torso_pts, CYLINDER, toward=neck, forward=fwd, keep_roll=True)
-    # side of each limb; two of a kind: the one further to the left is the left one (the
-    # remaining components, such as hull corners beside the torso, stay unlabelled)
+    res.labels = labels
+    return res
+
+
+def _name_limbs(limbs: list[dict], res: Acquisition, labels: np.ndarray, centres: np.ndarray, idx: np.ndarray,
+                occ: np.ndarray, neck: np.ndarray, R_t: np.ndarray, torso_c: np.ndarray, p: AcquisitionParams,
+                height: float) -> None:
+    """Side of each limb from the torso frame (y = z cross x: the person's left when x is
+    forward); of two of a kind the one further to the left is the left one. Then each is split
+    into its upper and lower part."""
+    left = R_t[:, 1]
+    for limb in limbs:
+        limb["side"] = None
     for kind in ("arm", "leg"):
         group = [limb for limb in limbs if limb["kind"] == kind]
         group.sort(key=lambda limb: (limb["joint"] - torso_c) @ left, reverse=True)
@@ -347,24 +369,19 @@ def acquire(grid: Grid, p: AcquisitionParams | None = None) -> Acquisition:
             group[0]["side"], group[1]["side"] = "left", "right"
         elif len(group) == 1:
             group[0]["side"] = "left" if (group[0]["joint"] - torso_c) @ left > 0 else "right"
-        for limb in group[2:]:
-            limb["side"] = None
     for limb in limbs:
-        if limb.get("side") is not None:
+        if limb["side"] is not None:
             _split_limb(limb, res, labels, centres, idx, occ, neck, R_t, p, height)
-    res.labels = labels
-    return res
 
 
 def _grow_torso(centres: np.ndarray, rest: np.ndarray, all_c: np.ndarray, avail: np.ndarray, neck: np.ndarray,
                 axis: np.ndarray, p: AcquisitionParams, vs: float, height: float):
-    """The torso box: lateral axis = widest spread across the axis of the voxels in the average
-    template (arms included, which is what makes it reliable), seed half-way down the template,
+    """The torso box: lateral axis = widest spread across the axis of all the body's voxels (arms
+    and legs apart make it reliable; the torso's own 4-view hull is a diamond, no better front to
+    back than side to side), seed half-way down the template,
     grown across and then down, its top anchored at the neck."""
     up = -axis  # torso z: from the hips towards the neck
-    inside0 = _cylinder_mask(centres[rest], neck, axis, _perpendicular(axis), p.torso_radius, p.torso_radius,
-                             p.torso_length)
-    tp = centres[rest][inside0] if inside0.sum() >= 3 else centres[rest]
+    tp = centres[rest]
     flat = (tp - tp.mean(0)) - np.outer((tp - tp.mean(0)) @ up, up)
     lateral = np.linalg.eigh(np.cov(flat.T) + 1e-9 * np.eye(3))[1][:, 2]
     R_t = _frame(up, np.cross(lateral, up))
@@ -377,6 +394,9 @@ def _grow_torso(centres: np.ndarray, rest: np.ndarray, all_c: np.ndarray, avail:
     lo, hi = grow_box(avail.reshape(-1), local, -seed, seed, vs, -np.array([0.35, 0.35, 0.40 * height - top]),
                       np.array([0.35, 0.35, top]), p.max_empty_fraction)
     hi[2] = top  # anchored to the neck: the shoulder girdle above the grown box is torso too
+    # front to back, a 4-view hull is no evidence of where the torso ends (and the voxels left in
+    # front of the box would join the two arms into one component): the torso takes that depth
+    lo[0], hi[0] = min(lo[0], -0.35), max(hi[0], 0.35)
     loc_v = (centres - seed_c) @ R_t
     is_torso = rest & np.all((loc_v >= lo - 1e-9) & (loc_v <= hi + 1e-9), axis=1)
     return R_t, seed_c, lo, hi, is_torso

@@ -128,7 +128,7 @@ class Configuration:
 
     mu0: np.ndarray  # (3,)
     q: np.ndarray  # (10, 4)
-    l: np.ndarray  # (10, 3)
+    l: np.ndarray  # (10, 3)  # noqa: E741 - the paper's symbol for the half-lengths
 
     def copy(self) -> Configuration:
         return Configuration(self.mu0.copy(), self.q.copy(), self.l.copy())

@@ -42,7 +42,7 @@ class NoiseParams:
     q_orientation: float = 0.8  # quaternion components / sqrt(s)
     q_size: float = 0.003  # m / sqrt(s): the body does not change size
     r_centroid: float = 0.03  # m
-    r_quaternion: float = 0.15
+    r_quaternion: float = 0.6  # the voxels of a 50 mm part say little about its orientation
     r_size: float = 0.1  # m: voxel-measured sizes are weak (see the size priors)
     torso_centroid_weight: float = 1.0  # r_centroid multiplier for the torso
 
