@@ -1,7 +1,8 @@
 """The project's DDS defaults for every ROS process it starts (tests, demos, CI, the supervisor).
 
 Discovery stays on this machine (ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST) and Fast DDS uses the
-project's profile: shared memory with a 16 MiB segment plus UDPv4 on 127.0.0.1 only.
+project's profile: shared memory with a 16 MiB segment plus UDPv4 on 127.0.0.1 only. Each
+process gets one BLAS thread.
 """
 
 from __future__ import annotations
@@ -39,6 +40,10 @@ def ros_env(domain_id: int | None = None, base: dict[str, str] | None = None) ->
             env["FASTRTPS_DEFAULT_PROFILES_FILE"] = str(profile)
     if domain_id is not None:
         env["ROS_DOMAIN_ID"] = str(int(domain_id))
+    # one BLAS thread per process: the graph is several processes on few cores, and threaded
+    # BLAS on the tracker's small matrices was 7x slower (40 ms against 5.5 ms per frame)
+    env.setdefault("OPENBLAS_NUM_THREADS", "1")
+    env.setdefault("OMP_NUM_THREADS", "1")
     env["PYTHONUNBUFFERED"] = "1"
     return env
 

@@ -82,7 +82,8 @@ def measure(name: str, pts: np.ndarray, shape: int, toward: np.ndarray | None = 
     - a limb is round: one radius for both base axes.
     """
     c = pts.mean(axis=0)
-    cov = np.cov((pts - c).T) if len(pts) > 1 else np.zeros((3, 3))
+    d0 = pts - c
+    cov = d0.T @ d0 / max(len(pts) - 1, 1)
     w, v = np.linalg.eigh(cov + 1e-9 * np.eye(3))  # ascending
     sig = np.sqrt(np.maximum(w, 0))
     z = v[:, 2]
@@ -100,7 +101,7 @@ def measure(name: str, pts: np.ndarray, shape: int, toward: np.ndarray | None = 
         elif x @ forward < 0:
             x = -x
     R = _frame(z, x)
-    s = np.sqrt(np.maximum(np.mean(((pts - c) @ R) ** 2, axis=0), 1e-8))
+    s = np.sqrt(np.maximum(np.mean((d0 @ R) ** 2, axis=0), 1e-8))
     if shape == CYLINDER and name != "torso":
         s[:2] = np.sqrt(0.5 * (s[0] ** 2 + s[1] ** 2))
     half = np.sqrt(5.0) * s if shape == ELLIPSOID else np.array([2.0 * s[0], 2.0 * s[1], np.sqrt(3.0) * s[2]])
@@ -118,15 +119,17 @@ def crust_score_at(grid: Grid, centre: np.ndarray, p: AcquisitionParams) -> floa
     """The crust template score at one head centre: surface voxels inside the crust over crust voxels
     (the paper's measure, as used in tracking to check that the tracked head is still a head)."""
     vs = grid.voxel_size
-    n = int(np.ceil(p.head_diameter_max / 2 / vs))
-    c = np.floor((np.asarray(centre) - grid.origin) / vs).astype(int)
-    lo, hi = c - n, c + n + 1
     kern = crust_kernel(p.head_diameter_min / 2, p.head_diameter_max / 2, vs)
-    surf = np.pad(surface_voxels(grid.occupancy), n)
-    win = surf[lo[0] + n:hi[0] + n, lo[1] + n:hi[1] + n, lo[2] + n:hi[2] + n]
-    if win.shape != kern.shape:
+    n = kern.shape[0] // 2
+    c = np.floor((np.asarray(centre) - grid.origin) / vs).astype(int)
+    # the window around the centre, one voxel wider for the surface test, padded with empty space
+    pad = np.pad(grid.occupancy, n + 1)
+    lo = c  # voxel c - n - 1 of the grid, in padded coordinates
+    if np.any(lo < 0) or np.any(lo + 2 * n + 3 > np.array(pad.shape)):
         return 0.0
-    return float(np.sum(win * kern) / kern.sum())
+    win = pad[lo[0]:lo[0] + 2 * n + 3, lo[1]:lo[1] + 2 * n + 3, lo[2]:lo[2] + 2 * n + 3]
+    surf = surface_voxels(win)[1:-1, 1:-1, 1:-1]
+    return float(np.sum(surf * kern) / kern.sum())
 
 
 def _cylinder_mask(centres: np.ndarray, base: np.ndarray, axis: np.ndarray, ex: np.ndarray, hx: float, hy: float,
@@ -207,12 +210,12 @@ def grow_box(avail: np.ndarray, local: np.ndarray, lo: np.ndarray, hi: np.ndarra
 
 def _frame(z: np.ndarray, x_hint: np.ndarray) -> np.ndarray:
     """Right-handed frame (columns x, y, z) with the given z and x as near x_hint as possible."""
-    z = z / np.linalg.norm(z)
+    z = z / np.sqrt(z @ z)
     x = x_hint - (x_hint @ z) * z
-    if np.linalg.norm(x) < 1e-6:
-        x = _perpendicular(z)
-    x = x / np.linalg.norm(x)
-    return np.stack([x, np.cross(z, x), z], axis=1)
+    n = np.sqrt(x @ x)
+    x = _perpendicular(z) if n < 1e-6 else x / n
+    y = np.array([z[1] * x[2] - z[2] * x[1], z[2] * x[0] - z[0] * x[2], z[0] * x[1] - z[1] * x[0]])
+    return np.stack([x, y, z], axis=1)
 
 
 def acquire(grid: Grid, p: AcquisitionParams | None = None) -> Acquisition:

@@ -115,11 +115,14 @@ def skew(v: np.ndarray) -> np.ndarray:
 
 def dRv_dq(q: np.ndarray, v: np.ndarray) -> np.ndarray:
     """d(R(q) v)/dq, 3x4. R(q) v = (w^2 - u.u) v + 2 (u.v) u + 2 w (u x v), u = q[1:]."""
-    w, u = q[0], q[1:]
-    J = np.empty((3, 4))
-    J[:, 0] = 2 * w * v + 2 * np.cross(u, v)
-    J[:, 1:] = -2 * np.outer(v, u) + 2 * (u @ v) * np.eye(3) + 2 * np.outer(u, v) - 2 * w * skew(v)
-    return J
+    w, a, b, c = q
+    x, y, z = v
+    uv = a * x + b * y + c * z
+    return 2.0 * np.array([
+        [w * x + b * z - c * y, uv, a * y - b * x + w * z, a * z - c * x - w * y],
+        [w * y + c * x - a * z, b * x - a * y - w * z, uv, b * z - c * y + w * x],
+        [w * z + a * y - b * x, c * x - a * z + w * y, c * y - b * z - w * x, uv],
+    ])
 
 
 @dataclass
@@ -142,7 +145,13 @@ class BodyModel:
         self.A = {i: offset_matrices(i, self.params) for i in PARENT}
 
     def rotations(self, cfg: Configuration) -> np.ndarray:
-        return np.stack([quat_to_R(q) for q in cfg.q])
+        """(10, 3, 3) R(q_i) of every part (vectorised quat_to_R)."""
+        w, x, y, z = cfg.q.T
+        return np.stack([
+            np.stack([w * w + x * x - y * y - z * z, 2 * (x * y - w * z), 2 * (x * z + w * y)], -1),
+            np.stack([2 * (x * y + w * z), w * w - x * x + y * y - z * z, 2 * (y * z - w * x)], -1),
+            np.stack([2 * (x * z - w * y), 2 * (y * z + w * x), w * w - x * x - y * y + z * z], -1),
+        ], 1)
 
     def centroids(self, cfg: Configuration) -> np.ndarray:
         """(10, 3) part centroids through the kinematic chains (eq. 3)."""

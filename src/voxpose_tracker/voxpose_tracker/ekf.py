@@ -17,6 +17,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
+from scipy.linalg import cho_factor, cho_solve, solve_triangular
 
 from voxpose_tracker.body_model import N_PARTS, BodyModel, Configuration
 
@@ -151,15 +152,16 @@ class BodyEKF:
         for it in range(max(1, iterations)):
             z, h, H, rdiag = self.measurement(xi, obs)
             innov = z - h - H @ (x_prior - xi)
-            S = H @ P_prior @ H.T + np.diag(rdiag)
+            PHt = P_prior @ H.T
+            S = H @ PHt
+            S[np.diag_indices_from(S)] += rdiag
             try:
-                cho = np.linalg.cholesky(S)
+                cho = cho_factor(S, lower=True, check_finite=False)
             except np.linalg.LinAlgError:
                 return False
-            PHt = P_prior @ H.T
-            K = np.linalg.solve(cho.T, np.linalg.solve(cho, PHt.T)).T  # P H^T S^-1
+            K = cho_solve(cho, PHt.T, check_finite=False).T  # P H^T S^-1
             if it == 0:
-                w = np.linalg.solve(cho, z - h)
+                w = solve_triangular(cho[0], z - h, lower=True, check_finite=False)
                 self.last_nis, self.last_dof = float(w @ w), len(z)
                 if gate is not None and self.last_nis / len(z) > gate:
                     return False
@@ -169,8 +171,7 @@ class BodyEKF:
             xi = x_new
             if step < tol:
                 break
-        I_KH = np.eye(N_STATE) - K @ H
-        P_new = I_KH @ P_prior @ I_KH.T + (K * rdiag) @ K.T  # Joseph form
+        P_new = P_prior - K @ PHt.T  # (I - K H) P
         if not (np.all(np.isfinite(xi)) and np.all(np.isfinite(P_new))):
             return False
         self.x, self.P = xi, P_new

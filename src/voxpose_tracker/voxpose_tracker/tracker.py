@@ -35,10 +35,10 @@ PRIOR_HALF = {
 class TrackerParams:
     min_voxels: int = 20  # fewer: no person in view
     label_gate: float = 3.5  # Mahalanobis distance beyond which a voxel is unexplained
-    min_sigma: float = 0.025  # m, floor on part sigmas in the labelling (half a 50 mm voxel)
+    min_sigma: float = 0.04  # m, floor on part sigmas in the labelling (0.8 of a 50 mm voxel)
     min_part_voxels: int = 3  # fewer labelled voxels: the part is not measured this frame
     adjust_iterations: int = 8  # first frame: relabel-and-update rounds after the acquisition update
-    label_iterations: int = 2  # tracking: relabel with the updated model and update again
+    label_iterations: int = 1  # tracking: > 1 relabels with the updated model and updates again
     max_unexplained: float = 0.25  # loss: more unexplained voxels than this ...
     min_head_score: float = 0.05  # ... or the crust score at the tracked head below this ...
     loss_frames: int = 2  # ... for this many frames in a row
@@ -46,6 +46,7 @@ class TrackerParams:
     max_dt: float = 0.5  # s; a longer gap re-acquires
     log_det: bool = False  # labelling: plain Mahalanobis distance (paper) or + log det (likelihood)
     size_prior_sigma: float = 0.01  # m; > 0: part lengths and torso width held near anthropometry
+    size_prior_axes: dict = field(default_factory=lambda: {"torso": (1, 2)})  # default: (2,) = the length
 
 
 @dataclass
@@ -125,7 +126,7 @@ class Tracker:
             self.ekf.update(obs, iterations=5)
         self.tracking = True
         self.bad_frames = 0
-        res = self._result(INITIALIZING, grid, points)
+        res = self._result(INITIALIZING, points)
         res.head_score = a.head_score
         res.reacquired = True
         res.event = f"model acquired ({len(a.parts)} parts measured)"
@@ -168,7 +169,7 @@ class Tracker:
         if self.p.size_prior_sigma > 0:
             for i, name in enumerate(FULL_MODEL_PARTS):
                 kind = name if name in ("torso", "head") else name.rsplit("_", 1)[0]
-                axes = (1, 2) if name == "torso" else (2,)
+                axes = self.p.size_prior_axes.get(kind, (2,))
                 for k in axes:
                     self.ekf.size_priors.append((i, k, PRIOR_HALF[kind][k] * height, self.p.size_prior_sigma))
         P0 = np.zeros(self.ekf.x.size)
@@ -192,11 +193,11 @@ class Tracker:
                                      self.p.log_det)
             obs = self._observe(points, labels)
             self.ekf.x, self.ekf.P = x_prior.copy(), P_prior.copy()
-            ok = self.ekf.update(obs, iterations=3, gate=self.p.innovation_gate)
+            ok = self.ekf.update(obs, iterations=2, gate=self.p.innovation_gate)
             if not ok:
                 self.counters["rejected_updates"] += 1
                 break
-        res = self._result(TRACKING, grid, points)
+        res = self._result(TRACKING, points, labels)  # the voxels as labelled by the prediction
         res.head_score = crust_score_at(grid, res.joints["head"], self.acq_params)
         bad = []
         if res.unexplained_fraction > self.p.max_unexplained:
@@ -212,9 +213,10 @@ class Tracker:
             res.event = "lost: " + ", ".join(bad)
         return res
 
-    def _result(self, state: int, grid: Grid, points: np.ndarray) -> TrackResult:
+    def _result(self, state: int, points: np.ndarray, labels: np.ndarray | None = None) -> TrackResult:
         cfg = self.ekf.config
-        labels, _ = label_voxels(points, self.model, cfg, self.p.label_gate, self.p.min_sigma, self.p.log_det)
+        if labels is None:
+            labels, _ = label_voxels(points, self.model, cfg, self.p.label_gate, self.p.min_sigma, self.p.log_det)
         counts = np.bincount(labels[labels != UNLABELLED], minlength=N_PARTS)
         res = TrackResult(state, config=cfg, joints=self.model.joints(cfg), labels=labels)
         res.measured = {i: int(counts[i]) for i in range(N_PARTS) if counts[i] >= self.p.min_part_voxels}
