@@ -47,38 +47,104 @@ def silhouette_figure(pred_bag: Path, truth_bag: Path, path: Path) -> None:
     cv2.imwrite(str(path), np.hstack(cols)[:, :, ::-1])
 
 
-def voxel_figure(pred_bag: Path, path: Path) -> None:
-    """The carved voxels (the 3D silhouette) of three frames, coloured by label when labelled."""
+def _pose_joints(pose) -> dict[str, np.ndarray]:
+    return {n: np.array([p.x, p.y, p.z]) for n, p in zip(pose.joint_names, pose.joint_positions, strict=True)}
+
+
+def _pick_frames(stamps: list[int], n: int = 4) -> list[int]:
+    return [stamps[int(round(i))] for i in np.linspace(0, len(stamps) - 1, min(n, len(stamps)))] if stamps else []
+
+
+def voxel_figure(pred_bag: Path, truth_bag: Path, path: Path) -> None:
+    """The voxels coloured by the part they were labelled to (Mahalanobis labelling), with the
+    fitted model's skeleton (solid) and the ground truth (dotted), front and side views."""
+    from voxpose_sim.evaluate import read_topics
+    from voxpose_tracker.figures import labelled_voxels_figure
+
+    topics = read_topics(pred_bag, lambda t: t in ("/voxpose/labelled_voxels", "/voxpose/body_pose"))
+    clouds, poses = topics.get("/voxpose/labelled_voxels", {}), topics.get("/voxpose/body_pose", {})
+    truth = read_topics(truth_bag, lambda t: t == "/ground_truth/body_pose").get("/ground_truth/body_pose", {})
+    stamps = [t for t in sorted(clouds) if clouds[t].width > 0 and t in poses]
+    frames = []
+    for t in _pick_frames(stamps):
+        c = clouds[t]
+        buf = np.frombuffer(bytes(c.data), np.uint8).reshape(-1, c.point_step)
+        xyz = buf[:, :12].copy().view("<f4").reshape(-1, 3).astype(float)
+        labels = buf[:, 12] if c.point_step > 12 else np.full(len(xyz), 255, np.uint8)
+        state = {0: "no person", 1: "initializing", 2: "tracking", 3: "lost"}.get(poses[t].tracking_state, "?")
+        frames.append({"points": xyz, "labels": labels, "joints": _pose_joints(poses[t]),
+                       "truth": _pose_joints(truth[t]) if t in truth else None,
+                       "caption": f"t = {(t - stamps[0]) / 1e9:.2f} s, {state}"})
+    if frames:
+        labelled_voxels_figure(frames, path, "Voxels labelled by part, fitted model (solid) and ground truth (dotted)")
+
+
+def part_surface(part, n: int = 24) -> np.ndarray:
+    """Points on the surface of a BodyPart (ellipsoid or cylinder of half-lengths l), world frame."""
+    from voxpose_tracker.body_model import quat_to_R
+
+    o = part.pose.orientation
+    R = quat_to_R(np.array([o.w, o.x, o.y, o.z]))
+    l = np.array([part.half_lengths.x, part.half_lengths.y, part.half_lengths.z])  # noqa: E741
+    a, b = np.meshgrid(np.linspace(0, 2 * np.pi, n), np.linspace(-1, 1, n // 2))
+    if part.shape == 0:  # ellipsoid
+        r = np.sqrt(1 - b**2)
+        local = np.stack([r * np.cos(a), r * np.sin(a), b], -1).reshape(-1, 3) * l
+    else:
+        local = np.stack([np.cos(a), np.sin(a), b], -1).reshape(-1, 3) * l
+    c = part.pose.position
+    return local @ R.T + np.array([c.x, c.y, c.z])
+
+
+def reprojection_figure(pred_bag: Path, input_bag: Path, rig_path: Path, path: Path, frames: int = 3) -> None:
+    """The fitted model projected into every camera image (like the paper's Figure 7)."""
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    from voxpose_common.voxel_conversions import msg_to_grid
+    from voxpose_carving.camera_models import make_camera
+    from voxpose_common.rig import load_rig
     from voxpose_sim.evaluate import read_topics
+    from voxpose_tracker.figures import PART_COLOURS, SKELETON
 
-    grids = read_topics(pred_bag, lambda t: t == "/voxpose/voxels").get("/voxpose/voxels", {})
-    stamps = [t for t, m in sorted(grids.items()) if m.occupied_count > 0]
-    fig = plt.figure(figsize=(12, 4.5))
-    for i, t in enumerate([stamps[0], stamps[len(stamps) // 2], stamps[-1]] if stamps else []):
-        g = msg_to_grid(grids[t])
-        c = g.centres()
-        ax = fig.add_subplot(1, 3, i + 1, projection="3d")
-        colour = g.labels if g.labels is not None else c[:, 2]
-        ax.scatter(c[:, 0], c[:, 1], c[:, 2], c=colour, cmap="tab10" if g.labels is not None else "viridis",
-                   s=6, marker="s", depthshade=True)
-        ax.set_title(f"t = {(t - stamps[0]) / 1e9:.2f} s, {len(c)} voxels")
-        ax.set_xlabel("x (m)")
-        ax.set_ylabel("y (m)")
-        ax.set_zlabel("z (m)")
-        lo, hi = c.min(axis=0), c.max(axis=0)
-        mid, r = (lo + hi) / 2, max(hi - lo) / 2 + 0.05
-        ax.set_xlim(mid[0] - r, mid[0] + r)
-        ax.set_ylim(mid[1] - r, mid[1] + r)
-        ax.set_zlim(max(0, mid[2] - r), mid[2] + r)
-    fig.suptitle("Voxel reconstruction (3D silhouette)")
+    rig = load_rig(rig_path)
+    poses = read_topics(pred_bag, lambda t: t == "/voxpose/body_pose").get("/voxpose/body_pose", {})
+    images = read_topics(input_bag, lambda t: t in {c.image_topic for c in rig.cameras})
+    stamps = [t for t in sorted(poses) if poses[t].parts]
+    picked = _pick_frames(stamps, frames)
+    if not picked:
+        return
+    fig, axes = plt.subplots(len(picked), len(rig.cameras), figsize=(3.2 * len(rig.cameras), 2.6 * len(picked)),
+                             squeeze=False)
+    for r, t in enumerate(picked):
+        pose = poses[t]
+        joints = _pose_joints(pose)
+        for k, spec in enumerate(rig.cameras):
+            ax = axes[r, k]
+            cam = make_camera(spec)
+            msg = images.get(spec.image_topic, {}).get(t)
+            if msg is not None:
+                img = image_to_array(msg, ("rgb8", "bgr8", "mono8"))
+                ax.imshow(img if img.ndim == 3 else img, cmap=None if img.ndim == 3 else "gray")
+            for part in pose.parts:
+                uv, z = cam.project(part_surface(part))
+                uv = uv[z > 0]
+                ax.plot(uv[:, 0], uv[:, 1], ".", ms=1.0, color=PART_COLOURS[part.id % len(PART_COLOURS)], alpha=0.5)
+            for a, b in SKELETON:
+                if a in joints and b in joints:
+                    uv, _ = cam.project(np.stack([joints[a], joints[b]]))
+                    ax.plot(uv[:, 0], uv[:, 1], "w-", lw=1.0)
+            ax.set_xlim(0, spec.width)
+            ax.set_ylim(spec.height, 0)
+            ax.set_xticks([])
+            ax.set_yticks([])
+            if r == 0:
+                ax.set_title(spec.name, fontsize=9)
+        axes[r, 0].set_ylabel(f"t = {(t - stamps[0]) / 1e9:.2f} s", fontsize=9)
+    fig.suptitle("Fitted body model projected into the camera images")
     fig.tight_layout()
-    fig.savefig(path, dpi=90)
+    fig.savefig(path, dpi=80)
     plt.close(fig)
 
 
@@ -102,12 +168,13 @@ def main_demo(args) -> int:
     (report / "eval.json").write_text(json.dumps(result, indent=1, default=float))
     plot_errors(result, report / "error_over_time.png")
     silhouette_figure(report / "outputs", bag, report / "silhouettes.png")
-    voxel_figure(report / "outputs", report / "voxels.png")
+    voxel_figure(report / "outputs", bag, report / "voxels.png")
+    reprojection_figure(report / "outputs", bag, rig, report / "reprojection.png")
     print("\nrecorded topics:")
     for topic, n in sorted(counts.items()):
         print(f"  {topic:32s} {n:5d}")
     print(f"\nresults ({wall:.1f} s through the DDS graph):")
     print(format_table(result))
     print(f"  pose states                 {result['states']}  (0 no person, 1 initializing, 2 tracking, 3 lost)")
-    print(f"\nreport: {report} (eval.json, error_over_time.png, silhouettes.png, voxels.png, logs/)")
+    print(f"\nreport: {report} (eval.json, error_over_time.png, silhouettes.png, voxels.png, reprojection.png, logs/)")
     return 0

@@ -13,7 +13,8 @@ from voxpose_common.bag_io import open_reader
 from voxpose_common.rig import Rig, RigError, load_rig
 from voxpose_tools.supervisor import Graph, GraphWatcher, NodeSpec, executable
 
-OUTPUT_TOPICS = ["/voxpose/voxels", "/voxpose/voxels/points", "/voxpose/body_pose", "/voxpose/body_markers"]
+OUTPUT_TOPICS = ["/voxpose/voxels", "/voxpose/voxels/points", "/voxpose/body_pose", "/voxpose/body_markers",
+                 "/voxpose/labelled_voxels"]
 
 
 class ProcessError(RuntimeError):

@@ -16,7 +16,8 @@ PART_COLOURS = np.array([
 SKELETON = [("head", "neck"), ("neck", "shoulder_left"), ("neck", "shoulder_right"),
             ("shoulder_left", "elbow_left"), ("elbow_left", "wrist_left"),
             ("shoulder_right", "elbow_right"), ("elbow_right", "wrist_right"),
-            ("neck", "hip_left"), ("neck", "hip_right"), ("hip_left", "knee_left"), ("knee_left", "ankle_left"),
+            ("neck", "hip_left"), ("neck", "hip_right"), ("hip_left", "hip_right"),
+            ("hip_left", "knee_left"), ("knee_left", "ankle_left"),
             ("hip_right", "knee_right"), ("knee_right", "ankle_right")]
 
 

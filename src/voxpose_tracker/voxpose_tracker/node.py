@@ -1,31 +1,140 @@
-"""Tracker node: voxpose/voxels -> voxpose/body_pose and voxpose/body_markers.
+"""Tracker node: voxpose/voxels -> voxpose/body_pose, voxpose/body_markers, voxpose/labelled_voxels.
 
-Foundation version: reports STATE_NO_PERSON for an empty grid and STATE_INITIALIZING otherwise;
-acquisition (issue 5) and the extended Kalman filter (issue 6) fill in the parts and joints.
+One BodyPose per VoxelGrid, with the grid's stamp and frame: NO_PERSON for an (almost) empty grid,
+INITIALIZING when the model was (re-)acquired in this frame (paper section 3, then the EKF's
+first-frame adjustment), TRACKING, or LOST when the frame was skipped (head not accepted, model
+lost and not re-acquired, stamp not after the previous one). Parameters are the fields of the
+core's parameter classes under the prefixes tracker., acquisition., model. and noise.
 """
 
 from __future__ import annotations
 
-from rclpy.node import Node
-from visualization_msgs.msg import MarkerArray
+import os
 
-from voxpose_common.qos import STAGE_INPUT_QOS, stage_qos
-from voxpose_common.ros_node import DropCounter, declare, run_node
-from voxpose_common.voxel_conversions import msg_to_grid
-from voxpose_msgs.msg import BodyPose, VoxelGrid
+os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")  # before numpy: threaded BLAS is slower here
+os.environ.setdefault("OMP_NUM_THREADS", "1")
+
+import dataclasses  # noqa: E402
+
+import numpy as np  # noqa: E402
+from geometry_msgs.msg import Point  # noqa: E402
+from rclpy.node import Node  # noqa: E402
+from sensor_msgs.msg import PointCloud2, PointField  # noqa: E402
+from visualization_msgs.msg import Marker, MarkerArray  # noqa: E402
+
+from voxpose_common.body import FULL_MODEL_PARTS, JOINT_NAMES, REGION_NAMES  # noqa: E402
+from voxpose_common.qos import STAGE_INPUT_QOS, stage_qos  # noqa: E402
+from voxpose_common.ros_node import DropCounter, declare, run_node  # noqa: E402
+from voxpose_common.stamps import stamp_to_ns  # noqa: E402
+from voxpose_common.voxel_conversions import fill_point_cloud, msg_to_grid  # noqa: E402
+from voxpose_msgs.msg import BodyPart, BodyPose, VoxelGrid  # noqa: E402
+from voxpose_tracker.acquisition import AcquisitionParams  # noqa: E402
+from voxpose_tracker.body_model import SHAPES, ModelParams  # noqa: E402
+from voxpose_tracker.ekf import NoiseParams  # noqa: E402
+from voxpose_tracker.figures import PART_COLOURS, SKELETON  # noqa: E402
+from voxpose_tracker.tracker import LOST, STATE_NAMES, TRACKING, Tracker, TrackerParams, TrackResult  # noqa: E402
+
+PARAM_GROUPS = (("tracker", TrackerParams), ("acquisition", AcquisitionParams), ("model", ModelParams),
+                ("noise", NoiseParams))
+
+
+def declare_dataclass(node: Node, prefix: str, cls: type) -> object:
+    """Declare every scalar field of a parameter dataclass as prefix.field; return the filled instance."""
+    obj = cls()
+    for f in dataclasses.fields(cls):
+        value = getattr(obj, f.name)
+        if isinstance(value, bool | int | float):
+            setattr(obj, f.name, type(value)(declare(node, f"{prefix}.{f.name}", value,
+                                                     f"{cls.__name__}.{f.name} (voxpose_tracker, see README)")))
+    return obj
+
+
+def _quaternion_msg(q: np.ndarray, msg) -> None:
+    msg.w, msg.x, msg.y, msg.z = (float(v) for v in q)
+
+
+def pose_message(res: TrackResult, header, voxel_count: int, cameras_used: int) -> BodyPose:
+    """BodyPose (contract section 4) from a tracker result: all 10 parts and 14 joints of the model
+    while tracking or initializing; parts flagged `measured` when voxels measured them."""
+    msg = BodyPose(header=header)
+    msg.tracking_state = res.state
+    msg.head_score = float(res.head_score)
+    msg.voxel_count = int(voxel_count)
+    msg.unexplained_fraction = float(res.unexplained_fraction)
+    msg.cameras_used = int(cameras_used)
+    cfg = res.config
+    if cfg is None or not res.joints:
+        return msg
+    centroids = res.centroids
+    for i, name in enumerate(FULL_MODEL_PARTS):
+        part = BodyPart(name=name, id=i, shape=SHAPES[i])
+        c = centroids[i]
+        part.pose.position.x, part.pose.position.y, part.pose.position.z = (float(v) for v in c)
+        _quaternion_msg(cfg.q[i] / np.linalg.norm(cfg.q[i]), part.pose.orientation)
+        part.half_lengths.x, part.half_lengths.y, part.half_lengths.z = (float(v) for v in cfg.l[i])
+        part.voxel_count = int(res.measured.get(i, 0))
+        part.measured = i in res.measured
+        if i in res.covariance:
+            part.covariance_diagonal = [float(v) for v in res.covariance[i]]
+        msg.parts.append(part)
+    for name in JOINT_NAMES:
+        if name in res.joints:
+            msg.joint_names.append(name)
+            p = res.joints[name]
+            msg.joint_positions.append(Point(x=float(p[0]), y=float(p[1]), z=float(p[2])))
+    msg.region_names = list(REGION_NAMES)
+    msg.region_levels = [BodyPose.LEVEL_FULL] * len(REGION_NAMES)
+    return msg
+
+
+def marker_array(pose: BodyPose) -> MarkerArray:
+    """RViz markers: each part as an ellipsoid (sphere marker) or cylinder, the joints and the
+    skeleton; a DELETEALL first so that parts of a lost model disappear."""
+    out = MarkerArray()
+    out.markers.append(Marker(header=pose.header, action=Marker.DELETEALL))
+    for part in pose.parts:
+        m = Marker(header=pose.header, ns="parts", id=int(part.id), action=Marker.ADD)
+        m.type = Marker.SPHERE if part.shape == BodyPart.SHAPE_ELLIPSOID else Marker.CYLINDER
+        m.pose = part.pose
+        m.scale.x, m.scale.y, m.scale.z = 2 * part.half_lengths.x, 2 * part.half_lengths.y, 2 * part.half_lengths.z
+        r, g, b = PART_COLOURS[part.id % len(PART_COLOURS)]
+        m.color.r, m.color.g, m.color.b, m.color.a = float(r), float(g), float(b), 0.6 if part.measured else 0.3
+        out.markers.append(m)
+    if pose.joint_names:
+        joints = dict(zip(pose.joint_names, pose.joint_positions, strict=True))
+        pts = Marker(header=pose.header, ns="joints", id=0, type=Marker.SPHERE_LIST, action=Marker.ADD)
+        pts.scale.x = pts.scale.y = pts.scale.z = 0.04
+        pts.color.r, pts.color.g, pts.color.b, pts.color.a = 0.1, 0.1, 0.1, 1.0
+        pts.pose.orientation.w = 1.0
+        pts.points = list(pose.joint_positions)
+        lines = Marker(header=pose.header, ns="skeleton", id=0, type=Marker.LINE_LIST, action=Marker.ADD)
+        lines.scale.x = 0.015
+        lines.color.r, lines.color.g, lines.color.b, lines.color.a = 1.0, 1.0, 1.0, 1.0
+        lines.pose.orientation.w = 1.0
+        for a, b in SKELETON:
+            if a in joints and b in joints:
+                lines.points += [joints[a], joints[b]]
+        out.markers += [pts, lines]
+    return out
 
 
 class TrackerNode(Node):
-    """One BodyPose per VoxelGrid, with the grid's stamp and frame."""
+    """Acquisition, EKF adjustment and tracking of one person's articulated model."""
 
     def __init__(self) -> None:
         super().__init__("tracker")
-        self.min_voxels = declare(self, "min_voxels", 20, "fewer occupied voxels than this: no person in view")
+        groups = {prefix: declare_dataclass(self, prefix, cls) for prefix, cls in PARAM_GROUPS}
+        self.tracker = Tracker(groups["tracker"], groups["acquisition"], groups["model"], groups["noise"])
+        self.publish_labelled = declare(self, "publish_labelled_voxels", True,
+                                        "also publish voxpose/labelled_voxels (PointCloud2 with a label field)")
         self.drops = DropCounter(self)
         self.input_qos, self.output_qos = stage_qos(self, STAGE_INPUT_QOS)
         self.pub = self.create_publisher(BodyPose, "voxpose/body_pose", self.output_qos)
         self.pub_markers = self.create_publisher(MarkerArray, "voxpose/body_markers", self.output_qos)
+        self.pub_labelled = self.create_publisher(PointCloud2, "voxpose/labelled_voxels", self.output_qos)
         self.sub = self.create_subscription(VoxelGrid, "voxpose/voxels", self.on_voxels, self.input_qos)
+        self.state = None
+        self.states = {name: 0 for name in STATE_NAMES.values()}
 
     def on_voxels(self, msg: VoxelGrid) -> None:
         try:
@@ -33,13 +142,32 @@ class TrackerNode(Node):
         except ValueError as exc:
             self.drops.drop("bad_grid", str(exc))
             return
-        n = int(grid.occupancy.sum())
-        pose = BodyPose(header=msg.header)
-        pose.voxel_count = n
-        pose.cameras_used = len(grid.cameras_used)
-        pose.tracking_state = BodyPose.STATE_NO_PERSON if n < self.min_voxels else BodyPose.STATE_INITIALIZING
+        stamp = stamp_to_ns(msg.header.stamp) * 1e-9
+        try:
+            res = self.tracker.process(grid, stamp)
+        except Exception as exc:  # noqa: BLE001 - a bad frame must not take the node down
+            self.drops.drop("tracker_error", f"{type(exc).__name__}: {exc}; model reset")
+            self.tracker.reset()
+            res = TrackResult(LOST, event="internal error: frame skipped")
+        if res.event.startswith("stamp not after"):
+            self.drops.drop("stale_stamp", res.event)
+        self.states[STATE_NAMES[res.state]] += 1
+        if res.state != self.state or (res.reacquired and res.state != TRACKING):
+            self.get_logger().info(f"{STATE_NAMES[res.state]}: {res.event}" if res.event else STATE_NAMES[res.state])
+            self.state = res.state
+        pose = pose_message(res, msg.header, int(grid.occupancy.sum()), len(grid.cameras_used))
         self.pub.publish(pose)
-        self.pub_markers.publish(MarkerArray())
+        self.pub_markers.publish(marker_array(pose))
+        if self.publish_labelled:
+            idx = grid.occupied_indices()
+            labels = res.labels if res.labels is not None and len(res.labels) == len(idx) else np.full(len(idx), 255)
+            cloud = PointCloud2(header=msg.header)
+            self.pub_labelled.publish(fill_point_cloud(cloud, PointField, grid.centres(idx), labels.astype(np.uint8)))
+
+    def destroy_node(self) -> None:
+        self.get_logger().info(f"final: states {self.states}, counters {self.tracker.counters}, "
+                               f"dropped {dict(self.drops.counts)}")
+        super().destroy_node()
 
 
 def main(args: list[str] | None = None) -> int:

@@ -53,6 +53,7 @@ class TrackerParams:
 class TrackResult:
     state: int
     config: Configuration | None = None
+    centroids: np.ndarray | None = None  # (10, 3) part centroids of the model (eq. 3)
     joints: dict[str, np.ndarray] = field(default_factory=dict)
     measured: dict[int, int] = field(default_factory=dict)  # part id -> voxels labelled
     labels: np.ndarray | None = None  # per occupied voxel (flat order): part id or UNLABELLED
@@ -218,7 +219,8 @@ class Tracker:
         if labels is None:
             labels, _ = label_voxels(points, self.model, cfg, self.p.label_gate, self.p.min_sigma, self.p.log_det)
         counts = np.bincount(labels[labels != UNLABELLED], minlength=N_PARTS)
-        res = TrackResult(state, config=cfg, joints=self.model.joints(cfg), labels=labels)
+        res = TrackResult(state, config=cfg, centroids=self.model.centroids(cfg), joints=self.model.joints(cfg),
+                          labels=labels)
         res.measured = {i: int(counts[i]) for i in range(N_PARTS) if counts[i] >= self.p.min_part_voxels}
         res.unexplained_fraction = float(np.mean(labels == UNLABELLED))
         res.covariance = self._part_covariances(cfg)
