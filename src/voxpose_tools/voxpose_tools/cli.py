@@ -21,8 +21,9 @@ def build_parser() -> argparse.ArgumentParser:
     d.add_argument("--out", help="report folder (default: out/demo-<time>)")
     d.add_argument("--rate", type=float, default=1.0, help="playback rate factor")
     b = sub.add_parser("bench", help="benchmarks (median timings; results table to stdout and --out)")
-    b.add_argument("what", choices=["carving", "segmentation"], help="which benchmark")
+    b.add_argument("what", choices=["carving", "segmentation", "tracker"], help="which benchmark")
     b.add_argument("--out", help="markdown file to write the table to")
+    b.add_argument("--figures", help="tracker: folder for the acquisition and tracking PNGs (default: beside --out)")
     e = sub.add_parser("eval", help="accuracy of a prediction bag against a studio recording's ground truth")
     e.add_argument("--pred", required=True, help="output bag of voxpose process")
     e.add_argument("--truth", required=True, help="the studio recording it was computed from")
@@ -63,6 +64,12 @@ def main_bench(args) -> int:
         from voxpose_segmentation.benchmark import run as run_segmentation
 
         table = run_segmentation()
+    elif args.what == "tracker":
+        from voxpose_tracker.benchmark import format_rows as format_tracker
+        from voxpose_tracker.benchmark import run as run_tracker
+
+        figures = args.figures or (str(Path(args.out).parent / "figures") if args.out else "out/bench-tracker")
+        table = format_tracker(run_tracker("bags", figures)) + f"\n\nFigures: {figures}"
     header = (f"voxpose bench {args.what}: {platform.processor() or platform.machine()}, {os.cpu_count()} cores, "
               f"Python {platform.python_version()}, {time.strftime('%Y-%m-%d')}")
     print(header)

@@ -42,6 +42,7 @@ class AcquisitionParams:
     seed_radius: float = 0.05  # the shrunk template, m
     seed_length: float = 0.12
     max_empty_fraction: float = 0.4  # growth stops when more of the new volume is empty
+    pelvis_depth: float = 0.15  # m below the torso kept out of the limbs
     min_limb_voxels: int = 8  # smaller components (hull corners beside the torso) are not limbs
 
 
@@ -285,12 +286,22 @@ def acquire(grid: Grid, p: AcquisitionParams | None = None) -> Acquisition:
     up = R_t[:, 2]
     labels[is_torso] = PART_IDS["torso"]
     torso_pts = centres[is_torso]
+    # the hull beside the hips joins arms hanging down to the thighs: a slab under the torso, as
+    # wide as the torso, is kept out of the limbs (labelled torso, but not measured as torso)
+    loc = (centres - seed_c) @ R_t
+    pelvis = rest & ~is_torso & (loc[:, 2] >= lo[2] - p.pelvis_depth) & (loc[:, 2] < lo[2]) & \
+        (loc[:, 1] >= lo[1] - vs) & (loc[:, 1] <= hi[1] + vs)
+    labels[pelvis] = PART_IDS["torso"]
     # -- limbs: the largest connected components of what remains -------------------------------
-    remain = rest & ~is_torso
-    comp_grid = np.zeros(occ.shape, bool)
-    comp_grid[tuple(idx[remain].T)] = True
-    comp, n = ndimage.label(comp_grid, structure=np.ones((3, 3, 3), bool))
-    comp_of = comp[tuple(idx.T)]
+    remain = rest & ~is_torso & ~pelvis
+    comp_of, n = _components(occ, idx, remain)
+    # an arm hanging beside a thigh can still be one component with the leg: a component reaching
+    # from beside the torso to well below it is cut at the torso's bottom
+    for k in range(1, n + 1):
+        sel = comp_of == k
+        if sel.any() and loc[sel, 2].max() > lo[2] + 0.15 and loc[sel, 2].min() < lo[2] - 0.3:
+            remain &= ~(sel & (loc[:, 2] >= lo[2] - 2 * vs) & (loc[:, 2] < lo[2]))
+    comp_of, n = _components(occ, idx, remain)
     sizes = np.bincount(comp_of[remain], minlength=n + 1) if n else np.zeros(1, int)
     order = [k for k in np.argsort(sizes)[::-1] if k > 0 and sizes[k] >= p.min_limb_voxels]
     torso_grid = np.zeros(occ.shape, bool)
@@ -356,6 +367,14 @@ def acquire(grid: Grid, p: AcquisitionParams | None = None) -> Acquisition:
     return res
 
 
+def _components(occ: np.ndarray, idx: np.ndarray, sel: np.ndarray) -> tuple[np.ndarray, int]:
+    """26-connected components of the selected occupied voxels: (component per voxel, 0 = none; count)."""
+    g = np.zeros(occ.shape, bool)
+    g[tuple(idx[sel].T)] = True
+    comp, n = ndimage.label(g, structure=np.ones((3, 3, 3), bool))
+    return np.where(sel, comp[tuple(idx.T)], 0), n
+
+
 def _name_limbs(limbs: list[dict], res: Acquisition, labels: np.ndarray, centres: np.ndarray, idx: np.ndarray,
                 occ: np.ndarray, neck: np.ndarray, R_t: np.ndarray, torso_c: np.ndarray, p: AcquisitionParams,
                 height: float) -> None:
@@ -407,18 +426,23 @@ def _grow_torso(centres: np.ndarray, rest: np.ndarray, all_c: np.ndarray, avail:
 
 def _split_joined_legs(leg: dict, limbs: list[dict], centres: np.ndarray, idx: np.ndarray, occ: np.ndarray,
                        near_torso: np.ndarray, torso_pts: np.ndarray, lateral: np.ndarray) -> list[dict]:
-    """One leg component with two separate feet is two legs: split it by the plane through the
-    torso centroid across the lateral axis. Returns the new right-hand piece (the input keeps
-    the left one), or nothing when the feet are together (then it stays one piece)."""
+    """One leg component with two separate feet is two legs: split it by the vertical plane
+    half-way between the feet (across the lateral axis when they stand side by side, across the
+    forward axis in a stride). Returns the second piece (the input keeps the first), or nothing
+    when the feet are together (then it stays one piece)."""
     sel = leg["sel"]
     pts = centres[sel]
     low = sel & (centres[:, 2] < pts[:, 2].min() + 0.25)
-    g = np.zeros(occ.shape, bool)
-    g[tuple(idx[low].T)] = True
-    _, n_feet = ndimage.label(g, structure=np.ones((3, 3, 3), bool))
+    feet, n_feet = _components(occ, idx, low)
     if n_feet < 2 or len(torso_pts) == 0:
         return []
-    side = (centres - torso_pts.mean(axis=0)) @ lateral
+    sizes = np.bincount(feet[low], minlength=n_feet + 1)
+    a, b = np.argsort(sizes)[::-1][:2]
+    fa, fb = centres[feet == a].mean(axis=0), centres[feet == b].mean(axis=0)
+    normal = (fa - fb) * np.array([1.0, 1.0, 0.0])
+    if np.linalg.norm(normal) < 1e-6:
+        return []
+    side = (centres - 0.5 * (fa + fb)) @ normal
     out = []
     for piece in (sel & (side >= 0), sel & (side < 0)):
         att = piece & near_torso

@@ -1,0 +1,217 @@
+"""Acquisition and tracking on the studio recordings, against ground truth (`voxpose bench tracker`).
+
+The tracker is fed the voxels carved from the recordings' ground-truth silhouettes (50 mm, the
+four cameras), so that these figures are the tracker's own; the whole graph, segmentation
+included, is measured by `voxpose demo` / `voxpose eval` and the end-to-end tests.
+"""
+
+from __future__ import annotations
+
+import time
+from pathlib import Path
+
+import numpy as np
+
+from voxpose_common.body import FULL_MODEL_PARTS, JOINT_NAMES, mirror_name
+from voxpose_common.voxel_conversions import Grid
+
+ROOM = ([-1.75, -1.75, 0.0], [1.75, 1.75, 2.2])
+# a limb "reveals" its two parts (paper section 5: "at least a slight angle in the knees and
+# elbows or legs apart"): bent by at least this much, and away from the body by at least this much
+MIN_BEND_DEG = {"arm": 15.0, "leg": 8.0}
+MIN_AWAY_M = {"arm": 0.25, "leg": 0.25}  # elbow from the torso axis; ankles apart
+
+
+def carved_frames(bag: Path, voxel_size: float = 0.05) -> list[dict]:
+    """Every frame of a studio recording: stamp, the grid carved from its true silhouettes, and the
+    ground-truth joints and part centroids (empty dicts while nobody is in view)."""
+    from voxpose_carving.camera_models import make_camera
+    from voxpose_carving.carve import VoxelCarver
+    from voxpose_common.image_conversions import image_to_array
+    from voxpose_common.rig import load_rig
+    from voxpose_sim.evaluate import read_topics
+
+    rig = load_rig(bag / "rig.yaml")
+    carver = VoxelCarver([make_camera(c) for c in rig.cameras], *ROOM, voxel_size=voxel_size)
+    topics = read_topics(bag, lambda t: t.endswith("/silhouette_truth") or t == "/ground_truth/body_pose")
+    truth = topics["/ground_truth/body_pose"]
+    frames = []
+    for t in sorted(truth):
+        sils = {c.name: image_to_array(topics[f"/{c.name}/silhouette_truth"][t], ("mono8",)) for c in rig.cameras}
+        m = truth[t]
+        frames.append({
+            "stamp": t, "grid": carver.carve(sils, coarse_to_fine=True), "person": m.tracking_state != 0,
+            "joints": {n: np.array([p.x, p.y, p.z]) for n, p in zip(m.joint_names, m.joint_positions, strict=True)},
+            "parts": {p.name: np.array([p.pose.position.x, p.pose.position.y, p.pose.position.z]) for p in m.parts},
+        })
+    return frames
+
+
+def _angle(a: np.ndarray, b: np.ndarray) -> float:
+    return float(np.degrees(np.arccos(np.clip(a @ b / (np.linalg.norm(a) * np.linalg.norm(b)), -1, 1))))
+
+
+def revealed(j: dict[str, np.ndarray]) -> dict[str, bool]:
+    """Which limbs the pose reveals, from the true joints: arm_left, arm_right, legs (both)."""
+    mid_hip = 0.5 * (j["hip_left"] + j["hip_right"])
+    axis = (j["neck"] - mid_hip) / np.linalg.norm(j["neck"] - mid_hip)
+    out = {}
+    for s in ("left", "right"):
+        bend = _angle(j[f"elbow_{s}"] - j[f"shoulder_{s}"], j[f"wrist_{s}"] - j[f"elbow_{s}"])
+        d = j[f"elbow_{s}"] - mid_hip
+        away = np.linalg.norm(d - (d @ axis) * axis)
+        out[f"arm_{s}"] = bend >= MIN_BEND_DEG["arm"] and away >= MIN_AWAY_M["arm"]
+    bends = [_angle(j[f"knee_{s}"] - j[f"hip_{s}"], j[f"ankle_{s}"] - j[f"knee_{s}"]) for s in ("left", "right")]
+    apart = np.linalg.norm(j["ankle_left"] - j["ankle_right"])
+    out["legs"] = min(bends) >= MIN_BEND_DEG["leg"] and apart >= MIN_AWAY_M["leg"]
+    return out
+
+
+def _limb_of(part: str) -> str | None:
+    if part.startswith(("upper_arm", "lower_arm")):
+        return "arm_" + part.rsplit("_", 1)[1]
+    if part.startswith(("thigh", "calf")):
+        return "legs"
+    return None
+
+
+def acquisition_stats(frames: list[dict], params=None) -> dict:
+    """Head located (contract section 5), parts found where the pose reveals them, median centroid
+    error per part (left/right-tolerant: voxels alone cannot tell them apart), ms per frame."""
+    from voxpose_tracker.acquisition import acquire
+
+    head_ok, all_found, part_found, errors, times, examples = [], [], {}, {n: [] for n in FULL_MODEL_PARTS}, [], []
+    for f in frames:
+        if not f["person"]:
+            continue
+        t0 = time.perf_counter()
+        a = acquire(f["grid"], params)
+        times.append(time.perf_counter() - t0)
+        head_ok.append("head" in a.parts and np.linalg.norm(a.parts["head"].centroid - f["joints"]["head"]) <= 0.1)
+        rev = revealed(f["joints"])
+        if all(rev.values()):
+            all_found.append(all(n in a.parts for n in FULL_MODEL_PARTS))
+        for n in FULL_MODEL_PARTS:
+            limb = _limb_of(n)
+            if limb is None or rev[limb]:
+                part_found.setdefault(n, []).append(n in a.parts)
+            if n in a.parts:
+                e = min(np.linalg.norm(a.parts[n].centroid - f["parts"][k]) for k in (n, mirror_name(n)))
+                errors[n].append(e)
+        examples.append((f, a))
+    pick = [examples[int(i)] for i in np.linspace(0, len(examples) - 1, min(4, len(examples)))] if examples else []
+    return {
+        "frames": len(head_ok),
+        "head_located_percent": 100.0 * float(np.mean(head_ok)) if head_ok else float("nan"),
+        "revealing_frames": len(all_found),
+        "all_parts_found_percent": 100.0 * float(np.mean(all_found)) if all_found else float("nan"),
+        "found_percent": {n: 100.0 * float(np.mean(v)) for n, v in part_found.items()},
+        "median_error_mm": {n: float(np.median(v) * 1000) if v else float("nan") for n, v in errors.items()},
+        "ms_per_frame": float(np.median(times) * 1000) if times else float("nan"),
+        "examples": pick,
+    }
+
+
+def tracking_stats(frames: list[dict], tracker=None) -> dict:
+    """The tracker over a whole recording: contract section 5 metrics, states, ms per frame."""
+    from voxpose_sim.metrics import evaluate_poses
+    from voxpose_tracker.tracker import INITIALIZING, LOST, TRACKING, Tracker
+
+    tracker = tracker or Tracker()
+    preds, truths, hp, ht, track_ms, init_ms, states, results = [], [], [], [], [], [], [], []
+    for f in frames:
+        t0 = time.perf_counter()
+        r = tracker.process(f["grid"], f["stamp"] * 1e-9)
+        dt = time.perf_counter() - t0
+        (track_ms if r.state == TRACKING else init_ms if r.state == INITIALIZING else []).append(dt * 1000)
+        if not f["person"]:
+            continue
+        states.append(r.state)
+        results.append((f, r))
+        truths.append(np.array([f["joints"][n] for n in JOINT_NAMES]))
+        ht.append(f["joints"]["head"])
+        ok = r.state != LOST and bool(r.joints)
+        preds.append(np.array([r.joints[n] for n in JOINT_NAMES]) if ok else None)
+        hp.append(r.joints["head"] if ok else None)
+    m = evaluate_poses(preds, truths, hp, ht)
+    m["states"] = {str(k): int(v) for k, v in zip(*np.unique(states, return_counts=True), strict=True)}
+    m["tracking_ms_median"] = float(np.median(track_ms)) if track_ms else float("nan")
+    m["tracking_ms_p95"] = float(np.percentile(track_ms, 95)) if track_ms else float("nan")
+    m["initializing_ms_median"] = float(np.median(init_ms)) if init_ms else float("nan")
+    m["results"] = results
+    return m
+
+
+def acquisition_figure(name: str, stats: dict, path: Path) -> None:
+    """Voxels coloured by the part acquisition gave them (the paper's Figure 4, last panel)."""
+    from voxpose_tracker.figures import labelled_voxels_figure
+
+    frames = []
+    for f, a in stats["examples"]:
+        g: Grid = f["grid"]
+        frames.append({"points": g.centres(), "labels": a.labels if a.labels is not None else
+                       np.full(int(g.occupancy.sum()), 255, np.uint8), "joints": a.joints, "truth": f["joints"],
+                       "caption": f"{len(a.parts)} parts, head score {a.head_score:.2f}"})
+    labelled_voxels_figure(frames, path, f"Model acquisition on '{name}' (joints found: dots; truth: dotted)")
+
+
+def tracking_figure(name: str, stats: dict, path: Path) -> None:
+    """Voxels labelled by Mahalanobis distance, the tracked model and the truth, over the recording."""
+    from voxpose_tracker.figures import labelled_voxels_figure
+    from voxpose_tracker.tracker import STATE_NAMES
+
+    res = stats["results"]
+    frames = []
+    for i in np.linspace(0, len(res) - 1, min(5, len(res))).astype(int):
+        f, r = res[i]
+        err = np.mean([np.linalg.norm(r.joints[n] - f["joints"][n]) for n in JOINT_NAMES]) * 1000 if r.joints else 0
+        frames.append({"points": f["grid"].centres(), "labels": r.labels, "joints": r.joints, "truth": f["joints"],
+                       "caption": f"frame {i}: {STATE_NAMES[r.state]}, {err:.0f} mm"})
+    labelled_voxels_figure(frames, path, f"Tracking '{name}': model (solid), truth (dotted)")
+
+
+def run(bags_dir: str = "bags", out_dir: str | None = None, progress: bool = True) -> list[dict]:
+    rows = []
+    bags = sorted(p for p in Path(bags_dir).iterdir() if (p / "rig.yaml").exists())
+    for k, bag in enumerate(bags):
+        if progress:
+            print(f"[{k + 1}/{len(bags)}] {bag.name}: carving, acquisition, tracking", flush=True)
+        frames = carved_frames(bag)
+        acq = acquisition_stats(frames)
+        trk = tracking_stats(frames)
+        if out_dir:
+            Path(out_dir).mkdir(parents=True, exist_ok=True)
+            acquisition_figure(bag.name, acq, Path(out_dir) / f"acquisition_{bag.name}.png")
+            tracking_figure(bag.name, trk, Path(out_dir) / f"tracking_{bag.name}.png")
+        rows.append({"recording": bag.name, "acquisition": acq, "tracking": trk})
+    return rows
+
+
+def format_rows(rows: list[dict]) -> str:
+    short = {"upper_arm": "ua", "lower_arm": "la", "thigh": "th", "calf": "ca"}
+
+    def abbrev(n: str) -> str:
+        for k, v in short.items():
+            if n.startswith(k):
+                return v + n[-4:].replace("left", "L").replace("ight", "R")
+        return n
+
+    out = ["Acquisition (first-frame procedure on every frame with a person):", "",
+           "| recording | head located | all 10 parts found (revealing frames) | ms / frame | median centroid error, mm |",
+           "|---|---|---|---|---|"]
+    for r in rows:
+        a = r["acquisition"]
+        errs = ", ".join(f"{abbrev(n)} {v:.0f}" for n, v in a["median_error_mm"].items() if np.isfinite(v))
+        out.append(f"| {r['recording']} | {a['head_located_percent']:.0f} % of {a['frames']} | "
+                   f"{a['all_parts_found_percent']:.0f} % of {a['revealing_frames']} | {a['ms_per_frame']:.0f} | {errs} |")
+    out += ["", "Tracking (acquisition, EKF adjustment, Mahalanobis labelling, EKF tracking):", "",
+            "| recording | MPJPE strict, mm | swap-tolerant, mm | PCP % (swap-tol.) | head located | lost | "
+            "ms / frame tracking (p95) | ms acquisition + adjustment |",
+            "|---|---|---|---|---|---|---|---|"]
+    for r in rows:
+        t = r["tracking"]
+        out.append(f"| {r['recording']} | {t['mpjpe_mm']:.0f} | {t['mpjpe_swap_tolerant_mm']:.0f} | "
+                   f"{t['pcp_mean_percent']:.0f} ({t['pcp_swap_tolerant_mean_percent']:.0f}) | "
+                   f"{t['head_located_percent']:.0f} % | {t['lost_frames']} | {t['tracking_ms_median']:.1f} "
+                   f"({t['tracking_ms_p95']:.1f}) | {t['initializing_ms_median']:.0f} |")
+    return "\n".join(out)
