@@ -1,5 +1,5 @@
-"""`voxpose process`: the bundled recording through the real multi-process DDS graph, and the
-one-line reasons for inputs it cannot use."""
+"""`voxpose process`: the one-line reasons for inputs it cannot use (the recordings themselves go
+through the graph in test_end_to_end.py)."""
 
 from __future__ import annotations
 
@@ -11,24 +11,10 @@ import yaml
 
 from graph_helpers import ROOT, next_domain_id
 from voxpose_common.dds import ros_env
-from voxpose_sim.recordings import COMMITTED, DEFAULT
-from voxpose_tools.process import ProcessError, bag_info, run_process
+from voxpose_sim.recordings import DEFAULT
+from voxpose_tools.process import ProcessError, run_process
 
 BAG = ROOT / "bags" / DEFAULT
-
-
-def test_bundled_recording_through_the_graph(tmp_path) -> None:
-    out = tmp_path / "out"
-    counts = run_process(BAG, BAG / "rig.yaml", out, rate=2.0, domain_id=next_domain_id(), quiet=True)
-    spec = COMMITTED[DEFAULT]
-    # segmentation learns from the empty frames, then one output per frame set on every stage
-    expected = spec.frames + spec.empty_frames - 20
-    for cam in ("cam0", "cam1", "cam2", "cam3"):
-        assert counts[f"/{cam}/silhouette"] == expected
-    assert counts["/voxpose/voxels"] == expected
-    assert counts["/voxpose/body_pose"] == expected
-    truth = bag_info(BAG)
-    assert truth.counts["/ground_truth/body_pose"] == spec.frames + spec.empty_frames
 
 
 def _cli(*args: str) -> subprocess.CompletedProcess:

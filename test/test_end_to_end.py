@@ -1,0 +1,41 @@
+"""Every committed recording through the real multi-process DDS graph (segmentation per camera,
+carving, tracker, recorder), lossless, each test in its own ROS_DOMAIN_ID: one body pose per
+frame set, and the tracker's accuracy thresholds (contract section 5) against ground truth."""
+
+from __future__ import annotations
+
+import pytest
+
+from graph_helpers import ROOT, next_domain_id
+from voxpose_sim.evaluate import evaluate
+from voxpose_sim.recordings import COMMITTED
+from voxpose_tools.process import run_process
+
+# measured through the graph (README): slow 79 / 99 %, arms 48 / 100 %, turn 52 / 99 %,
+# walk 210 / 34 %, hard 122 / 84 % (swap-tolerant MPJPE mm / PCP); walk and hard are the cases the
+# multilevel model and re-acquisition (issue 8) are for, so only loose bounds there
+THRESHOLDS = {  # recording: (swap-tolerant MPJPE below, mm; swap-tolerant PCP at least, %)
+    "slow": (100.0, 95.0),
+    "arms": (75.0, 95.0),
+    "turn": (75.0, 95.0),
+    "walk": (300.0, 20.0),
+    "hard": (200.0, 60.0),
+}
+
+
+@pytest.mark.parametrize("name", sorted(COMMITTED))
+def test_recording_through_the_graph(name, tmp_path) -> None:
+    bag = ROOT / "bags" / name
+    spec = COMMITTED[name]
+    counts = run_process(bag, bag / "rig.yaml", tmp_path / "out", rate=2.0, domain_id=next_domain_id(), quiet=True)
+    # segmentation learns from the empty frames, then one output per frame set on every stage
+    for stage in [f"/cam{k}/silhouette" for k in range(4)] + ["/voxpose/voxels", "/voxpose/labelled_voxels"]:
+        assert counts[stage] == spec.frames, stage
+    assert counts["/voxpose/body_pose"] == spec.frames
+    r = evaluate(tmp_path / "out", bag)
+    assert r["frames"] == spec.frames and r["states"].get("missing", 0) == 0
+    assert r["lost_frames"] == 0 and r["head_located_percent"] == 100.0
+    mpjpe, pcp = THRESHOLDS[name]
+    assert r["mpjpe_swap_tolerant_mm"] < mpjpe
+    assert r["pcp_swap_tolerant_mean_percent"] >= pcp
+    assert r["mpjpe_mm"] >= r["mpjpe_swap_tolerant_mm"]
