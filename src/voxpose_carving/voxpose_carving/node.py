@@ -25,7 +25,7 @@ from voxpose_carving.sync import ApproximateTimeSync
 from voxpose_common.image_conversions import ImageFormatError, image_to_array
 from voxpose_common.qos import STAGE_INPUT_QOS, stage_qos
 from voxpose_common.rig import RigError, load_rig
-from voxpose_common.ros_node import DropCounter, declare, run_node
+from voxpose_common.ros_node import DropCounter, StageTimer, declare, run_node
 from voxpose_common.stamps import set_stamp, stamp_to_ns
 from voxpose_common.voxel_conversions import fill_point_cloud, grid_to_msg
 from voxpose_msgs.msg import VoxelGrid
@@ -57,6 +57,7 @@ class CarvingNode(Node):
         self.publish_points = declare(self, "publish_points", True, "also publish voxpose/voxels/points")
         self.input_qos, self.output_qos = stage_qos(self, STAGE_INPUT_QOS)
         self.drops = DropCounter(self)
+        self.timer = StageTimer("carving")
         self.frame_id = "world"
         self.pub = self.create_publisher(VoxelGrid, "voxpose/voxels", self.output_qos)
         self.pub_points = self.create_publisher(PointCloud2, "voxpose/voxels/points", self.output_qos)
@@ -108,7 +109,8 @@ class CarvingNode(Node):
         if self.sync.counts["stale"] > before:
             self.drops.drop("stale_stamp", f"{camera}: stamp older than the last carved set")
         if done is not None:
-            self.carve_and_publish(done)
+            with self.timer.measure():
+                self.carve_and_publish(done)
 
     def carve_and_publish(self, done) -> None:
         try:
@@ -155,6 +157,7 @@ class CarvingNode(Node):
         self.get_logger().info(f"{camera}: intrinsics from CameraInfo")
 
     def destroy_node(self) -> None:
+        self.timer.print_summary()
         if self.carver is not None:
             c = self.sync.counts  # printed: the context may already be shut down (Ctrl-C)
             print(f"[carving] final: sets {c['sets']} (partial {c['partial_sets']}), unused silhouettes "

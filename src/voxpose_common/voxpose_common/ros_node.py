@@ -4,8 +4,10 @@ from __future__ import annotations
 
 import signal
 import sys
-from collections import Counter
-from collections.abc import Callable
+import time
+from collections import Counter, deque
+from collections.abc import Callable, Iterator
+from contextlib import contextmanager
 from typing import Any
 
 import rclpy
@@ -39,6 +41,33 @@ class DropCounter:
 
     def total(self) -> int:
         return sum(self.counts.values())
+
+
+class StageTimer:
+    """Processing time of a node's per-frame work; `summary()` is printed at shutdown (and read
+    by `voxpose bench graph`)."""
+
+    def __init__(self, name: str, maxlen: int = 100_000) -> None:
+        self.name = name
+        self.samples: deque[float] = deque(maxlen=maxlen)
+
+    @contextmanager
+    def measure(self) -> Iterator[None]:
+        t0 = time.perf_counter()
+        try:
+            yield
+        finally:
+            self.samples.append(time.perf_counter() - t0)
+
+    def summary(self) -> str:
+        if not self.samples:
+            return f"[{self.name}] timing: 0 frames"
+        ms = [1000.0 * v for v in sorted(self.samples)]
+        p95 = ms[min(len(ms) - 1, int(0.95 * len(ms)))]
+        return f"[{self.name}] timing: {len(ms)} frames, median {ms[len(ms) // 2]:.2f} ms, p95 {p95:.2f} ms"
+
+    def print_summary(self) -> None:
+        print(self.summary(), file=sys.stderr, flush=True)  # printed: the context may be shut down
 
 
 def run_node(factory: Callable[[], Node], args: list[str] | None = None) -> int:

@@ -18,7 +18,7 @@ from std_srvs.srv import Trigger
 
 from voxpose_common.image_conversions import ImageFormatError, fill_image, image_to_array
 from voxpose_common.qos import SENSOR_QOS, stage_qos
-from voxpose_common.ros_node import DropCounter, declare, run_node
+from voxpose_common.ros_node import DropCounter, StageTimer, declare, run_node
 from voxpose_segmentation.horprasert import (
     CLASS_COLOURS,
     CleanupParams,
@@ -56,6 +56,7 @@ class SegmentationNode(Node):
         self.publish_classes = declare(self, "publish_classes", False, "publish ~/classes (rgb8 debug image)")
         self.input_qos, self.output_qos = stage_qos(self, SENSOR_QOS)
         self.drops = DropCounter(self)
+        self.timer = StageTimer(f"segmentation {self.get_namespace().strip('/') or ''}".strip())
         if self.method not in METHODS:
             self.get_logger().error(f"unknown method '{self.method}', using horprasert")
             self.method = "horprasert"
@@ -106,6 +107,10 @@ class SegmentationNode(Node):
             self.segmenter, self.training, self.layout = None, [img], layout
             return
         self.frames += 1
+        with self.timer.measure():
+            self._segment(msg, img)
+
+    def _segment(self, msg: Image, img) -> None:
         try:
             if self.pub_classes is not None:
                 classes = self.segmenter.classify(img)
@@ -132,6 +137,11 @@ class SegmentationNode(Node):
         if self.save_file and isinstance(seg, HorprasertModel):
             seg.save(self.save_file)
             self.get_logger().info(f"background model saved to {self.save_file}")
+
+
+    def destroy_node(self) -> None:
+        self.timer.print_summary()
+        super().destroy_node()
 
 
 def main(args: list[str] | None = None) -> int:

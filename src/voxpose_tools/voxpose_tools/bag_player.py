@@ -2,7 +2,8 @@
 
 Parameters: bag, rate (1.0 = original timing; 0 = unpaced), loop, start_offset (s), topics
 (empty = all), publish_clock, reliable (publish reliably whatever the bag's QoS),
-wait_for_subscribers (s to wait until every topic has a subscriber before starting), exit_when_done.
+wait_for_subscribers (s to wait until every topic has a subscriber before starting), exit_when_done,
+restamp_loops (each loop's header stamps shifted by the bag's length, so that they keep increasing).
 """
 
 from __future__ import annotations
@@ -17,7 +18,7 @@ from rosgraph_msgs.msg import Clock
 
 from voxpose_common.bag_io import open_reader
 from voxpose_common.ros_node import DropCounter, declare, run_node
-from voxpose_common.stamps import ns_to_sec_nanosec
+from voxpose_common.stamps import ns_to_sec_nanosec, stamp_to_ns
 from voxpose_tools.ros_types import message_class, qos_from_bag
 
 
@@ -36,6 +37,10 @@ class BagPlayer(Node):
         self.wait_s = float(declare(self, "wait_for_subscribers", 0.0, "seconds to wait for a subscriber on every topic"))
         self.reliable = bool(declare(self, "reliable", False, "publish every topic reliably (else the bag's QoS)"))
         self.exit_when_done = bool(declare(self, "exit_when_done", False, "shut down when playback ends"))
+        self.restamp_loops = bool(declare(self, "restamp_loops", False,
+                                          "when looping, shift each pass's header stamps by the bag's length, so "
+                                          "that stamps keep increasing"))
+        self.loop_index = 0
         self.drops = DropCounter(self)
         self.published = 0
         self.done = threading.Event()
@@ -52,6 +57,7 @@ class BagPlayer(Node):
                 self._play_once()
                 if not self.loop:
                     break
+                self.loop_index += 1
         except Exception as exc:  # noqa: BLE001 - a corrupt or missing bag is reported, never a crash
             self.drops.drop("bag_error", f"{self.bag}: {exc}")
         finally:
@@ -81,6 +87,8 @@ class BagPlayer(Node):
             self._wait_for_subscribers(pubs)
             t_bag0 = reader.start_time + int(self.start_offset * 1e9)
             t_wall0 = time.monotonic()
+            shift = self.loop_index * (reader.end_time - reader.start_time + 10**9 // 15) if self.restamp_loops else 0
+            classes = {c.topic: message_class(c.msgtype) for c in conns if c.topic in pubs}
             for conn, t, raw in reader.messages(connections=[c for c in conns if c.topic in pubs], start=t_bag0):
                 if not rclpy.ok(context=self.context):
                     return
@@ -92,6 +100,8 @@ class BagPlayer(Node):
                     clk = Clock()
                     clk.clock.sec, clk.clock.nanosec = ns_to_sec_nanosec(t)
                     self.clock_pub.publish(clk)
+                if shift:
+                    raw = _restamped(raw, classes[conn.topic], shift)
                 pubs[conn.topic].publish(bytes(raw))
                 self.published += 1
 
@@ -105,6 +115,18 @@ class BagPlayer(Node):
                 return
             time.sleep(0.05)
         self.get_logger().warn(f"starting without subscribers on {[t for t, p in pubs.items() if p.get_subscription_count() == 0]}")
+
+
+def _restamped(raw: bytes, cls, shift_ns: int) -> bytes:
+    """The serialized message with header.stamp moved by shift_ns (messages without a header as they are)."""
+    from rclpy.serialization import deserialize_message, serialize_message
+
+    msg = deserialize_message(bytes(raw), cls)
+    if not hasattr(msg, "header"):
+        return raw
+    ns = stamp_to_ns(msg.header.stamp) + shift_ns
+    msg.header.stamp.sec, msg.header.stamp.nanosec = ns_to_sec_nanosec(ns)
+    return serialize_message(msg)
 
 
 def main(args: list[str] | None = None) -> int:

@@ -21,7 +21,7 @@ def build_parser() -> argparse.ArgumentParser:
     d.add_argument("--out", help="report folder (default: out/demo-<time>)")
     d.add_argument("--rate", type=float, default=1.0, help="playback rate factor")
     b = sub.add_parser("bench", help="benchmarks (median timings; results table to stdout and --out)")
-    b.add_argument("what", choices=["carving", "segmentation", "tracker"], help="which benchmark")
+    b.add_argument("what", choices=["carving", "segmentation", "tracker", "graph"], help="which benchmark")
     b.add_argument("--out", help="markdown file to write the table to")
     b.add_argument("--figures", help="tracker: folder for the acquisition and tracking PNGs (default: beside --out)")
     e = sub.add_parser("eval", help="accuracy of a prediction bag against a studio recording's ground truth")
@@ -64,6 +64,11 @@ def main_bench(args) -> int:
         from voxpose_segmentation.benchmark import run as run_segmentation
 
         table = run_segmentation()
+    elif args.what == "graph":
+        from voxpose_tools.graph_bench import format_rows as format_graph
+        from voxpose_tools.graph_bench import run as run_graph
+
+        table = format_graph(run_graph())
     elif args.what == "tracker":
         from voxpose_tracker.benchmark import format_rows as format_tracker
         from voxpose_tracker.benchmark import run as run_tracker

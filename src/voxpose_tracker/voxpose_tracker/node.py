@@ -15,6 +15,7 @@ os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")  # before numpy: threaded BLA
 os.environ.setdefault("OMP_NUM_THREADS", "1")
 
 import dataclasses  # noqa: E402
+import sys  # noqa: E402
 
 import numpy as np  # noqa: E402
 from geometry_msgs.msg import Point  # noqa: E402
@@ -24,7 +25,7 @@ from visualization_msgs.msg import Marker, MarkerArray  # noqa: E402
 
 from voxpose_common.body import FULL_MODEL_PARTS, JOINT_NAMES, REGION_NAMES  # noqa: E402
 from voxpose_common.qos import STAGE_INPUT_QOS, stage_qos  # noqa: E402
-from voxpose_common.ros_node import DropCounter, declare, run_node  # noqa: E402
+from voxpose_common.ros_node import DropCounter, StageTimer, declare, run_node  # noqa: E402
 from voxpose_common.stamps import stamp_to_ns  # noqa: E402
 from voxpose_common.voxel_conversions import fill_point_cloud, msg_to_grid  # noqa: E402
 from voxpose_msgs.msg import BodyPart, BodyPose, VoxelGrid  # noqa: E402
@@ -128,6 +129,7 @@ class TrackerNode(Node):
         self.publish_labelled = declare(self, "publish_labelled_voxels", True,
                                         "also publish voxpose/labelled_voxels (PointCloud2 with a label field)")
         self.drops = DropCounter(self)
+        self.timer = StageTimer("tracker")
         self.input_qos, self.output_qos = stage_qos(self, STAGE_INPUT_QOS)
         self.pub = self.create_publisher(BodyPose, "voxpose/body_pose", self.output_qos)
         self.pub_markers = self.create_publisher(MarkerArray, "voxpose/body_markers", self.output_qos)
@@ -137,6 +139,10 @@ class TrackerNode(Node):
         self.states = {name: 0 for name in STATE_NAMES.values()}
 
     def on_voxels(self, msg: VoxelGrid) -> None:
+        with self.timer.measure():
+            self._on_voxels(msg)
+
+    def _on_voxels(self, msg: VoxelGrid) -> None:
         try:
             grid = msg_to_grid(msg)
         except ValueError as exc:
@@ -165,8 +171,9 @@ class TrackerNode(Node):
             self.pub_labelled.publish(fill_point_cloud(cloud, PointField, grid.centres(idx), labels.astype(np.uint8)))
 
     def destroy_node(self) -> None:
-        self.get_logger().info(f"final: states {self.states}, counters {self.tracker.counters}, "
-                               f"dropped {dict(self.drops.counts)}")
+        self.timer.print_summary()
+        print(f"[tracker] final: states {self.states}, counters {self.tracker.counters}, "
+              f"dropped input {dict(self.drops.counts)}", file=sys.stderr, flush=True)
         super().destroy_node()
 
 

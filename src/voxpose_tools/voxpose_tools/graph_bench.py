@@ -1,0 +1,106 @@
+"""`voxpose bench graph`: the whole graph live (sensor-data QoS in, as with cameras), fed by the
+bag player at 15 and 30 Hz: per-stage ms per frame, poses per second, and latency from the moment
+a frame set's images are published to the moment its pose arrives."""
+
+from __future__ import annotations
+
+import re
+import tempfile
+import time
+from pathlib import Path
+
+import numpy as np
+
+from voxpose_common.stamps import stamp_to_ns
+from voxpose_tools.supervisor import Graph, GraphWatcher, NodeSpec, executable
+
+TIMING = re.compile(r"\[(?P<stage>[^\]]+)\] timing: (?P<n>\d+) frames, median (?P<med>[\d.]+) ms, p95 (?P<p95>[\d.]+) ms")
+
+
+def _subscribe(watcher: GraphWatcher, topic: str, cls, qos, sink: dict) -> None:
+    def cb(msg) -> None:
+        sink.setdefault(stamp_to_ns(msg.header.stamp), []).append(time.monotonic())
+
+    watcher.node.create_subscription(cls, topic, cb, qos)
+
+
+def run_rate(bag: Path, rate: float, loops: int, domain_id: int, log_dir: Path) -> dict:
+    from rclpy.qos import qos_profile_sensor_data
+    from sensor_msgs.msg import Image
+
+    from voxpose_common.qos import RESULT_QOS
+    from voxpose_msgs.msg import BodyPose
+
+    graph = Graph(bag / "rig.yaml", None, log_dir, domain_id=domain_id)
+    watcher = GraphWatcher(domain_id)
+    images: dict[int, list[float]] = {}
+    poses: dict[int, list[float]] = {}
+    last_cam = graph.rig.cameras[-1]
+    _subscribe(watcher, last_cam.image_topic, Image, qos_profile_sensor_data, images)
+    _subscribe(watcher, "/voxpose/body_pose", BodyPose, RESULT_QOS, poses)
+    try:
+        graph.start()
+        missing = watcher.wait_for_nodes([s.name for s in graph.specs()], 60.0, graph)
+        missing += watcher.wait_for_subscribers([c.image_topic for c in graph.rig.cameras] + ["/voxpose/voxels"], 60.0,
+                                                graph)
+        if missing:
+            raise RuntimeError(f"graph did not come up: {missing} (logs: {log_dir})")
+        topics = "[" + ",".join(f"'{c.image_topic}'" for c in graph.rig.cameras) + "]"
+        player = NodeSpec("/bag_player", [executable("voxpose_tools", "bag_player"), "--ros-args", "-p",
+                                          f"bag:={bag.resolve()}", "-p", f"rate:={rate}", "-p", "loop:=true",
+                                          "-p", "restamp_loops:=true", "-p", f"topics:={topics}"])
+        duration = loops * 60 / (15.0 * rate)  # the recording has 60 frame sets at 15 Hz
+        t0 = time.monotonic()
+        graph.start([player])
+        watcher.spin_for(duration)
+        graph.stop_node("/bag_player")
+        t1 = time.monotonic()
+        watcher.spin_for(1.0)  # the last poses
+    finally:
+        graph.stop()
+        watcher.close()
+    stages = {}
+    for log in log_dir.glob("*.log"):
+        for m in TIMING.finditer(log.read_text(errors="replace")):
+            stages.setdefault(m["stage"], []).append((int(m["n"]), float(m["med"]), float(m["p95"])))
+    # latency: a pose against the last publication of its frame set's images before it
+    lat = []
+    for stamp, arrivals in poses.items():
+        sent = images.get(stamp, [])
+        for a in arrivals:
+            before = [s for s in sent if s <= a]
+            if before:
+                lat.append(a - max(before))
+    n_sets = sum(len(v) for v in images.values())
+    n_poses = sum(len(v) for v in poses.values())
+    return {
+        "input_hz": 15.0 * rate, "frame_sets_sent": n_sets, "poses": n_poses,
+        "poses_per_s": n_poses / max(t1 - t0, 1e-9), "sets_per_s": n_sets / max(t1 - t0, 1e-9),
+        "latency_ms_median": 1000 * float(np.median(lat)) if lat else float("nan"),
+        "latency_ms_p95": 1000 * float(np.percentile(lat, 95)) if lat else float("nan"),
+        "stages": stages,
+    }
+
+
+def run(bag: Path = Path("bags/slow"), domain_id: int = 91) -> list[dict]:
+    rows = []
+    for rate, loops in ((1.0, 3), (2.0, 6)):
+        with tempfile.TemporaryDirectory() as d:
+            print(f"graph at {15 * rate:.0f} Hz ...", flush=True)
+            rows.append(run_rate(bag, rate, loops, domain_id, Path(d)))
+    return rows
+
+
+def format_rows(rows: list[dict]) -> str:
+    out = ["| input | frame sets sent | poses | poses / s | latency median (p95), ms | per-stage ms / frame, median (p95) |",
+           "|---|---|---|---|---|---|"]
+    for r in rows:
+        st = []
+        for stage, vals in sorted(r["stages"].items()):
+            n = sum(v[0] for v in vals)
+            med = np.average([v[1] for v in vals], weights=[max(v[0], 1) for v in vals])
+            p95 = max(v[2] for v in vals)
+            st.append(f"{stage} {med:.1f} ({p95:.1f})" + (f" x{len(vals)}" if len(vals) > 1 else "") + f" [{n}]")
+        out.append(f"| {r['input_hz']:.0f} Hz x 4 cameras | {r['frame_sets_sent']} | {r['poses']} | {r['poses_per_s']:.1f} | "
+                   f"{r['latency_ms_median']:.0f} ({r['latency_ms_p95']:.0f}) | {'; '.join(st)} |")
+    return "\n".join(out)
