@@ -53,3 +53,23 @@ def test_messages_have_the_contract_fields() -> None:
     grid_fields = VoxelGrid.get_fields_and_field_types()
     for f in ("header", "origin", "voxel_size", "size_x", "size_y", "size_z", "encoding", "occupancy", "labels"):
         assert f in grid_fields
+
+
+def test_launch_file_is_installed_and_names_the_graph_nodes() -> None:
+    """launch/voxpose.launch.py (for systems with ROS 2 launch, not installable here): installed
+    in the package share, valid Python, and it starts the same executables as the supervisor."""
+    import ast
+
+    from ament_index_python.packages import get_package_share_directory
+
+    path = Path(get_package_share_directory("voxpose_tools")) / "launch" / "voxpose.launch.py"
+    tree = ast.parse(path.read_text())
+    funcs = {n.name for n in ast.walk(tree) if isinstance(n, ast.FunctionDef)}
+    assert "generate_launch_description" in funcs
+    calls = [n for n in ast.walk(tree) if isinstance(n, ast.Call) and getattr(n.func, "id", "") == "Node"]
+    started = {(kw["package"], kw["executable"]) for kw in
+               ({k.arg: k.value.value for k in c.keywords if isinstance(k.value, ast.Constant)} for c in calls)}
+    assert started == {("voxpose_segmentation", "segmentation_node"), ("voxpose_carving", "carving_node"),
+                       ("voxpose_tracker", "tracker_node")}
+    for pkg, exe in started:
+        assert (pkg, exe) in NODE_EXECUTABLES

@@ -8,6 +8,9 @@
   <license>Apache-2.0</license>
 
   <exec_depend>rclpy</exec_depend>
+  <!-- only for launch/voxpose.launch.py (ros2 launch); the supervisor needs neither -->
+  <exec_depend>launch</exec_depend>
+  <exec_depend>launch_ros</exec_depend>
   <exec_depend>voxpose_msgs</exec_depend>
   <exec_depend>voxpose_common</exec_depend>
   <exec_depend>voxpose_segmentation</exec_depend>

@@ -109,3 +109,21 @@ def test_ordered_mode_gives_up_on_a_frame_that_cannot_complete() -> None:
     sync = ApproximateTimeSync(["a", "b"], slop_ns=10 * MS, ordered=True)
     sets = feed(sync, [("a", 0), ("a", 50), ("b", 50), ("b", 100), ("a", 100)])  # b never sends 0
     assert [s.stamp_ns // MS for s in sets] == [50, 100] and sync.counts["dropped"] == 1
+
+
+def test_ordered_k_of_n_releases_what_waited_for_a_stream_that_stopped() -> None:
+    """Offline, stream c stops: the sets queued while waiting for it come out (partial, in stamp
+    order) once it counts as stalled; none is held for ever."""
+    sync = ApproximateTimeSync(["a", "b", "c"], slop_ns=10 * MS, min_streams=2, stall_timeout_ns=200 * MS,
+                               ordered=True, queue_size=100)
+    out = []
+    for k in range(20):
+        t = k * 66 * MS
+        for n in ("a", "b", "c") if k < 5 else ("a", "b"):
+            done = sync.add(n, t, f"{n}{k}", now_ns=t)
+            while done is not None:
+                out.append(done)
+                done = sync._release(t)
+    assert [s.stamp_ns for s in out] == sorted(s.stamp_ns for s in out)
+    assert len(out) >= 19 and all(set(s.messages) == {"a", "b"} for s in out[5:])
+    assert not sync.ready or len(sync.ready) <= 1

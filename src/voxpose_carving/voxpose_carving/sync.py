@@ -100,10 +100,18 @@ class ApproximateTimeSync:
 
     def _release(self, now: int) -> SyncedSet | None:
         """ordered mode: the oldest held set, once no older queued message can complete."""
+        live = self.live(now)
+        if len(live) < len(self.names):
+            # a stream has stalled: messages queued while waiting for it can now form partial sets
+            for a in live:
+                for s in sorted(self.queues[a]):
+                    if s in self.queues[a] and (not self.ready or s < min(self.ready)):
+                        done = self._match(a, s, live)
+                        if done is not None:
+                            self.ready[done.stamp_ns] = done
         if not self.ready:
             return None
         oldest = min(self.ready)
-        live = self.live(now)
         for a in live:
             for s in self.queues[a]:
                 if s >= oldest:

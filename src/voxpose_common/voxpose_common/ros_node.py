@@ -25,19 +25,21 @@ def declare(node: Node, name: str, default: Any, description: str, read_only: bo
 
 
 class DropCounter:
-    """Counts dropped inputs by reason and logs each reason throttled (never silently)."""
+    """Counts dropped inputs by reason and logs them, each reason on its own throttle (the first
+    of every reason always shows): never silent, never flooding."""
 
     def __init__(self, node: Node, throttle_s: float = 5.0) -> None:
         self._node = node
         self._throttle = throttle_s
+        self._last: dict[str, float] = {}
         self.counts: Counter[str] = Counter()
 
     def drop(self, reason: str, detail: str) -> None:
         self.counts[reason] += 1
-        self._node.get_logger().error(
-            f"dropped input ({reason}, {self.counts[reason]} so far): {detail}",
-            throttle_duration_sec=self._throttle,
-        )
+        now = time.monotonic()
+        if now - self._last.get(reason, -1e9) >= self._throttle:
+            self._last[reason] = now
+            self._node.get_logger().error(f"dropped input ({reason}, {self.counts[reason]} so far): {detail}")
 
     def total(self) -> int:
         return sum(self.counts.values())

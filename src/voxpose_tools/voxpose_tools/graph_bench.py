@@ -48,7 +48,8 @@ def run_rate(bag: Path, rate: float, loops: int, domain_id: int, log_dir: Path) 
         topics = "[" + ",".join(f"'{c.image_topic}'" for c in graph.rig.cameras) + "]"
         player = NodeSpec("/bag_player", [executable("voxpose_tools", "bag_player"), "--ros-args", "-p",
                                           f"bag:={bag.resolve()}", "-p", f"rate:={rate}", "-p", "loop:=true",
-                                          "-p", "restamp_loops:=true", "-p", f"topics:={topics}"])
+                                          "-p", "restamp_loops:=true", "-p", "wait_for_subscribers:=10.0",
+                                          "-p", f"topics:={topics}"])
         duration = loops * 60 / (15.0 * rate)  # the recording has 60 frame sets at 15 Hz
         t0 = time.monotonic()
         graph.start([player])
