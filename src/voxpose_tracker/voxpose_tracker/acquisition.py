@@ -68,7 +68,8 @@ class Acquisition:
 
 
 def measure(name: str, pts: np.ndarray, shape: int, toward: np.ndarray | None = None,
-            forward: np.ndarray | None = None, elongation: float = 1.3, keep_roll: bool = False) -> PartMeasurement:
+            forward: np.ndarray | None = None, elongation: float = 1.3, keep_roll: bool = False,
+            round_ratio: float = 1.15) -> PartMeasurement:
     """Centroid and covariance eigen-decomposition -> orientation and size (section 3).
 
     Uniform voxels: ellipsoid l = sqrt(5) sigma; cylinder l = 2 sigma (base), sqrt(3) sigma (height).
@@ -79,7 +80,7 @@ def measure(name: str, pts: np.ndarray, shape: int, toward: np.ndarray | None = 
       front to back), or whose long axis is more than 45 degrees off the direction to `toward`,
       z is the direction from the centroid to `toward` itself;
     - x is the eigenvector of least extent, turned towards `forward`; with `keep_roll`, or when
-      the cross-section is round (sigma_y / sigma_x < 1.15), x is `forward` made orthogonal to z;
+      the cross-section is round (sigma_y / sigma_x < `round_ratio`), x is `forward` made orthogonal to z;
     - a limb is round: one radius for both base axes.
     """
     c = pts.mean(axis=0)
@@ -97,7 +98,7 @@ def measure(name: str, pts: np.ndarray, shape: int, toward: np.ndarray | None = 
             z = -z
     x = v[:, 0]
     if forward is not None:
-        if keep_roll or sig[1] < 1.15 * sig[0]:
+        if keep_roll or sig[1] < round_ratio * sig[0]:
             x = forward
         elif x @ forward < 0:
             x = -x

@@ -131,7 +131,7 @@ def tracking_stats(frames: list[dict], tracker=None) -> dict:
         truths.append(np.array([f["joints"][n] for n in JOINT_NAMES]))
         ht.append(f["joints"]["head"])
         ok = r.state != LOST and bool(r.joints)
-        preds.append(np.array([r.joints[n] for n in JOINT_NAMES]) if ok else None)
+        preds.append(np.array([r.joints.get(n, np.full(3, np.nan)) for n in JOINT_NAMES]) if ok else None)
         hp.append(r.joints["head"] if ok else None)
     m = evaluate_poses(preds, truths, hp, ht)
     m["states"] = {str(k): int(v) for k, v in zip(*np.unique(states, return_counts=True), strict=True)}
@@ -164,7 +164,8 @@ def tracking_figure(name: str, stats: dict, path: Path) -> None:
     frames = []
     for i in np.linspace(0, len(res) - 1, min(5, len(res))).astype(int):
         f, r = res[i]
-        err = np.mean([np.linalg.norm(r.joints[n] - f["joints"][n]) for n in JOINT_NAMES]) * 1000 if r.joints else 0
+        err = np.mean([np.linalg.norm(r.joints[n] - f["joints"][n]) for n in JOINT_NAMES if n in r.joints]) * 1000 \
+            if r.joints else 0
         frames.append({"points": f["grid"].centres(), "labels": r.labels, "joints": r.joints, "truth": f["joints"],
                        "caption": f"frame {i}: {STATE_NAMES[r.state]}, {err:.0f} mm"})
     labelled_voxels_figure(frames, path, f"Tracking '{name}': model (solid), truth (dotted)")

@@ -109,9 +109,14 @@ class BodyEKF:
         self.P = F @ self.P @ F.T + self.process_noise(max(dt, 1e-3))
         self._condition()
 
-    def measurement(self, x: np.ndarray, obs: dict[int, PartObservation]) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-        """(z, h(x), H, R diagonal) for the parts observed, plus the size priors; quaternion signs
-        aligned with x."""
+    def measurement(self, x: np.ndarray, obs: dict[int, PartObservation],
+                    limbs: dict[tuple[int, int], PartObservation] | None = None,
+                    ties: list[tuple[int, int, float]] | None = None) -> tuple[np.ndarray, ...]:
+        """(z, h(x), H, R diagonal): rows for the parts observed, for whole limbs observed as one
+        part (multilevel model, paper section 6: the centroid of the limb is the length-weighted
+        mean of its two parts' centroids, its orientation that of both), for orientation ties
+        (q_a = q_b: a straight limb, or a limb merged into the torso), and for the size priors.
+        Quaternion signs are aligned with x."""
         cfg = to_config(x)
         mu = self.model.centroids(cfg)
         Jc = self.model.centroid_jacobian(cfg)
@@ -132,6 +137,33 @@ class BodyEKF:
             rows += [Hc, Hq, Hl]
             rc = n.r_centroid * (n.torso_centroid_weight if i == 0 else 1.0)
             r += [np.full(3, rc**2), np.full(4, n.r_quaternion**2), np.full(3, n.r_size**2)]
+        for (u, lo), o in (limbs or {}).items():
+            wu, wl = x[l_slice(u).start + 2], x[l_slice(lo).start + 2]
+            wu, wl = wu / (wu + wl), wl / (wu + wl)
+            Hc = np.zeros((3, N_STATE))
+            Hc[:, :73] = wu * Jc[u] + wl * Jc[lo]
+            z.append(o.centroid)
+            h.append(wu * mu[u] + wl * mu[lo])
+            rows.append(Hc)
+            r.append(np.full(3, n.r_centroid**2))
+            for i in (u, lo):
+                qx = x[q_slice(i)]
+                z.append(o.q if o.q @ qx >= 0 else -o.q)
+                h.append(qx)
+                Hq = np.zeros((4, N_STATE))
+                Hq[:, q_slice(i)] = np.eye(4)
+                rows.append(Hq)
+                r.append(np.full(4, n.r_quaternion**2))
+        for a, b, sigma in ties or []:
+            qa, qb = x[q_slice(a)], x[q_slice(b)]
+            sgn = 1.0 if qa @ qb >= 0 else -1.0
+            Ht = np.zeros((4, N_STATE))
+            Ht[:, q_slice(a)] = np.eye(4)
+            Ht[:, q_slice(b)] = -sgn * np.eye(4)
+            z.append(np.zeros(4))
+            h.append(qa - sgn * qb)
+            rows.append(Ht)
+            r.append(np.full(4, sigma**2))
         for i, k, mean, sigma in self.size_priors:
             row = np.zeros((1, N_STATE))
             row[0, l_slice(i).start + k] = 1.0
@@ -142,15 +174,16 @@ class BodyEKF:
         return np.concatenate(z), np.concatenate(h), np.vstack(rows), np.concatenate(r)
 
     def update(self, obs: dict[int, PartObservation], iterations: int = 1, tol: float = 1e-5,
-               gate: float | None = None) -> bool:
+               gate: float | None = None, limbs: dict[tuple[int, int], PartObservation] | None = None,
+               ties: list[tuple[int, int, float]] | None = None) -> bool:
         """Iterated EKF update from the current prior. False (state unchanged) when rejected by
         the innovation gate (normalised innovation squared per degree of freedom) or non-finite."""
-        if not obs:
+        if not obs and not limbs and not ties:
             return True
         x_prior, P_prior = self.x.copy(), self.P.copy()
         xi = x_prior.copy()
         for it in range(max(1, iterations)):
-            z, h, H, rdiag = self.measurement(xi, obs)
+            z, h, H, rdiag = self.measurement(xi, obs, limbs, ties)
             innov = z - h - H @ (x_prior - xi)
             PHt = P_prior @ H.T
             S = H @ PHt

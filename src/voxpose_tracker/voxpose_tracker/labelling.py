@@ -62,7 +62,8 @@ def label_voxels(points: np.ndarray, model: BodyModel, cfg: Configuration, gate:
 
 
 def measure_parts(points: np.ndarray, labels: np.ndarray, model: BodyModel, cfg: Configuration,
-                  min_voxels: int = 3, elongation: float = 1.3) -> dict[int, PartObservation]:
+                  min_voxels: int = 3, elongation: float = 1.3, torso_roll: bool = False,
+                  torso_round_ratio: float = 1.25) -> dict[int, PartObservation]:
     """Centroid, orientation and size of each labelled part (``acquisition.measure``), made
     consistent with the model of Figure 5 as predicted: the torso's z towards the predicted neck
     and its roll kept from the prediction (the arms and legs set it through the kinematic chain);
@@ -84,6 +85,6 @@ def measure_parts(points: np.ndarray, labels: np.ndarray, model: BodyModel, cfg:
         else:
             toward = joints[JOINT_OF[i]]
         m = measure(name, pts, SHAPES[i], toward=toward, forward=R_pred[i][:, 0], elongation=elongation,
-                    keep_roll=True)
+                    keep_roll=i != TORSO or not torso_roll, round_ratio=torso_round_ratio)
         obs[i] = PartObservation(m.centroid, R_to_quat(m.R), m.half_lengths)
     return obs

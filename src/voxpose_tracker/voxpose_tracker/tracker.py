@@ -14,12 +14,18 @@ import numpy as np
 
 from voxpose_common.body import FULL_MODEL_PARTS
 from voxpose_common.voxel_conversions import Grid
-from voxpose_tracker.acquisition import Acquisition, AcquisitionParams, acquire, crust_score_at
-from voxpose_tracker.body_model import N_PARTS, TORSO, BodyModel, Configuration, ModelParams, R_to_quat
+from voxpose_tracker.acquisition import Acquisition, AcquisitionParams, acquire, crust_score_at, measure
+from voxpose_tracker.body_model import JOINT_OF, N_PARTS, TORSO, BodyModel, Configuration, ModelParams, R_to_quat
 from voxpose_tracker.ekf import BodyEKF, NoiseParams, PartObservation, l_slice, q_slice
 from voxpose_tracker.labelling import UNLABELLED, label_voxels, measure_parts
 
 NO_PERSON, INITIALIZING, TRACKING, LOST = 0, 1, 2, 3
+# multilevel body model (paper section 6): per region, the level of detail the data supports
+LEVEL_COARSE, LEVEL_INTERMEDIATE, LEVEL_FULL = 1, 2, 3
+REGIONS = {"arm_left": (2, 4), "arm_right": (3, 5), "leg_left": (6, 8), "leg_right": (7, 9)}
+REGION_PART = {"arm_left": 10, "arm_right": 11, "leg_left": 12, "leg_right": 13}  # BodyPart.PART_ARM_LEFT ...
+DISTAL_JOINTS = {"arm_left": ("elbow_left", "wrist_left"), "arm_right": ("elbow_right", "wrist_right"),
+                 "leg_left": ("knee_left", "ankle_left"), "leg_right": ("knee_right", "ankle_right")}
 STATE_NAMES = {NO_PERSON: "no person", INITIALIZING: "initializing", TRACKING: "tracking", LOST: "lost"}
 
 # Prior half-lengths (x, y, z) as fractions of body height, for parts acquisition did not find
@@ -44,6 +50,14 @@ class TrackerParams:
     loss_frames: int = 2  # ... for this many frames in a row
     innovation_gate: float = 25.0  # NIS per degree of freedom above which an update is rejected
     max_dt: float = 0.5  # s; a longer gap re-acquires
+    torso_roll: bool = False  # measure the torso's roll from its voxels when their cross-section is elongated
+    torso_round_ratio: float = 1.25  # ... by more than this (sigma_y / sigma_x)
+    multilevel: bool = True  # per-region levels (section 6); False: always the full 10-part model
+    min_region_voxels: int = 6  # fewer voxels labelled to a limb: merged into the torso (coarse)
+    min_bend_deg: float = 12.0  # a straighter limb cannot show its elbow / knee (intermediate)
+    level_frames: int = 2  # frames of consistent evidence before a region changes level
+    tie_straight: float = 0.05  # intermediate: the two parts of a limb share their orientation
+    tie_coarse: float = 0.3  # coarse: a limb hangs along the torso
     log_det: bool = False  # labelling: plain Mahalanobis distance (paper) or + log det (likelihood)
     size_prior_sigma: float = 0.01  # m; > 0: part lengths and torso width held near anthropometry
     size_prior_axes: dict = field(default_factory=lambda: {"torso": (1, 2)})  # default: (2,) = the length
@@ -62,6 +76,7 @@ class TrackResult:
     covariance: dict[int, np.ndarray] = field(default_factory=dict)  # part id -> 9 diagonal terms
     reacquired: bool = False
     event: str = ""
+    levels: dict[str, int] = field(default_factory=dict)  # region -> LEVEL_* (multilevel model)
 
 
 class Tracker:
@@ -76,6 +91,8 @@ class Tracker:
         self.tracking = False
         self.last_stamp: float | None = None
         self.bad_frames = 0
+        self.levels = dict.fromkeys(REGIONS, LEVEL_FULL)
+        self._pending: dict[str, tuple[int, int]] = {}  # region -> (evidence level, frames seen)
         self.counters = {"frames": 0, "acquisitions": 0, "acquisition_failures": 0, "losses": 0,
                          "rejected_updates": 0}
 
@@ -118,13 +135,19 @@ class Tracker:
             return TrackResult(LOST, head_score=a.head_score, event=f"head not accepted (score {a.head_score:.2f})")
         cfg, P0, obs = self._initial_state(a, points, grid.voxel_size)
         self.ekf.reset(cfg, P0)
-        self.ekf.update(obs, iterations=20)  # first frame: F = I, iterate until stable
+        # the levels acquisition found: both parts of a limb (full), one (intermediate), none (coarse)
+        self._pending = {}
+        for region, (u, lo) in REGIONS.items():
+            found = (u in obs) + (lo in obs)
+            self.levels[region] = (LEVEL_COARSE, LEVEL_INTERMEDIATE, LEVEL_FULL)[found]
+        _, _, ties = self._by_level(points, np.full(len(points), UNLABELLED, np.uint8), {})
+        self.ekf.update(obs, iterations=20, ties=ties)  # first frame: F = I, iterate until stable
         for _ in range(self.p.adjust_iterations):
             labels, _ = label_voxels(points, self.model, self.ekf.config, self.p.label_gate, self.p.min_sigma,
                                      self.p.log_det)
-            obs = self._observe(points, labels)
+            obs, limbs, ties = self._by_level(points, labels, self._observe(points, labels))
             self.ekf.P += self.ekf.process_noise(0.05)
-            self.ekf.update(obs, iterations=5)
+            self.ekf.update(obs, iterations=5, limbs=limbs, ties=ties)
         self.tracking = True
         self.bad_frames = 0
         res = self._result(INITIALIZING, points)
@@ -182,19 +205,23 @@ class Tracker:
         return cfg, np.diag(P0), obs
 
     def _observe(self, points: np.ndarray, labels: np.ndarray) -> dict[int, PartObservation]:
-        return measure_parts(points, labels, self.model, self.ekf.config, self.p.min_part_voxels)
+        return measure_parts(points, labels, self.model, self.ekf.config, self.p.min_part_voxels,
+                             torso_roll=self.p.torso_roll, torso_round_ratio=self.p.torso_round_ratio)
 
     # ------------------------------------------------------------------------------------
     def _track(self, grid: Grid, points: np.ndarray, dt: float) -> TrackResult:
         self.ekf.predict(dt, tracking=True)
         x_prior, P_prior = self.ekf.x.copy(), self.ekf.P.copy()
         ok = True
-        for _ in range(max(1, self.p.label_iterations)):
+        for it in range(max(1, self.p.label_iterations)):
             labels, _ = label_voxels(points, self.model, self.ekf.config, self.p.label_gate, self.p.min_sigma,
                                      self.p.log_det)
             obs = self._observe(points, labels)
+            if it == 0 and self.p.multilevel:
+                self._update_levels(points, labels)
+            obs, limbs, ties = self._by_level(points, labels, obs)
             self.ekf.x, self.ekf.P = x_prior.copy(), P_prior.copy()
-            ok = self.ekf.update(obs, iterations=2, gate=self.p.innovation_gate)
+            ok = self.ekf.update(obs, iterations=2, gate=self.p.innovation_gate, limbs=limbs, ties=ties)
             if not ok:
                 self.counters["rejected_updates"] += 1
                 break
@@ -214,6 +241,68 @@ class Tracker:
             res.event = "lost: " + ", ".join(bad)
         return res
 
+    # -- multilevel body model ----------------------------------------------------------------
+    def _evidence(self, points: np.ndarray, labels: np.ndarray, region: str) -> int:
+        """The level this frame's voxels support for a region: coarse when (almost) none of them
+        are the limb's, intermediate when the limb is straight (its elbow / knee not visible:
+        the angle at the joint between the two parts' voxel centroids is small), else full."""
+        u, lo = REGIONS[region]
+        nu, nl = int(np.sum(labels == u)), int(np.sum(labels == lo))
+        if nu + nl < self.p.min_region_voxels:
+            return LEVEL_COARSE
+        if min(nu, nl) < self.p.min_part_voxels:
+            return LEVEL_INTERMEDIATE
+        joint = self.model.joints(self.ekf.config)
+        prox = joint[JOINT_OF[u]]
+        cu, cl = points[labels == u].mean(axis=0), points[labels == lo].mean(axis=0)
+        a, b = cu - prox, cl - cu
+        cos = a @ b / (np.linalg.norm(a) * np.linalg.norm(b) + 1e-12)
+        return LEVEL_FULL if np.degrees(np.arccos(np.clip(cos, -1, 1))) >= self.p.min_bend_deg else LEVEL_INTERMEDIATE
+
+    def _update_levels(self, points: np.ndarray, labels: np.ndarray) -> None:
+        """A region changes level after `level_frames` frames of consistent evidence (section 6:
+        refined region by region as the data reveals detail)."""
+        for region in REGIONS:
+            ev = self._evidence(points, labels, region)
+            if ev == self.levels[region]:
+                self._pending.pop(region, None)
+                continue
+            lev, n = self._pending.get(region, (ev, 0))
+            n = n + 1 if lev == ev else 1
+            if n >= self.p.level_frames:
+                self.levels[region] = ev
+                self._pending.pop(region, None)
+            else:
+                self._pending[region] = (ev, n)
+
+    def _by_level(self, points: np.ndarray, labels: np.ndarray, obs: dict[int, PartObservation]):
+        """The measurement for the current levels: rows of a full region's two parts; one whole-limb
+        measurement and an orientation tie for an intermediate one; a tie to the torso for a coarse
+        one (its rows removed: the limb inside the torso blob is not measurable)."""
+        if not self.p.multilevel:
+            return obs, {}, []
+        obs = dict(obs)
+        limbs, ties = {}, []
+        joints = None
+        for region, (u, lo) in REGIONS.items():
+            lev = self.levels[region]
+            if lev == LEVEL_FULL:
+                continue
+            obs.pop(u, None)
+            obs.pop(lo, None)
+            if lev == LEVEL_INTERMEDIATE:
+                sel = (labels == u) | (labels == lo)
+                if sel.sum() >= self.p.min_part_voxels:
+                    joints = joints or self.model.joints(self.ekf.config)
+                    R_pred = self.model.rotations(self.ekf.config)[u]
+                    m = measure(region, points[sel], 1, toward=joints[JOINT_OF[u]], forward=R_pred[:, 0],
+                                keep_roll=True)
+                    limbs[(u, lo)] = PartObservation(m.centroid, R_to_quat(m.R), m.half_lengths)
+                ties.append((lo, u, self.p.tie_straight))
+            else:
+                ties += [(u, TORSO, self.p.tie_coarse), (lo, TORSO, self.p.tie_coarse)]
+        return obs, limbs, ties
+
     def _result(self, state: int, points: np.ndarray, labels: np.ndarray | None = None) -> TrackResult:
         cfg = self.ekf.config
         if labels is None:
@@ -224,6 +313,12 @@ class Tracker:
         res.measured = {i: int(counts[i]) for i in range(N_PARTS) if counts[i] >= self.p.min_part_voxels}
         res.unexplained_fraction = float(np.mean(labels == UNLABELLED))
         res.covariance = self._part_covariances(cfg)
+        res.levels = dict(self.levels) if self.p.multilevel else dict.fromkeys(REGIONS, LEVEL_FULL)
+        if self.p.multilevel:
+            for region, lev in self.levels.items():
+                if lev == LEVEL_COARSE:  # merged into the torso: its distal joints are not estimated
+                    for name in DISTAL_JOINTS[region]:
+                        res.joints.pop(name, None)
         return res
 
     def _part_covariances(self, cfg: Configuration) -> dict[int, np.ndarray]:
