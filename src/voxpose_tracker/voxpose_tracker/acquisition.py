@@ -42,6 +42,7 @@ class AcquisitionParams:
     seed_radius: float = 0.05  # the shrunk template, m
     seed_length: float = 0.12
     max_empty_fraction: float = 0.4  # growth stops when more of the new volume is empty
+    min_elbow_cue: float = 0.03  # m: elbows must bend this clearly to overrule the feet
     pelvis_depth: float = 0.15  # m below the torso kept out of the limbs
     min_limb_voxels: int = 8  # smaller components (hull corners beside the torso) are not limbs
 
@@ -356,7 +357,7 @@ def acquire(grid: Grid, p: AcquisitionParams | None = None) -> Acquisition:
         # blurs), so when the two disagree the elbows win
         elbow = sum((res.parts[f"lower_arm_{s}"].centroid - res.parts[f"upper_arm_{s}"].centroid) @ R_t[:, 0]
                     for s in ("left", "right") if f"lower_arm_{s}" in res.parts and f"upper_arm_{s}" in res.parts)
-        if attempt == 1 or elbow >= 0:
+        if attempt == 1 or elbow >= -p.min_elbow_cue:  # nearly straight arms say nothing
             break
         R_t = R_t @ np.diag([-1.0, -1.0, 1.0])
     fwd = R_t[:, 0]

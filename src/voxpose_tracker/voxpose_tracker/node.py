@@ -33,7 +33,18 @@ from voxpose_tracker.acquisition import AcquisitionParams  # noqa: E402
 from voxpose_tracker.body_model import SHAPES, ModelParams  # noqa: E402
 from voxpose_tracker.ekf import NoiseParams  # noqa: E402
 from voxpose_tracker.figures import PART_COLOURS, SKELETON  # noqa: E402
-from voxpose_tracker.tracker import LOST, STATE_NAMES, TRACKING, Tracker, TrackerParams, TrackResult  # noqa: E402
+from voxpose_tracker.tracker import (  # noqa: E402
+    LEVEL_FULL,
+    LEVEL_INTERMEDIATE,
+    LOST,
+    REGION_PART,
+    REGIONS,
+    STATE_NAMES,
+    TRACKING,
+    Tracker,
+    TrackerParams,
+    TrackResult,
+)
 
 PARAM_GROUPS = (("tracker", TrackerParams), ("acquisition", AcquisitionParams), ("model", ModelParams),
                 ("noise", NoiseParams))
@@ -55,8 +66,10 @@ def _quaternion_msg(q: np.ndarray, msg) -> None:
 
 
 def pose_message(res: TrackResult, header, voxel_count: int, cameras_used: int) -> BodyPose:
-    """BodyPose (contract section 4) from a tracker result: all 10 parts and 14 joints of the model
-    while tracking or initializing; parts flagged `measured` when voxels measured them."""
+    """BodyPose (contract section 4) from a tracker result: the model's parts at each region's level
+    (full: its two parts; intermediate: one part for the whole limb, PART_ARM_LEFT ...; coarse:
+    none, the limb is in the torso blob) and its joints (a coarse region's distal joints are not
+    estimated); parts flagged `measured` when voxels measured them."""
     msg = BodyPose(header=header)
     msg.tracking_state = res.state
     msg.head_score = float(res.head_score)
@@ -67,25 +80,41 @@ def pose_message(res: TrackResult, header, voxel_count: int, cameras_used: int) 
     if cfg is None or not res.joints:
         return msg
     centroids = res.centroids
+    levels = res.levels or dict.fromkeys(REGIONS, LEVEL_FULL)
+    hidden = {i for region, parts in REGIONS.items() if levels[region] != LEVEL_FULL for i in parts}
     for i, name in enumerate(FULL_MODEL_PARTS):
+        if i in hidden:
+            continue
         part = BodyPart(name=name, id=i, shape=SHAPES[i])
-        c = centroids[i]
-        part.pose.position.x, part.pose.position.y, part.pose.position.z = (float(v) for v in c)
-        _quaternion_msg(cfg.q[i] / np.linalg.norm(cfg.q[i]), part.pose.orientation)
-        part.half_lengths.x, part.half_lengths.y, part.half_lengths.z = (float(v) for v in cfg.l[i])
+        _fill_part(part, centroids[i], cfg.q[i], cfg.l[i])
         part.voxel_count = int(res.measured.get(i, 0))
         part.measured = i in res.measured
         if i in res.covariance:
             part.covariance_diagonal = [float(v) for v in res.covariance[i]]
         msg.parts.append(part)
+    for region, (u, lo) in REGIONS.items():
+        if levels[region] == LEVEL_INTERMEDIATE:  # one part for the whole (straight) limb
+            lu, ll = cfg.l[u, 2], cfg.l[lo, 2]
+            part = BodyPart(name=region, id=REGION_PART[region], shape=BodyPart.SHAPE_CYLINDER)
+            c = (lu * centroids[u] + ll * centroids[lo]) / (lu + ll)
+            _fill_part(part, c, cfg.q[u], np.array([cfg.l[u, 0], cfg.l[u, 1], lu + ll]))
+            part.voxel_count = int(res.measured.get(u, 0) + res.measured.get(lo, 0))
+            part.measured = part.voxel_count > 0
+            msg.parts.append(part)
     for name in JOINT_NAMES:
         if name in res.joints:
             msg.joint_names.append(name)
             p = res.joints[name]
             msg.joint_positions.append(Point(x=float(p[0]), y=float(p[1]), z=float(p[2])))
     msg.region_names = list(REGION_NAMES)
-    msg.region_levels = [BodyPose.LEVEL_FULL] * len(REGION_NAMES)
+    msg.region_levels = [int(levels.get(r, LEVEL_FULL)) for r in REGION_NAMES]
     return msg
+
+
+def _fill_part(part: BodyPart, centroid: np.ndarray, q: np.ndarray, half: np.ndarray) -> None:
+    part.pose.position.x, part.pose.position.y, part.pose.position.z = (float(v) for v in centroid)
+    _quaternion_msg(q / np.linalg.norm(q), part.pose.orientation)
+    part.half_lengths.x, part.half_lengths.y, part.half_lengths.z = (float(v) for v in half)
 
 
 def marker_array(pose: BodyPose) -> MarkerArray:
