@@ -8,6 +8,7 @@ was not accepted, or the model stopped explaining the voxels and re-acquisition 
 
 from __future__ import annotations
 
+import dataclasses
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -50,8 +51,10 @@ class TrackerParams:
     loss_frames: int = 2  # ... for this many frames in a row
     innovation_gate: float = 25.0  # NIS per degree of freedom above which an update is rejected
     max_dt: float = 0.5  # s; a longer gap re-acquires
-    torso_roll: bool = False  # measure the torso's roll from its voxels when their cross-section is elongated
-    torso_round_ratio: float = 1.25  # ... by more than this (sigma_y / sigma_x)
+    verify_nis: float = 0.07  # NIS per degree of freedom above which acquisition checks the torso (0: never)
+    verify_angle_deg: float = 30.0  # ... and re-initialises when its lateral axis is this far from the model's
+    torso_roll: bool = True  # measure the torso's roll from its voxels when their cross-section is elongated
+    torso_round_ratio: float = 1.4  # ... by more than this (sigma_y / sigma_x)
     multilevel: bool = True  # per-region levels (section 6); False: always the full 10-part model
     min_region_voxels: int = 6  # fewer voxels labelled to a limb: merged into the torso (coarse)
     min_bend_deg: float = 12.0  # a straighter limb cannot show its elbow / knee (intermediate)
@@ -79,6 +82,25 @@ class TrackResult:
     levels: dict[str, int] = field(default_factory=dict)  # region -> LEVEL_* (multilevel model)
 
 
+def mirrored(a: Acquisition) -> Acquisition:
+    """The same acquisition with left and right exchanged and every part frame turned by 180
+    degrees about its z axis (the front/back flip voxels alone cannot rule out)."""
+    from voxpose_common.body import mirror_name
+
+    flip = np.diag([-1.0, -1.0, 1.0])
+    out = Acquisition(a.head_score, accepted=a.accepted, labels=None)
+    for name, m in a.parts.items():
+        new = mirror_name(name)
+        out.parts[new] = dataclasses.replace(m, name=new, R=m.R @ flip)
+    out.joints = {mirror_name(n): v for n, v in a.joints.items()}
+    if a.labels is not None:
+        swap = np.arange(256, dtype=np.uint8)
+        for i, name in enumerate(FULL_MODEL_PARTS):
+            swap[i] = FULL_MODEL_PARTS.index(mirror_name(name))
+        out.labels = swap[a.labels]
+    return out
+
+
 class Tracker:
     """One person, one voxel grid per call."""
 
@@ -92,11 +114,15 @@ class Tracker:
         self.last_stamp: float | None = None
         self.bad_frames = 0
         self.levels = dict.fromkeys(REGIONS, LEVEL_FULL)
+        self.height: float | None = None  # body height from the first acquisition, m
         self._pending: dict[str, tuple[int, int]] = {}  # region -> (evidence level, frames seen)
         self.counters = {"frames": 0, "acquisitions": 0, "acquisition_failures": 0, "losses": 0,
-                         "rejected_updates": 0}
+                         "rejected_updates": 0, "mirrored_reacquisitions": 0,
+                         "verifications": 0, "corrections": 0}
 
     def reset(self) -> None:
+        """Nobody in view: the next person is acquired from scratch."""
+        self.height = None
         self.tracking = False
         self.bad_frames = 0
         self.last_stamp = None
@@ -113,27 +139,38 @@ class Tracker:
         if dt is not None and dt <= 0:
             return TrackResult(LOST, event=f"stamp not after the previous one (dt {dt:.3f} s): frame skipped")
         self.last_stamp = stamp
+        previous = None
         if self.tracking and dt is not None and dt <= self.p.max_dt:
             res = self._track(grid, points, dt)
-            if res.state == TRACKING:
+            if res.state == TRACKING and not self._needs_correction(grid, res):
                 return res
-            self.counters["losses"] += 1
+            if res.state == LOST:
+                self.counters["losses"] += 1
             event = res.event
+            previous = res.config
         else:
             event = "first frame" if not self.tracking else f"gap of {dt:.2f} s"
-        res = self._initialize(grid, points)
+        res = self._initialize(grid, points, previous)
         res.event = f"{event}; {res.event}" if event else res.event
         return res
 
     # ------------------------------------------------------------------------------------
-    def _initialize(self, grid: Grid, points: np.ndarray) -> TrackResult:
+    def _initialize(self, grid: Grid, points: np.ndarray, previous: Configuration | None = None) -> TrackResult:
+        """Acquisition (section 3) and the first-frame adjustment. After a loss, `previous` (the
+        model as predicted for this frame) fills in what acquisition does not find and keeps left
+        and right where they were (paper section 5: combine the prediction with the procedure)."""
         self.counters["acquisitions"] += 1
         a = acquire(grid, self.acq_params)
         if not a.accepted or "head" not in a.parts:
             self.counters["acquisition_failures"] += 1
             self.tracking = False
             return TrackResult(LOST, head_score=a.head_score, event=f"head not accepted (score {a.head_score:.2f})")
-        cfg, P0, obs = self._initial_state(a, points, grid.voxel_size)
+        if previous is not None and "torso" in a.parts:
+            x_prev = self.model.rotations(previous)[TORSO][:, 0]
+            if a.parts["torso"].R[:, 0] @ x_prev < 0:  # continuity: keep the side the model had
+                a = mirrored(a)
+                self.counters["mirrored_reacquisitions"] += 1
+        cfg, P0, obs = self._initial_state(a, points, grid.voxel_size, previous)
         self.ekf.reset(cfg, P0)
         # the levels acquisition found: both parts of a limb (full), one (intermediate), none (coarse)
         self._pending = {}
@@ -156,10 +193,15 @@ class Tracker:
         res.event = f"model acquired ({len(a.parts)} parts measured)"
         return res
 
-    def _initial_state(self, a: Acquisition, points: np.ndarray, voxel_size: float):
-        """State and covariance from the acquisition; parts it did not find start from a standing
-        prior (limbs along the torso axis, anthropometric sizes) with a wide covariance."""
-        height = max(float(points[:, 2].max()) + 0.25 * voxel_size, 1.0)
+    def _initial_state(self, a: Acquisition, points: np.ndarray, voxel_size: float,
+                       previous: Configuration | None = None):
+        """State and covariance from the acquisition; parts it did not find start from the previous
+        model's orientation when there is one, else from a standing prior (limbs along the torso
+        axis), with a wide covariance. Sizes: anthropometric from the body height measured at the
+        first acquisition (a person squatting later is not shorter)."""
+        if previous is None or self.height is None:
+            self.height = max(float(points[:, 2].max()) + 0.25 * voxel_size, 1.0)
+        height = self.height
         head = a.parts["head"]
         torso = a.parts.get("torso")
         if torso is not None:
@@ -181,6 +223,8 @@ class Tracker:
                 q[i], half[i] = R_to_quat(m.R), m.half_lengths
                 obs[i] = PartObservation(m.centroid, q[i].copy(), m.half_lengths.copy())
                 measured[i] = True
+            elif previous is not None:
+                q[i], half[i] = previous.q[i] / np.linalg.norm(previous.q[i]), previous.l[i]
             else:
                 q[i], half[i] = R_to_quat(R0), np.array(PRIOR_HALF[kind]) * height
         neck = a.joints.get("neck", head.centroid - R0[:, 2] * 0.1)
@@ -207,6 +251,25 @@ class Tracker:
     def _observe(self, points: np.ndarray, labels: np.ndarray) -> dict[int, PartObservation]:
         return measure_parts(points, labels, self.model, self.ekf.config, self.p.min_part_voxels,
                              torso_roll=self.p.torso_roll, torso_round_ratio=self.p.torso_round_ratio)
+
+    def _needs_correction(self, grid: Grid, res: TrackResult) -> bool:
+        """A large (not rejected) innovation: run acquisition and compare its torso's lateral axis
+        with the model's. A fast turn that Mahalanobis labelling cannot follow shows here; the
+        frame is then re-initialised from acquisition and the prediction together."""
+        if self.p.verify_nis <= 0 or self.ekf.last_nis / max(self.ekf.last_dof, 1) <= self.p.verify_nis:
+            return False
+        self.counters["verifications"] += 1
+        a = acquire(grid, self.acq_params)
+        if not a.accepted or "torso" not in a.parts or res.config is None:
+            return False
+        y_acq = a.parts["torso"].R[:, 1]
+        y_model = self.model.rotations(res.config)[TORSO][:, 1]
+        angle = np.degrees(np.arccos(np.clip(abs(y_acq @ y_model), 0.0, 1.0)))
+        if angle <= self.p.verify_angle_deg:
+            return False
+        self.counters["corrections"] += 1
+        res.event = f"model turned {angle:.0f} degrees away from the voxels"
+        return True
 
     # ------------------------------------------------------------------------------------
     def _track(self, grid: Grid, points: np.ndarray, dt: float) -> TrackResult:
