@@ -57,7 +57,7 @@ class TrackerParams:
     torso_round_ratio: float = 1.4  # ... by more than this (sigma_y / sigma_x)
     multilevel: bool = True  # per-region levels (section 6); False: always the full 10-part model
     min_region_voxels: int = 6  # fewer voxels labelled to a limb: merged into the torso (coarse)
-    min_bend_deg: float = 12.0  # a straighter limb cannot show its elbow / knee (intermediate)
+    straight_ratio: float = 0.32  # a limb whose voxels one segment fits better cannot show its elbow / knee
     level_frames: int = 2  # frames of consistent evidence before a region changes level
     tie_straight: float = 0.05  # intermediate: the two parts of a limb share their orientation
     tie_coarse: float = 0.3  # coarse: a limb hangs along the torso
@@ -307,20 +307,18 @@ class Tracker:
     # -- multilevel body model ----------------------------------------------------------------
     def _evidence(self, points: np.ndarray, labels: np.ndarray, region: str) -> int:
         """The level this frame's voxels support for a region: coarse when (almost) none of them
-        are the limb's, intermediate when the limb is straight (its elbow / knee not visible:
-        the angle at the joint between the two parts' voxel centroids is small), else full."""
+        are the limb's; intermediate when one straight segment fits the limb's voxels (the spread
+        across its principal axis over the spread along it below `straight_ratio`: the elbow or
+        knee is not visible), else full."""
         u, lo = REGIONS[region]
-        nu, nl = int(np.sum(labels == u)), int(np.sum(labels == lo))
-        if nu + nl < self.p.min_region_voxels:
+        sel = (labels == u) | (labels == lo)
+        if sel.sum() < self.p.min_region_voxels:
             return LEVEL_COARSE
-        if min(nu, nl) < self.p.min_part_voxels:
+        if min(int(np.sum(labels == u)), int(np.sum(labels == lo))) < self.p.min_part_voxels:
             return LEVEL_INTERMEDIATE
-        joint = self.model.joints(self.ekf.config)
-        prox = joint[JOINT_OF[u]]
-        cu, cl = points[labels == u].mean(axis=0), points[labels == lo].mean(axis=0)
-        a, b = cu - prox, cl - cu
-        cos = a @ b / (np.linalg.norm(a) * np.linalg.norm(b) + 1e-12)
-        return LEVEL_FULL if np.degrees(np.arccos(np.clip(cos, -1, 1))) >= self.p.min_bend_deg else LEVEL_INTERMEDIATE
+        d = points[sel] - points[sel].mean(axis=0)
+        w = np.linalg.eigvalsh(d.T @ d / len(d) + 1e-12 * np.eye(3))
+        return LEVEL_FULL if np.sqrt(w[1] / w[2]) >= self.p.straight_ratio else LEVEL_INTERMEDIATE
 
     def _update_levels(self, points: np.ndarray, labels: np.ndarray) -> None:
         """A region changes level after `level_frames` frames of consistent evidence (section 6:
