@@ -180,11 +180,15 @@ def run(bags_dir: str = "bags", out_dir: str | None = None, progress: bool = Tru
         frames = carved_frames(bag)
         acq = acquisition_stats(frames)
         trk = tracking_stats(frames)
+        # the paper's tracker alone: the 10-part model everywhere, no innovation check (issue 8's "before")
+        from voxpose_tracker.tracker import Tracker, TrackerParams
+
+        base = tracking_stats(frames, Tracker(TrackerParams(multilevel=False, verify_nis=0.0)))
         if out_dir:
             Path(out_dir).mkdir(parents=True, exist_ok=True)
             acquisition_figure(bag.name, acq, Path(out_dir) / f"acquisition_{bag.name}.png")
             tracking_figure(bag.name, trk, Path(out_dir) / f"tracking_{bag.name}.png")
-        rows.append({"recording": bag.name, "acquisition": acq, "tracking": trk})
+        rows.append({"recording": bag.name, "acquisition": acq, "tracking": trk, "paper": base})
     return rows
 
 
@@ -205,14 +209,16 @@ def format_rows(rows: list[dict]) -> str:
         errs = ", ".join(f"{abbrev(n)} {v:.0f}" for n, v in a["median_error_mm"].items() if np.isfinite(v))
         out.append(f"| {r['recording']} | {a['head_located_percent']:.0f} % of {a['frames']} | "
                    f"{a['all_parts_found_percent']:.0f} % of {a['revealing_frames']} | {a['ms_per_frame']:.0f} | {errs} |")
-    out += ["", "Tracking (acquisition, EKF adjustment, Mahalanobis labelling, EKF tracking):", "",
+    out += ["", "Tracking (acquisition, EKF adjustment, Mahalanobis labelling, EKF tracking; multilevel model and "
+            "innovation check on; 'paper' = 10-part model only, no check):", "",
             "| recording | MPJPE strict, mm | swap-tolerant, mm | PCP % (swap-tol.) | head located | lost | "
-            "ms / frame tracking (p95) | ms acquisition + adjustment |",
-            "|---|---|---|---|---|---|---|---|"]
+            "ms / frame tracking (p95) | ms acquisition + adjustment | paper: strict / swap-tol. MPJPE, PCP % |",
+            "|---|---|---|---|---|---|---|---|---|"]
     for r in rows:
-        t = r["tracking"]
+        t, b = r["tracking"], r["paper"]
         out.append(f"| {r['recording']} | {t['mpjpe_mm']:.0f} | {t['mpjpe_swap_tolerant_mm']:.0f} | "
                    f"{t['pcp_mean_percent']:.0f} ({t['pcp_swap_tolerant_mean_percent']:.0f}) | "
                    f"{t['head_located_percent']:.0f} % | {t['lost_frames']} | {t['tracking_ms_median']:.1f} "
-                   f"({t['tracking_ms_p95']:.1f}) | {t['initializing_ms_median']:.0f} |")
+                   f"({t['tracking_ms_p95']:.1f}) | {t['initializing_ms_median']:.0f} | "
+                   f"{b['mpjpe_mm']:.0f} / {b['mpjpe_swap_tolerant_mm']:.0f}, {b['pcp_mean_percent']:.0f} |")
     return "\n".join(out)
