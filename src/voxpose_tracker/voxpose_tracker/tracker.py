@@ -57,7 +57,7 @@ class TrackerParams:
     torso_round_ratio: float = 1.4  # ... by more than this (sigma_y / sigma_x)
     multilevel: bool = True  # per-region levels (section 6); False: always the full 10-part model
     min_region_voxels: int = 6  # fewer voxels labelled to a limb: merged into the torso (coarse)
-    straight_ratio: float = 0.32  # a limb whose voxels one segment fits better cannot show its elbow / knee
+    straight_deviation: float = 0.07  # a limb bent less (middle off its end-to-end line / length): intermediate
     level_frames: int = 2  # frames of consistent evidence before a region changes level
     tie_straight: float = 0.05  # intermediate: the two parts of a limb share their orientation
     tie_coarse: float = 0.3  # coarse: a limb hangs along the torso
@@ -305,26 +305,38 @@ class Tracker:
         return res
 
     # -- multilevel body model ----------------------------------------------------------------
-    def _evidence(self, points: np.ndarray, labels: np.ndarray, region: str) -> int:
+    def _evidence(self, points: np.ndarray, labels: np.ndarray, region: str, joints: dict) -> int:
         """The level this frame's voxels support for a region: coarse when (almost) none of them
-        are the limb's; intermediate when one straight segment fits the limb's voxels (the spread
-        across its principal axis over the spread along it below `straight_ratio`: the elbow or
-        knee is not visible), else full."""
+        are the limb's; intermediate when the limb is straight, so that its elbow or knee is not
+        visible: the middle fifth of its voxels (by distance from the proximal joint) lies within
+        `straight_deviation` of the limb's length from the line through its two end fifths; else full."""
         u, lo = REGIONS[region]
         sel = (labels == u) | (labels == lo)
         if sel.sum() < self.p.min_region_voxels:
             return LEVEL_COARSE
         if min(int(np.sum(labels == u)), int(np.sum(labels == lo))) < self.p.min_part_voxels:
             return LEVEL_INTERMEDIATE
-        d = points[sel] - points[sel].mean(axis=0)
-        w = np.linalg.eigvalsh(d.T @ d / len(d) + 1e-12 * np.eye(3))
-        return LEVEL_FULL if np.sqrt(w[1] / w[2]) >= self.p.straight_ratio else LEVEL_INTERMEDIATE
+        p = points[sel]
+        d = np.linalg.norm(p - joints[JOINT_OF[u]], axis=1)
+        q = np.quantile(d, [0.2, 0.4, 0.6, 0.8])
+        ends = p[d <= q[0]], p[d >= q[3]]
+        mid = p[(d >= q[1]) & (d <= q[2])]
+        if min(len(ends[0]), len(ends[1]), len(mid)) == 0:
+            return LEVEL_INTERMEDIATE
+        a, b, m = ends[0].mean(axis=0), ends[1].mean(axis=0), mid.mean(axis=0)
+        ab = b - a
+        length = float(np.linalg.norm(ab))
+        if length < 1e-6:
+            return LEVEL_INTERMEDIATE
+        off = np.linalg.norm(a + ((m - a) @ ab) / length**2 * ab - m) / length
+        return LEVEL_FULL if off >= self.p.straight_deviation else LEVEL_INTERMEDIATE
 
     def _update_levels(self, points: np.ndarray, labels: np.ndarray) -> None:
         """A region changes level after `level_frames` frames of consistent evidence (section 6:
         refined region by region as the data reveals detail)."""
+        joints = self.model.joints(self.ekf.config)
         for region in REGIONS:
-            ev = self._evidence(points, labels, region)
+            ev = self._evidence(points, labels, region, joints)
             if ev == self.levels[region]:
                 self._pending.pop(region, None)
                 continue
