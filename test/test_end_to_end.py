@@ -11,15 +11,15 @@ from voxpose_sim.evaluate import evaluate
 from voxpose_sim.recordings import COMMITTED
 from voxpose_tools.process import run_process
 
-# measured through the graph (README): slow 79 / 99 %, arms 48 / 100 %, turn 52 / 99 %,
-# walk 210 / 34 %, hard 122 / 84 % (swap-tolerant MPJPE mm / PCP); walk and hard are the cases the
-# multilevel model and re-acquisition (issue 8) are for, so only loose bounds there
+# measured through the graph (README): slow 84 / 99 %, arms 52 / 98 %, turn 50 / 100 %,
+# walk 170 / 36 %, hard 86 / 96 % (swap-tolerant MPJPE mm / PCP); the thresholds leave room for
+# a noisy machine (the graph is lossless, but DDS delivery order and timing still vary)
 THRESHOLDS = {  # recording: (swap-tolerant MPJPE below, mm; swap-tolerant PCP at least, %)
     "slow": (100.0, 95.0),
     "arms": (75.0, 95.0),
     "turn": (75.0, 95.0),
-    "walk": (300.0, 20.0),
-    "hard": (200.0, 60.0),
+    "walk": (230.0, 25.0),
+    "hard": (120.0, 85.0),
 }
 
 
