@@ -1,19 +1,17 @@
 """Automatic body model acquisition from voxels (paper section 3); no ROS.
 
 Head by a spherical crust template, neck from the head voxels that touch the rest of the body,
-torso by template fitting about the neck and then shrinking and growing, limbs as the largest
-connected components of what remains, each grown from its joint like the torso; lower arms and
-calves are what is left of a limb below its upper part. Parts that the pose does not reveal are
-reported missing, never invented.
+torso by template fitting about the neck and then shrinking and growing a box, limbs as the
+largest connected components of what remains, split into upper and lower parts at the
+anthropometric upper length from the expected shoulder / hip. Parts that the pose does not
+reveal are reported missing, never invented.
 
-Left and right come from the torso frame: z from the hips to the neck; y along the shoulders
-(the widest direction across the torso axis); x = y cross z. Voxels alone do not say which way is
-forward, so x is chosen to point where the feet point (the lowest voxels of each leg stick out
-forward from the shin); without legs the sign stays arbitrary, and then so do left and right.
-
-Status (work in progress, issue 5): the head is located in every studio frame tried (median
-centroid error 13 mm on `slow`); the torso growth and the limb split are not yet right (torso
-centroid error about 95 mm, limbs mislabelled), and nothing downstream uses this module yet.
+Left and right come from the torso frame: z from the hips to the neck; y across the body (the
+widest spread of all the body's voxels across the torso axis); x = y cross z. Voxels alone do
+not say which way is forward: x points where the feet point (the lowest voxels of each leg stick
+out forward from the shin), unless the elbows clearly say otherwise (they bend forward); with
+neither cue the sign stays arbitrary, and then so do left and right (the tracker keeps them
+continuous over time).
 """
 
 from __future__ import annotations
