@@ -30,10 +30,10 @@ def part_sigmas(cfg: Configuration) -> np.ndarray:
 
 
 def mahalanobis_distances(points: np.ndarray, model: BodyModel, cfg: Configuration,
-                          min_sigma: float = 0.0, log_det: bool = False) -> np.ndarray:
-    """(N, 10) Mahalanobis distances of the points to each part's voxel distribution. With
-    log_det, sqrt(d^2 + log det Sigma - min log det) instead: the Gaussian's negative
-    log-likelihood, which stops a big part (the torso) from taking its small neighbours' voxels."""
+                          min_sigma: float = 0.0) -> np.ndarray:
+    """(N, 10) Mahalanobis distances of the points to each part's voxel distribution (sigmas
+    floored at min_sigma). Tried instead: adding log det Sigma (the Gaussian's likelihood), which
+    was worse on the studio (slow 169 mm against 55)."""
     R = model.rotations(cfg)
     mu = model.centroids(cfg)
     sig = np.maximum(part_sigmas(cfg), min_sigma)
@@ -41,19 +41,16 @@ def mahalanobis_distances(points: np.ndarray, model: BodyModel, cfg: Configurati
     for i in range(N_PARTS):
         local = (points - mu[i]) @ R[i] / sig[i]
         d[:, i] = np.sum(local**2, axis=1)
-    if log_det:
-        ld = 2.0 * np.sum(np.log(sig), axis=1)
-        d += ld - ld.min()
     return np.sqrt(d)
 
 
 def label_voxels(points: np.ndarray, model: BodyModel, cfg: Configuration, gate: float,
-                 min_sigma: float = 0.0, log_det: bool = False) -> tuple[np.ndarray, np.ndarray]:
+                 min_sigma: float = 0.0) -> tuple[np.ndarray, np.ndarray]:
     """Each voxel to the part of least Mahalanobis distance; farther than gate from all: UNLABELLED.
     Returns (labels uint8, distance to the chosen part)."""
     if len(points) == 0:
         return np.zeros(0, np.uint8), np.zeros(0)
-    d = mahalanobis_distances(points, model, cfg, min_sigma, log_det)
+    d = mahalanobis_distances(points, model, cfg, min_sigma)
     best = np.argmin(d, axis=1)
     dmin = d[np.arange(len(points)), best]
     labels = best.astype(np.uint8)

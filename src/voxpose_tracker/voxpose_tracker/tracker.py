@@ -61,7 +61,6 @@ class TrackerParams:
     level_frames: int = 2  # frames of consistent evidence before a region changes level
     tie_straight: float = 0.05  # intermediate: the two parts of a limb share their orientation
     tie_coarse: float = 0.3  # coarse: a limb hangs along the torso
-    log_det: bool = False  # labelling: plain Mahalanobis distance (paper) or + log det (likelihood)
     size_prior_sigma: float = 0.01  # m; > 0: part lengths and torso width held near anthropometry
     size_prior_axes: dict = field(default_factory=lambda: {"torso": (1, 2)})  # default: (2,) = the length
 
@@ -180,8 +179,7 @@ class Tracker:
         _, _, ties = self._by_level(points, np.full(len(points), UNLABELLED, np.uint8), {})
         self.ekf.update(obs, iterations=20, ties=ties)  # first frame: F = I, iterate until stable
         for _ in range(self.p.adjust_iterations):
-            labels, _ = label_voxels(points, self.model, self.ekf.config, self.p.label_gate, self.p.min_sigma,
-                                     self.p.log_det)
+            labels, _ = label_voxels(points, self.model, self.ekf.config, self.p.label_gate, self.p.min_sigma)
             obs, limbs, ties = self._by_level(points, labels, self._observe(points, labels))
             self.ekf.P += self.ekf.process_noise(0.05)
             self.ekf.update(obs, iterations=5, limbs=limbs, ties=ties)
@@ -277,8 +275,7 @@ class Tracker:
         x_prior, P_prior = self.ekf.x.copy(), self.ekf.P.copy()
         ok = True
         for it in range(max(1, self.p.label_iterations)):
-            labels, _ = label_voxels(points, self.model, self.ekf.config, self.p.label_gate, self.p.min_sigma,
-                                     self.p.log_det)
+            labels, _ = label_voxels(points, self.model, self.ekf.config, self.p.label_gate, self.p.min_sigma)
             obs = self._observe(points, labels)
             if it == 0 and self.p.multilevel:
                 self._update_levels(points, labels)
@@ -379,7 +376,7 @@ class Tracker:
     def _result(self, state: int, points: np.ndarray, labels: np.ndarray | None = None) -> TrackResult:
         cfg = self.ekf.config
         if labels is None:
-            labels, _ = label_voxels(points, self.model, cfg, self.p.label_gate, self.p.min_sigma, self.p.log_det)
+            labels, _ = label_voxels(points, self.model, cfg, self.p.label_gate, self.p.min_sigma)
         counts = np.bincount(labels[labels != UNLABELLED], minlength=N_PARTS)
         res = TrackResult(state, config=cfg, centroids=self.model.centroids(cfg), joints=self.model.joints(cfg),
                           labels=labels)
