@@ -184,7 +184,7 @@ class TrackerNode(Node):
             self.drops.drop("tracker_error", f"{type(exc).__name__}: {exc}; model reset")
             self.tracker.reset()
             res = TrackResult(LOST, event="internal error: frame skipped")
-        if res.event.startswith("stamp not after"):
+        if res.stale:
             self.drops.drop("stale_stamp", res.event)
         self.states[STATE_NAMES[res.state]] += 1
         if res.state != self.state or (res.reacquired and res.state != TRACKING):

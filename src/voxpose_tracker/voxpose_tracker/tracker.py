@@ -77,6 +77,7 @@ class TrackResult:
     unexplained_fraction: float = 0.0
     covariance: dict[int, np.ndarray] = field(default_factory=dict)  # part id -> 9 diagonal terms
     reacquired: bool = False
+    stale: bool = False  # skipped: the stamp was not after the previous frame's
     event: str = ""
     levels: dict[str, int] = field(default_factory=dict)  # region -> LEVEL_* (multilevel model)
 
@@ -136,7 +137,7 @@ class Tracker:
         points = grid.centres(idx)
         dt = None if self.last_stamp is None else stamp - self.last_stamp
         if dt is not None and dt <= 0:
-            return TrackResult(LOST, event=f"stamp not after the previous one (dt {dt:.3f} s): frame skipped")
+            return TrackResult(LOST, stale=True, event=f"stamp not after the previous one (dt {dt:.3f} s): frame skipped")
         self.last_stamp = stamp
         previous = None
         if self.tracking and dt is not None and dt <= self.p.max_dt:
