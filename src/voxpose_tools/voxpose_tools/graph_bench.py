@@ -1,6 +1,10 @@
 """`voxpose bench graph`: the whole graph live (sensor-data QoS in, as with cameras), fed by the
 bag player at 15 and 30 Hz: per-stage ms per frame, poses per second, and latency from the moment
-a frame set's images are published to the moment its pose arrives."""
+a frame set's images are published to the moment its pose arrives.
+
+The input is a 12 s studio recording (the `slow` motion, 180 frames with the person), rendered
+once into out/bench/graph-recording: long enough that the one acquisition at its start does not
+set the percentiles, and played as recorded (no restamping in the player)."""
 
 from __future__ import annotations
 
@@ -22,6 +26,15 @@ def _subscribe(watcher: GraphWatcher, topic: str, cls, qos, sink: dict) -> None:
         sink.setdefault(stamp_to_ns(msg.header.stamp), []).append(time.monotonic())
 
     watcher.node.create_subscription(cls, topic, cb, qos)
+
+
+def _stamps(bag: Path):
+    from voxpose_common.bag_io import open_reader
+
+    with open_reader(bag) as r:
+        conns = [c for c in r.connections if c.topic == "/cam0/image_raw"]
+        for _c, t, _raw in r.messages(connections=conns):
+            yield t
 
 
 def run_rate(bag: Path, rate: float, loops: int, domain_id: int, log_dir: Path) -> dict:
@@ -47,13 +60,14 @@ def run_rate(bag: Path, rate: float, loops: int, domain_id: int, log_dir: Path) 
             raise RuntimeError(f"graph did not come up: {missing} (logs: {log_dir})")
         topics = "[" + ",".join(f"'{c.image_topic}'" for c in graph.rig.cameras) + "]"
         player = NodeSpec("/bag_player", [executable("voxpose_tools", "bag_player"), "--ros-args", "-p",
-                                          f"bag:={bag.resolve()}", "-p", f"rate:={rate}", "-p", "loop:=true",
+                                          f"bag:={bag.resolve()}", "-p", f"rate:={rate}", "-p", f"loop:={str(loops > 1).lower()}",
                                           "-p", "restamp_loops:=true", "-p", "wait_for_subscribers:=10.0",
                                           "-p", f"topics:={topics}"])
-        duration = loops * 60 / (15.0 * rate)  # the recording has 60 frame sets at 15 Hz
+        n_sets = len(list(_stamps(bag)))
+        duration = loops * n_sets / (15.0 * rate)
         t0 = time.monotonic()
         graph.start([player])
-        watcher.spin_for(duration)
+        watcher.spin_for(duration + 1.0)
         graph.stop_node("/bag_player")
         t1 = time.monotonic()
         watcher.spin_for(1.0)  # the last poses
@@ -72,23 +86,37 @@ def run_rate(bag: Path, rate: float, loops: int, domain_id: int, log_dir: Path) 
             before = [s for s in sent if s <= a]
             if before:
                 lat.append(a - max(before))
-    n_sets = sum(len(v) for v in images.values())
+    n_sent = sum(len(v) for v in images.values())
     n_poses = sum(len(v) for v in poses.values())
     return {
-        "input_hz": 15.0 * rate, "frame_sets_sent": n_sets, "poses": n_poses,
-        "poses_per_s": n_poses / max(t1 - t0, 1e-9), "sets_per_s": n_sets / max(t1 - t0, 1e-9),
+        "input_hz": 15.0 * rate, "frame_sets_sent": n_sent, "poses": n_poses,
+        "poses_per_s": n_poses / max(t1 - t0, 1e-9), "sets_per_s": n_sent / max(t1 - t0, 1e-9),
         "latency_ms_median": 1000 * float(np.median(lat)) if lat else float("nan"),
         "latency_ms_p95": 1000 * float(np.percentile(lat, 95)) if lat else float("nan"),
         "stages": stages,
     }
 
 
-def run(bag: Path = Path("bags/slow"), domain_id: int = 91) -> list[dict]:
+def bench_recording(out: Path = Path("out/bench")) -> Path:
+    """The benchmark's input recording, rendered once (about 20 s) and reused."""
+    from voxpose_sim.record import RecordingSpec, record
+
+    spec = RecordingSpec("graph-recording", motion="slow", frames=180, seed=11, noise_sigma=1.5, noise_pool=4)
+    bag = out / spec.name
+    if not (bag / "rig.yaml").exists():
+        print(f"rendering {bag} ...", flush=True)
+        out.mkdir(parents=True, exist_ok=True)
+        record(spec, out, progress=False)
+    return bag
+
+
+def run(bag: Path | None = None, domain_id: int = 91) -> list[dict]:
+    bag = bag or bench_recording()
     rows = []
-    for rate, loops in ((1.0, 3), (2.0, 6)):
+    for rate in (1.0, 2.0):
         with tempfile.TemporaryDirectory() as d:
             print(f"graph at {15 * rate:.0f} Hz ...", flush=True)
-            rows.append(run_rate(bag, rate, loops, domain_id, Path(d)))
+            rows.append(run_rate(bag, rate, 1, domain_id, Path(d)))
     return rows
 
 
