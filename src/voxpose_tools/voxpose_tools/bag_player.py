@@ -3,7 +3,9 @@
 Parameters: bag, rate (1.0 = original timing; 0 = unpaced), loop, start_offset (s), topics
 (empty = all), publish_clock, reliable (publish reliably whatever the bag's QoS),
 wait_for_subscribers (s to wait until every topic has a subscriber before starting), exit_when_done,
-restamp_loops (each loop's header stamps shifted by the bag's length, so that they keep increasing).
+restamp_loops (each loop's header stamps shifted by the bag's length, so that they keep increasing),
+settle (s to wait after the subscribers appear: best-effort data sent before discovery has finished
+on the subscribers' side is lost).
 """
 
 from __future__ import annotations
@@ -35,6 +37,8 @@ class BagPlayer(Node):
         self.topics = [t for t in self.topics if t]
         self.publish_clock = bool(declare(self, "publish_clock", False, "publish /clock from the bag time"))
         self.wait_s = float(declare(self, "wait_for_subscribers", 0.0, "seconds to wait for a subscriber on every topic"))
+        self.settle_s = float(declare(self, "settle", 0.0, "seconds to wait after that, for discovery to finish on "
+                                      "the subscribers' side (best-effort data sent before it is lost)"))
         self.reliable = bool(declare(self, "reliable", False, "publish every topic reliably (else the bag's QoS)"))
         self.exit_when_done = bool(declare(self, "exit_when_done", False, "shut down when playback ends"))
         self.restamp_loops = bool(declare(self, "restamp_loops", False,
@@ -85,13 +89,17 @@ class BagPlayer(Node):
                         qos = QoSProfile(history=HistoryPolicy.KEEP_ALL, reliability=ReliabilityPolicy.RELIABLE)
                     pubs[c.topic] = self.create_publisher(cls, c.topic, qos)
             self._wait_for_subscribers(pubs)
+            if self.settle_s > 0 and self.loop_index == 0:
+                time.sleep(self.settle_s)
             t_bag0 = reader.start_time + int(self.start_offset * 1e9)
-            t_wall0 = time.monotonic()
+            t_wall0 = None  # set at the first message: opening and indexing a bag can take a second
             shift = self.loop_index * (reader.end_time - reader.start_time + 10**9 // 15) if self.restamp_loops else 0
             classes = {c.topic: message_class(c.msgtype) for c in conns if c.topic in pubs}
             for conn, t, raw in reader.messages(connections=[c for c in conns if c.topic in pubs], start=t_bag0):
                 if not rclpy.ok(context=self.context):
                     return
+                if t_wall0 is None:
+                    t_wall0 = time.monotonic() - ((t - t_bag0) / 1e9 / self.rate if self.rate > 0 else 0.0)
                 if self.rate > 0:
                     delay = (t - t_bag0) / 1e9 / self.rate - (time.monotonic() - t_wall0)
                     if delay > 0:

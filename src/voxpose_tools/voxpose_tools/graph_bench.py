@@ -3,7 +3,7 @@ bag player at 15 and 30 Hz: per-stage ms per frame, poses per second, and latenc
 a frame set's images are published to the moment its pose arrives.
 
 The input is a 12 s studio recording (the `slow` motion, 180 frames with the person), rendered
-once into out/bench/graph-recording: long enough that the one acquisition at its start does not
+once into out/bench/graph-recording-v2: long enough that the one acquisition at its start does not
 set the percentiles, and played as recorded (no restamping in the player)."""
 
 from __future__ import annotations
@@ -61,13 +61,13 @@ def run_rate(bag: Path, rate: float, loops: int, domain_id: int, log_dir: Path) 
         topics = "[" + ",".join(f"'{c.image_topic}'" for c in graph.rig.cameras) + "]"
         player = NodeSpec("/bag_player", [executable("voxpose_tools", "bag_player"), "--ros-args", "-p",
                                           f"bag:={bag.resolve()}", "-p", f"rate:={rate}", "-p", f"loop:={str(loops > 1).lower()}",
-                                          "-p", "restamp_loops:=true", "-p", "wait_for_subscribers:=10.0",
+                                          "-p", "restamp_loops:=true", "-p", "wait_for_subscribers:=10.0", "-p", "settle:=2.0",
                                           "-p", f"topics:={topics}"])
         n_sets = len(list(_stamps(bag)))
         duration = loops * n_sets / (15.0 * rate)
         t0 = time.monotonic()
         graph.start([player])
-        watcher.spin_for(duration + 1.0)
+        watcher.spin_for(duration + 3.0)
         graph.stop_node("/bag_player")
         t1 = time.monotonic()
         watcher.spin_for(1.0)  # the last poses
@@ -79,20 +79,24 @@ def run_rate(bag: Path, rate: float, loops: int, domain_id: int, log_dir: Path) 
         for m in TIMING.finditer(log.read_text(errors="replace")):
             stages.setdefault(m["stage"], []).append((int(m["n"]), float(m["med"]), float(m["p95"])))
     # latency: a pose against the last publication of its frame set's images before it
-    lat = []
+    lat, steady = [], []
+    first = min(poses) if poses else 0
     for stamp, arrivals in poses.items():
         sent = images.get(stamp, [])
         for a in arrivals:
             before = [s for s in sent if s <= a]
             if before:
                 lat.append(a - max(before))
+                if stamp > first + 2_000_000_000:  # after the acquisition and the queue it builds
+                    steady.append(a - max(before))
     n_sent = sum(len(v) for v in images.values())
     n_poses = sum(len(v) for v in poses.values())
     return {
-        "input_hz": 15.0 * rate, "frame_sets_sent": n_sent, "poses": n_poses,
+        "input_hz": 15.0 * rate, "frame_sets_sent": n_sent, "poses": n_poses, "frame_sets_in_bag": n_sets * loops,
         "poses_per_s": n_poses / max(t1 - t0, 1e-9), "sets_per_s": n_sent / max(t1 - t0, 1e-9),
         "latency_ms_median": 1000 * float(np.median(lat)) if lat else float("nan"),
         "latency_ms_p95": 1000 * float(np.percentile(lat, 95)) if lat else float("nan"),
+        "steady_latency_ms_p95": 1000 * float(np.percentile(steady, 95)) if steady else float("nan"),
         "stages": stages,
     }
 
@@ -101,12 +105,12 @@ def bench_recording(out: Path = Path("out/bench")) -> Path:
     """The benchmark's input recording, rendered once (about 20 s) and reused."""
     from voxpose_sim.record import RecordingSpec, record
 
-    spec = RecordingSpec("graph-recording", motion="slow", frames=180, seed=11, noise_sigma=1.5, noise_pool=4)
+    spec = RecordingSpec("graph-recording-v2", motion="slow", frames=180, seed=11, noise_sigma=1.5, noise_pool=4)
     bag = out / spec.name
     if not (bag / "rig.yaml").exists():
         print(f"rendering {bag} ...", flush=True)
         out.mkdir(parents=True, exist_ok=True)
-        record(spec, out, progress=False)
+        record(spec, out, progress=False, recompress=False)  # small chunks: the player never stalls
     return bag
 
 
@@ -121,8 +125,8 @@ def run(bag: Path | None = None, domain_id: int = 91) -> list[dict]:
 
 
 def format_rows(rows: list[dict]) -> str:
-    out = ["| input | frame sets sent | poses | poses / s | latency median (p95), ms | per-stage ms / frame, median (p95) |",
-           "|---|---|---|---|---|---|"]
+    out = ["| input | frame sets seen by the benchmark | poses (of the bag's sets after the 20 background frames) | poses / s | latency median (p95; p95 after the first 2 s), ms | "
+           "per-stage ms / frame, median (p95) |", "|---|---|---|---|---|---|"]
     for r in rows:
         st = []
         for stage, vals in sorted(r["stages"].items()):
@@ -130,6 +134,9 @@ def format_rows(rows: list[dict]) -> str:
             med = np.average([v[1] for v in vals], weights=[max(v[0], 1) for v in vals])
             p95 = max(v[2] for v in vals)
             st.append(f"{stage} {med:.1f} ({p95:.1f})" + (f" x{len(vals)}" if len(vals) > 1 else "") + f" [{n}]")
-        out.append(f"| {r['input_hz']:.0f} Hz x 4 cameras | {r['frame_sets_sent']} | {r['poses']} | {r['poses_per_s']:.1f} | "
-                   f"{r['latency_ms_median']:.0f} ({r['latency_ms_p95']:.0f}) | {'; '.join(st)} |")
+        kept = 100.0 * r["poses"] / max(r["frame_sets_in_bag"] - 20, 1)
+        out.append(f"| {r['input_hz']:.0f} Hz x 4 cameras | {r['frame_sets_sent']} | {r['poses']} ({kept:.0f} %) | "
+                   f"{r['poses_per_s']:.1f} | "
+                   f"{r['latency_ms_median']:.0f} ({r['latency_ms_p95']:.0f}; {r['steady_latency_ms_p95']:.0f}) | "
+                   f"{'; '.join(st)} |")
     return "\n".join(out)
