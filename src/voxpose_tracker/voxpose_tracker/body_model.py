@@ -143,9 +143,33 @@ class BodyModel:
     def __init__(self, params: ModelParams | None = None) -> None:
         self.params = params or ModelParams()
         self.A = {i: offset_matrices(i, self.params) for i in PARENT}
+        self._memo: dict[tuple[str, bytes], object] = {}  # the last configurations' results
+
+    def _cached(self, what: str, cfg: Configuration, fn):
+        key = (what, cfg.mu0.tobytes() + cfg.q.tobytes() + cfg.l.tobytes())
+        if key not in self._memo:
+            if len(self._memo) > 32:
+                self._memo.clear()
+            out = fn(cfg)
+            for a in out.values() if isinstance(out, dict) else (out,):
+                a.flags.writeable = False  # shared: callers must copy before changing
+            self._memo[key] = out
+        return self._memo[key]
 
     def rotations(self, cfg: Configuration) -> np.ndarray:
         """(10, 3, 3) R(q_i) of every part (vectorised quat_to_R)."""
+        return self._cached("R", cfg, self._rotations)
+
+    def centroids(self, cfg: Configuration) -> np.ndarray:
+        """(10, 3) part centroids through the kinematic chains (eq. 3)."""
+        return self._cached("mu", cfg, self._centroids).copy()
+
+    def joints(self, cfg: Configuration) -> dict[str, np.ndarray]:
+        """The 14 anatomical joints of contract section 4, from the model."""
+        return dict(self._cached("joints", cfg, self._joints))
+
+    @staticmethod
+    def _rotations(cfg: Configuration) -> np.ndarray:
         w, x, y, z = cfg.q.T
         return np.stack([
             np.stack([w * w + x * x - y * y - z * z, 2 * (x * y - w * z), 2 * (x * z + w * y)], -1),
@@ -153,8 +177,7 @@ class BodyModel:
             np.stack([2 * (x * z - w * y), 2 * (y * z + w * x), w * w - x * x - y * y + z * z], -1),
         ], 1)
 
-    def centroids(self, cfg: Configuration) -> np.ndarray:
-        """(10, 3) part centroids through the kinematic chains (eq. 3)."""
+    def _centroids(self, cfg: Configuration) -> np.ndarray:
         R = self.rotations(cfg)
         mu = np.zeros((N_PARTS, 3))
         mu[TORSO] = cfg.mu0
@@ -166,6 +189,9 @@ class BodyModel:
 
     def centroid_jacobian(self, cfg: Configuration) -> np.ndarray:
         """d mu_i / d(mu0, q_0..q_9, l_0..l_9): (10, 3, 3 + 40 + 30), analytic (the paper's linearisation of eq. 3)."""
+        return self._cached("J", cfg, self._centroid_jacobian)
+
+    def _centroid_jacobian(self, cfg: Configuration) -> np.ndarray:
         n = 3 + 4 * N_PARTS + 3 * N_PARTS
         J = np.zeros((N_PARTS, 3, n))
         J[TORSO, :, 0:3] = np.eye(3)
@@ -182,8 +208,7 @@ class BodyModel:
             J[i, :, li] -= R[i] @ A_own
         return J
 
-    def joints(self, cfg: Configuration) -> dict[str, np.ndarray]:
-        """The 14 anatomical joints of contract section 4, from the model."""
+    def _joints(self, cfg: Configuration) -> dict[str, np.ndarray]:
         R = self.rotations(cfg)
         mu = self.centroids(cfg)
         out = {"head": mu[HEAD].copy()}

@@ -58,6 +58,7 @@ class TrackerParams:
     multilevel: bool = True  # per-region levels (section 6); False: always the full 10-part model
     min_region_voxels: int = 6  # fewer voxels labelled to a limb: merged into the torso (coarse)
     straight_deviation: float = 0.07  # a limb bent less (middle off its end-to-end line / length): intermediate
+    straight_band: float = 0.01  # ... with this dead band either side
     level_frames: int = 2  # frames of consistent evidence before a region changes level
     tie_straight: float = 0.05  # intermediate: the two parts of a limb share their orientation
     tie_coarse: float = 0.3  # coarse: a limb hangs along the torso
@@ -315,19 +316,19 @@ class Tracker:
         if min(int(np.sum(labels == u)), int(np.sum(labels == lo))) < self.p.min_part_voxels:
             return LEVEL_INTERMEDIATE
         p = points[sel]
-        d = np.linalg.norm(p - joints[JOINT_OF[u]], axis=1)
-        q = np.quantile(d, [0.2, 0.4, 0.6, 0.8])
-        ends = p[d <= q[0]], p[d >= q[3]]
-        mid = p[(d >= q[1]) & (d <= q[2])]
-        if min(len(ends[0]), len(ends[1]), len(mid)) == 0:
+        p = p[np.argsort(np.linalg.norm(p - joints[JOINT_OF[u]], axis=1))]
+        n5 = len(p) // 5
+        if n5 == 0:
             return LEVEL_INTERMEDIATE
-        a, b, m = ends[0].mean(axis=0), ends[1].mean(axis=0), mid.mean(axis=0)
+        a, b, m = p[:n5].mean(axis=0), p[-n5:].mean(axis=0), p[2 * n5:len(p) - 2 * n5].mean(axis=0)
         ab = b - a
         length = float(np.linalg.norm(ab))
         if length < 1e-6:
             return LEVEL_INTERMEDIATE
         off = np.linalg.norm(a + ((m - a) @ ab) / length**2 * ab - m) / length
-        return LEVEL_FULL if off >= self.p.straight_deviation else LEVEL_INTERMEDIATE
+        # a dead band around the threshold, so that a limb near it keeps its level
+        band = self.p.straight_band if self.levels[region] == LEVEL_FULL else -self.p.straight_band
+        return LEVEL_FULL if off >= self.p.straight_deviation - band else LEVEL_INTERMEDIATE
 
     def _update_levels(self, points: np.ndarray, labels: np.ndarray) -> None:
         """A region changes level after `level_frames` frames of consistent evidence (section 6:
