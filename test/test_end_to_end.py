@@ -11,7 +11,7 @@ from voxpose_sim.evaluate import evaluate
 from voxpose_sim.recordings import COMMITTED
 from voxpose_tools.process import run_process
 
-# measured through the graph (README): slow 84 / 99 %, arms 52 / 98 %, turn 50 / 100 %,
+# measured through the graph (README): slow 82 / 99 %, arms 52 / 98 %, turn 50 / 100 %,
 # walk 170 / 36 %, hard 86 / 96 % (swap-tolerant MPJPE mm / PCP); the thresholds leave room for
 # a noisy machine (the graph is lossless, but DDS delivery order and timing still vary)
 THRESHOLDS = {  # recording: (swap-tolerant MPJPE below, mm; swap-tolerant PCP at least, %)
