@@ -79,6 +79,7 @@ class BodyEKF:
         self.P = np.eye(N_STATE)
         self.last_nis = 0.0
         self.last_dof = 0
+        self.n_measured = 0
         # optional pseudo-measurements of part half-lengths: part -> (axis, mean, sigma)
         self.size_priors: list[tuple[int, int, float, float]] = []
 
@@ -154,6 +155,7 @@ class BodyEKF:
                 Hq[:, q_slice(i)] = np.eye(4)
                 rows.append(Hq)
                 r.append(np.full(4, n.r_quaternion**2))
+        self.n_measured = int(sum(len(v) for v in z))  # rows from the voxels; ties and priors follow
         for a, b, sigma in ties or []:
             qa, qb = x[q_slice(a)], x[q_slice(b)]
             sgn = 1.0 if qa @ qb >= 0 else -1.0
@@ -194,9 +196,14 @@ class BodyEKF:
                 return False
             K = cho_solve(cho, PHt.T, check_finite=False).T  # P H^T S^-1
             if it == 0:
-                w = solve_triangular(cho[0], z - h, lower=True, check_finite=False)
-                self.last_nis, self.last_dof = float(w @ w), len(z)
-                if gate is not None and self.last_nis / len(z) > gate:
+                # the innovation of the voxel measurements alone (not of the ties and priors)
+                m = max(self.n_measured, 1)
+                if m < len(z):
+                    w = np.linalg.solve(np.linalg.cholesky(S[:m, :m]), (z - h)[:m])
+                else:
+                    w = solve_triangular(cho[0], z - h, lower=True, check_finite=False)
+                self.last_nis, self.last_dof = float(w @ w), m
+                if gate is not None and self.last_nis / m > gate:
                     return False
             x_new = x_prior + K @ innov
             x_new = self._normalise(x_new)

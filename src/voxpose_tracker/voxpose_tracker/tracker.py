@@ -53,6 +53,7 @@ class TrackerParams:
     max_dt: float = 0.5  # s; a longer gap re-acquires
     verify_nis: float = 0.07  # NIS per degree of freedom above which acquisition checks the torso (0: never)
     verify_angle_deg: float = 30.0  # ... and re-initialises when its lateral axis is this far from the model's
+    verify_cooldown: int = 5  # frames between two such checks (each costs an acquisition, ~40 ms)
     torso_roll: bool = True  # measure the torso's roll from its voxels when their cross-section is elongated
     torso_round_ratio: float = 1.4  # ... by more than this (sigma_y / sigma_x)
     multilevel: bool = True  # per-region levels (section 6); False: always the full 10-part model
@@ -62,6 +63,8 @@ class TrackerParams:
     level_frames: int = 2  # frames of consistent evidence before a region changes level
     tie_straight: float = 0.05  # intermediate: the two parts of a limb share their orientation
     tie_coarse: float = 0.3  # coarse: a limb hangs along the torso
+    leg_bend_prior: float = 0.2  # full level: weak tie of calf to thigh orientation (0: none)
+    arm_bend_prior: float = 0.3  # full level: weak tie of lower to upper arm orientation (0: none)
     size_prior_sigma: float = 0.01  # m; > 0: part lengths and torso width held near anthropometry
     size_prior_axes: dict = field(default_factory=lambda: {"torso": (1, 2)})  # default: (2,) = the length
 
@@ -116,6 +119,7 @@ class Tracker:
         self.bad_frames = 0
         self.levels = dict.fromkeys(REGIONS, LEVEL_FULL)
         self.height: float | None = None  # body height from the first acquisition, m
+        self._since_verify = 10**6
         self._pending: dict[str, tuple[int, int]] = {}  # region -> (evidence level, frames seen)
         self.counters = {"frames": 0, "acquisitions": 0, "acquisition_failures": 0, "losses": 0,
                          "rejected_updates": 0, "mirrored_reacquisitions": 0,
@@ -256,8 +260,12 @@ class Tracker:
         """A large (not rejected) innovation: run acquisition and compare its torso's lateral axis
         with the model's. A fast turn that Mahalanobis labelling cannot follow shows here; the
         frame is then re-initialised from acquisition and the prediction together."""
+        self._since_verify += 1
         if self.p.verify_nis <= 0 or self.ekf.last_nis / max(self.ekf.last_dof, 1) <= self.p.verify_nis:
             return False
+        if self._since_verify < self.p.verify_cooldown:
+            return False
+        self._since_verify = 0
         self.counters["verifications"] += 1
         a = acquire(grid, self.acq_params)
         if not a.accepted or "torso" not in a.parts or res.config is None:
@@ -359,6 +367,11 @@ class Tracker:
         for region, (u, lo) in REGIONS.items():
             lev = self.levels[region]
             if lev == LEVEL_FULL:
+                # a weak prior towards the straight limb: a 50 mm hull is as deep as it is wide at
+                # the knees, and a free knee swings forwards or backwards in it
+                sigma = self.p.leg_bend_prior if region.startswith("leg") else self.p.arm_bend_prior
+                if sigma > 0:
+                    ties.append((lo, u, sigma))
                 continue
             obs.pop(u, None)
             obs.pop(lo, None)
