@@ -151,7 +151,10 @@ def run_process(bag: Path, rig_path: Path, out: Path, params: Path | None = None
         while len(poses) < expected and time.monotonic() - t_end < 120 and \
                 time.monotonic() - max(t_end, poses[-1] if poses else t_end) < 10.0:
             watcher.spin_for(0.1)
-        watcher.spin_for(0.5)  # the recorder receives what the watcher received
+        # stop the stages first and give the recorder time to write what it has queued (on a busy
+        # machine it can lag the watcher by a second); then stop it
+        graph.stop(exclude={"/bag_recorder"})
+        watcher.spin_for(2.0)
     finally:
         codes = graph.stop()
         watcher.close()

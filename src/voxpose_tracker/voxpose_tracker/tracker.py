@@ -51,7 +51,7 @@ class TrackerParams:
     loss_frames: int = 2  # ... for this many frames in a row
     innovation_gate: float = 25.0  # NIS per degree of freedom above which an update is rejected
     max_dt: float = 0.5  # s; a longer gap re-acquires
-    verify_nis: float = 0.07  # NIS per degree of freedom above which acquisition checks the torso (0: never)
+    verify_nis: float = 0.12  # NIS per degree of freedom above which acquisition checks the torso (0: never)
     verify_angle_deg: float = 30.0  # ... and re-initialises when its lateral axis is this far from the model's
     verify_cooldown: int = 5  # frames between two such checks (each costs an acquisition, ~40 ms)
     torso_roll: bool = True  # measure the torso's roll from its voxels when their cross-section is elongated
@@ -147,8 +147,8 @@ class Tracker:
         previous = None
         if self.tracking and dt is not None and dt <= self.p.max_dt:
             res = self._track(grid, points, dt)
-            if res.state == TRACKING and not self._needs_correction(grid, res):
-                return res
+            if res.state == TRACKING:
+                return self._corrected(grid, points, res) if self._needs_correction(grid, res) else res
             if res.state == LOST:
                 self.counters["losses"] += 1
             event = res.event
@@ -275,9 +275,32 @@ class Tracker:
         angle = np.degrees(np.arccos(np.clip(abs(y_acq @ y_model), 0.0, 1.0)))
         if angle <= self.p.verify_angle_deg:
             return False
-        self.counters["corrections"] += 1
         res.event = f"model turned {angle:.0f} degrees away from the voxels"
         return True
+
+    def _fit(self, points: np.ndarray, cfg: Configuration) -> float:
+        """How well a configuration explains the voxels: mean Mahalanobis distance to the nearest
+        part, capped at the gate (lower is better)."""
+        _, d = label_voxels(points, self.model, cfg, 1e9, self.p.min_sigma)
+        return float(np.mean(np.minimum(d, self.p.label_gate)))
+
+    def _corrected(self, grid: Grid, points: np.ndarray, tracked: TrackResult) -> TrackResult:
+        """Re-initialise from acquisition and the prediction; keep it only if it explains the
+        voxels better than the tracked model (acquisition's lateral axis can be wrong too, e.g.
+        in a stride, where the body is widest front to back)."""
+        saved = (self.ekf.x.copy(), self.ekf.P.copy(), list(self.ekf.size_priors), dict(self.levels),
+                 dict(self._pending))
+        before = self._fit(points, tracked.config)
+        event = tracked.event
+        new = self._initialize(grid, points, tracked.config)
+        if new.state == INITIALIZING and self._fit(points, new.config) < before:
+            self.counters["corrections"] += 1
+            new.event = f"{event}; re-initialised"
+            return new
+        self.ekf.x, self.ekf.P, self.ekf.size_priors, self.levels, self._pending = saved
+        self.tracking = True
+        tracked.event = f"{event}; kept (re-initialisation fitted worse)"
+        return tracked
 
     # ------------------------------------------------------------------------------------
     def _track(self, grid: Grid, points: np.ndarray, dt: float) -> TrackResult:
