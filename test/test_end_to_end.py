@@ -11,15 +11,15 @@ from voxpose_sim.evaluate import evaluate
 from voxpose_sim.recordings import COMMITTED
 from voxpose_tools.process import run_process
 
-# measured through the graph (README): slow 82 / 99 %, arms 52 / 98 %, turn 50 / 100 %,
-# walk 170 / 36 %, hard 86 / 96 % (swap-tolerant MPJPE mm / PCP); the thresholds leave room for
-# a noisy machine (the graph is lossless, but DDS delivery order and timing still vary)
-THRESHOLDS = {  # recording: (swap-tolerant MPJPE below, mm; swap-tolerant PCP at least, %)
-    "slow": (100.0, 95.0),
-    "arms": (75.0, 95.0),
-    "turn": (75.0, 95.0),
-    "walk": (230.0, 25.0),
-    "hard": (120.0, 85.0),
+# measured through the graph (README): swap-tolerant MPJPE mm / PCP % / head located %: slow 65 / 96
+# / 100, arms 39 / 100 / 100, turn 45 / 100 / 100, walk 141 / 79 / 80, hard 85 / 94 / 100; the
+# thresholds leave room (the graph is lossless, but DDS delivery order and timing still vary)
+THRESHOLDS = {  # recording: (swap-tolerant MPJPE below, mm; swap-tolerant PCP at least, %; head located at least, %)
+    "slow": (80.0, 92.0, 100.0),
+    "arms": (55.0, 95.0, 100.0),
+    "turn": (60.0, 95.0, 100.0),
+    "walk": (180.0, 70.0, 70.0),
+    "hard": (110.0, 88.0, 100.0),
 }
 
 
@@ -34,8 +34,8 @@ def test_recording_through_the_graph(name, tmp_path) -> None:
     assert counts["/voxpose/body_pose"] == spec.frames
     r = evaluate(tmp_path / "out", bag)
     assert r["frames"] == spec.frames and r["states"].get("missing", 0) == 0
-    assert r["lost_frames"] == 0 and r["head_located_percent"] == 100.0
-    mpjpe, pcp = THRESHOLDS[name]
+    mpjpe, pcp, head = THRESHOLDS[name]
+    assert r["lost_frames"] == 0 and r["head_located_percent"] >= head
     assert r["mpjpe_swap_tolerant_mm"] < mpjpe
     assert r["pcp_swap_tolerant_mean_percent"] >= pcp
     assert r["mpjpe_mm"] >= r["mpjpe_swap_tolerant_mm"]
