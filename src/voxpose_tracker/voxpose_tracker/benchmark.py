@@ -180,10 +180,12 @@ def run(bags_dir: str = "bags", out_dir: str | None = None, progress: bool = Tru
         frames = carved_frames(bag)
         acq = acquisition_stats(frames)
         trk = tracking_stats(frames)
-        # the paper's tracker alone: the 10-part model everywhere, no innovation check (issue 8's "before")
+        # the paper's tracker alone: the 10-part model everywhere, no innovation check, no
+        # straight-limb priors (issue 8's "before")
         from voxpose_tracker.tracker import Tracker, TrackerParams
 
-        base = tracking_stats(frames, Tracker(TrackerParams(multilevel=False, verify_nis=0.0)))
+        paper = TrackerParams(multilevel=False, verify_nis=0.0, leg_bend_prior=0.0, arm_bend_prior=0.0)
+        base = tracking_stats(frames, Tracker(paper))
         if out_dir:
             Path(out_dir).mkdir(parents=True, exist_ok=True)
             acquisition_figure(bag.name, acq, Path(out_dir) / f"acquisition_{bag.name}.png")
@@ -210,7 +212,7 @@ def format_rows(rows: list[dict]) -> str:
         out.append(f"| {r['recording']} | {a['head_located_percent']:.0f} % of {a['frames']} | "
                    f"{a['all_parts_found_percent']:.0f} % of {a['revealing_frames']} | {a['ms_per_frame']:.0f} | {errs} |")
     out += ["", "Tracking (acquisition, EKF adjustment, Mahalanobis labelling, EKF tracking; multilevel model and "
-            "innovation check on; 'paper' = 10-part model only, no check):", "",
+            "innovation check on; 'paper' = 10-part model only, no check, no straight-limb priors):", "",
             "| recording | MPJPE strict, mm | swap-tolerant, mm | PCP % (swap-tol.) | head located | lost | "
             "ms / frame tracking (p95) | ms acquisition + adjustment | paper: strict / swap-tol. MPJPE, PCP % |",
             "|---|---|---|---|---|---|---|---|---|"]
