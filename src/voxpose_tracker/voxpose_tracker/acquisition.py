@@ -21,12 +21,12 @@ from dataclasses import dataclass, field
 import numpy as np
 from scipy import ndimage, signal
 
+from voxpose_common.body import PART_ID
 from voxpose_common.voxel_conversions import Grid, surface_voxels
+from voxpose_tracker.body_model import CYLINDER, ELLIPSOID
 
 UNLABELLED = 255
-PART_IDS = {"torso": 0, "head": 1, "upper_arm_left": 2, "upper_arm_right": 3, "lower_arm_left": 4,
-            "lower_arm_right": 5, "thigh_left": 6, "thigh_right": 7, "calf_left": 8, "calf_right": 9}
-ELLIPSOID, CYLINDER = 0, 1
+PART_IDS = PART_ID
 
 
 @dataclass

@@ -6,8 +6,9 @@ from __future__ import annotations
 import numpy as np
 
 from voxpose_common.body import FULL_MODEL_PARTS
-from voxpose_tracker.acquisition import measure
+from voxpose_tracker.acquisition import UNLABELLED, measure
 from voxpose_tracker.body_model import (
+    CYLINDER,
     ELLIPSOID,
     HEAD,
     JOINT_OF,
@@ -20,8 +21,7 @@ from voxpose_tracker.body_model import (
 )
 from voxpose_tracker.ekf import PartObservation
 
-UNLABELLED = 255
-SIGMA_PER_L = {ELLIPSOID: np.full(3, 1 / np.sqrt(5.0)), 1: np.array([0.5, 0.5, 1 / np.sqrt(3.0)])}
+SIGMA_PER_L = {ELLIPSOID: np.full(3, 1 / np.sqrt(5.0)), CYLINDER: np.array([0.5, 0.5, 1 / np.sqrt(3.0)])}  # sigma / l
 
 
 def part_sigmas(cfg: Configuration) -> np.ndarray:
