@@ -73,3 +73,36 @@ def test_launch_file_is_installed_and_names_the_graph_nodes() -> None:
                        ("voxpose_tracker", "tracker_node")}
     for pkg, exe in started:
         assert (pkg, exe) in NODE_EXECUTABLES
+
+
+def test_example_parameters_file_names_declared_parameters(domain_id) -> None:
+    """ros2_ws/config/voxpose_params.yaml: every parameter it sets is one the node declares, and
+    the value reaches the node (nested keys are the dotted names, e.g. tracker.min_voxels)."""
+    import rclpy
+    import yaml
+
+    from voxpose_carving.node import CarvingNode
+    from voxpose_segmentation.node import SegmentationNode
+    from voxpose_tracker.node import TrackerNode
+
+    path = ROOT / "ros2_ws" / "config" / "voxpose_params.yaml"
+    doc = yaml.safe_load(path.read_text())
+
+    def flat(d: dict, prefix: str = "") -> dict:
+        out = {}
+        for k, v in d.items():
+            out.update(flat(v, f"{prefix}{k}.") if isinstance(v, dict) else {f"{prefix}{k}": v})
+        return out
+
+    rclpy.init(args=["test", "--ros-args", "--params-file", str(path)], domain_id=domain_id)
+    try:
+        for cls, section in ((TrackerNode, "/tracker"), (CarvingNode, "/carving"), (SegmentationNode, "/**")):
+            node = cls()
+            try:
+                for name, value in flat(doc[section]["ros__parameters"]).items():
+                    assert node.has_parameter(name), f"{section}: {name} is not declared"
+                    assert node.get_parameter(name).value == value, name
+            finally:
+                node.destroy_node()
+    finally:
+        rclpy.shutdown()

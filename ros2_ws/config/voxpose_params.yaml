@@ -6,6 +6,14 @@
 /carving:
   ros__parameters:
     voxel_size: 0.05
+    min_cameras: 0          # 0: all cameras of the rig; N-1 keeps carving when one camera stalls
 /tracker:
   ros__parameters:
-    min_voxels: 20
+    tracker:                # voxpose_tracker.tracker.TrackerParams (README: tracker parameters)
+      min_voxels: 20
+      multilevel: true
+      verify_nis: 0.12
+    acquisition:
+      min_head_score: 0.15
+    noise:
+      r_centroid: 0.03
