@@ -84,8 +84,13 @@ def run_node(factory: Callable[[], Node], args: list[str] | None = None) -> int:
         pass
     finally:
         signal.signal(signal.SIGINT, signal.SIG_IGN)  # a second Ctrl-C must not interrupt the cleanup
-        if node is not None:
-            node.destroy_node()
-        if rclpy.ok():
-            rclpy.try_shutdown()
+        for _ in range(3):  # ... nor one that was already on its way (the recorder must close its bag)
+            try:
+                if node is not None:
+                    node.destroy_node()
+                if rclpy.ok():
+                    rclpy.try_shutdown()
+                break
+            except KeyboardInterrupt:
+                continue
     return 0
