@@ -197,11 +197,9 @@ class BodyEKF:
             K = cho_solve(cho, PHt.T, check_finite=False).T  # P H^T S^-1
             if it == 0:
                 # the innovation of the voxel measurements alone (not of the ties and priors)
+                # (the leading block of the Cholesky factor is the factor of the leading block)
                 m = max(self.n_measured, 1)
-                if m < len(z):
-                    w = np.linalg.solve(np.linalg.cholesky(S[:m, :m]), (z - h)[:m])
-                else:
-                    w = solve_triangular(cho[0], z - h, lower=True, check_finite=False)
+                w = solve_triangular(cho[0][:m, :m], (z - h)[:m], lower=True, check_finite=False)
                 self.last_nis, self.last_dof = float(w @ w), m
                 if gate is not None and self.last_nis / m > gate:
                     return False
