@@ -151,10 +151,10 @@ def run_process(bag: Path, rig_path: Path, out: Path, params: Path | None = None
         while len(poses) < expected and time.monotonic() - t_end < 120 and \
                 time.monotonic() - max(t_end, poses[-1] if poses else t_end) < 10.0:
             watcher.spin_for(0.1)
-        # stop the stages first and give the recorder time to write what it has queued (on a busy
-        # machine it can lag the watcher by a second); then stop it
-        graph.stop(exclude={"/bag_recorder"})
-        watcher.spin_for(2.0)
+        # the recorder writes every output and can lag the watcher by a second on a busy machine:
+        # give it time with every node still running (a stopped publisher takes its unacknowledged
+        # messages with it)
+        watcher.spin_for(3.0)
     finally:
         codes = graph.stop()
         watcher.close()

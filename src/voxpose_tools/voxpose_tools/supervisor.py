@@ -101,13 +101,12 @@ class Graph:
                 p.wait()
         return p.returncode
 
-    def stop(self, timeout: float = 10.0, exclude: set[str] | None = None) -> dict[str, int]:
-        """SIGINT every node (as Ctrl-C) but those excluded, wait, kill what hangs; exit codes by node."""
-        names = [n for n in self.procs if n not in (exclude or set())]
-        for n in names:
-            if self.procs[n].poll() is None:
-                self.procs[n].send_signal(signal.SIGINT)
-        return {n: self.stop_node(n, timeout) for n in names}
+    def stop(self, timeout: float = 10.0) -> dict[str, int]:
+        """SIGINT every node (as Ctrl-C), wait, kill what hangs; exit codes by node."""
+        for p in self.procs.values():
+            if p.poll() is None:
+                p.send_signal(signal.SIGINT)
+        return {n: self.stop_node(n, timeout) for n in list(self.procs)}
 
 
 class GraphWatcher:
