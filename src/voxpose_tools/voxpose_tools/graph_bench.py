@@ -37,7 +37,7 @@ def _stamps(bag: Path):
             yield t
 
 
-def run_rate(bag: Path, rate: float, loops: int, domain_id: int, log_dir: Path) -> dict:
+def run_rate(bag: Path, rate: float, domain_id: int, log_dir: Path) -> dict:
     from rclpy.qos import qos_profile_sensor_data
     from sensor_msgs.msg import Image
 
@@ -60,11 +60,11 @@ def run_rate(bag: Path, rate: float, loops: int, domain_id: int, log_dir: Path) 
             raise RuntimeError(f"graph did not come up: {missing} (logs: {log_dir})")
         topics = "[" + ",".join(f"'{c.image_topic}'" for c in graph.rig.cameras) + "]"
         player = NodeSpec("/bag_player", [executable("voxpose_tools", "bag_player"), "--ros-args", "-p",
-                                          f"bag:={bag.resolve()}", "-p", f"rate:={rate}", "-p", f"loop:={str(loops > 1).lower()}",
-                                          "-p", "restamp_loops:=true", "-p", "wait_for_subscribers:=10.0", "-p", "settle:=2.0",
+                                          f"bag:={bag.resolve()}", "-p", f"rate:={rate}",
+                                          "-p", "wait_for_subscribers:=10.0", "-p", "settle:=2.0",
                                           "-p", f"topics:={topics}"])
         n_sets = len(list(_stamps(bag)))
-        duration = loops * n_sets / (15.0 * rate)
+        duration = n_sets / (15.0 * rate)
         t0 = time.monotonic()
         graph.start([player])
         watcher.spin_for(duration + 3.0)
@@ -92,7 +92,7 @@ def run_rate(bag: Path, rate: float, loops: int, domain_id: int, log_dir: Path) 
     n_sent = sum(len(v) for v in images.values())
     n_poses = sum(len(v) for v in poses.values())
     return {
-        "input_hz": 15.0 * rate, "frame_sets_sent": n_sent, "poses": n_poses, "frame_sets_in_bag": n_sets * loops,
+        "input_hz": 15.0 * rate, "frame_sets_sent": n_sent, "poses": n_poses, "frame_sets_in_bag": n_sets,
         "poses_per_s": n_poses / max(t1 - t0, 1e-9), "sets_per_s": n_sent / max(t1 - t0, 1e-9),
         "latency_ms_median": 1000 * float(np.median(lat)) if lat else float("nan"),
         "latency_ms_p95": 1000 * float(np.percentile(lat, 95)) if lat else float("nan"),
@@ -120,7 +120,7 @@ def run(bag: Path | None = None, domain_id: int = 91) -> list[dict]:
     for rate in (1.0, 2.0):
         with tempfile.TemporaryDirectory() as d:
             print(f"graph at {15 * rate:.0f} Hz ...", flush=True)
-            rows.append(run_rate(bag, rate, 1, domain_id, Path(d)))
+            rows.append(run_rate(bag, rate, domain_id, Path(d)))
     return rows
 
 

@@ -15,7 +15,6 @@ import numpy as np
 from voxpose_common.body import FULL_MODEL_PARTS, JOINT_NAMES, mirror_name
 from voxpose_common.voxel_conversions import Grid
 
-ROOM = ([-1.75, -1.75, 0.0], [1.75, 1.75, 2.2])
 # a limb "reveals" its two parts (paper section 5: "at least a slight angle in the knees and
 # elbows or legs apart"): bent by at least this much, and away from the body by at least this much
 MIN_BEND_DEG = {"arm": 15.0, "leg": 8.0}
@@ -25,6 +24,7 @@ MIN_AWAY_M = {"arm": 0.25, "leg": 0.25}  # elbow from the torso axis; ankles apa
 def carved_frames(bag: Path, voxel_size: float = 0.05) -> list[dict]:
     """Every frame of a studio recording: stamp, the grid carved from its true silhouettes, and the
     ground-truth joints and part centroids (empty dicts while nobody is in view)."""
+    from voxpose_carving.benchmark import ROOM
     from voxpose_carving.camera_models import make_camera
     from voxpose_carving.carve import VoxelCarver
     from voxpose_common.image_conversions import image_to_array

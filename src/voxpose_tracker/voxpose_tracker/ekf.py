@@ -79,7 +79,6 @@ class BodyEKF:
         self.P = np.eye(N_STATE)
         self.last_nis = 0.0
         self.last_dof = 0
-        self.n_measured = 0
         # optional pseudo-measurements of part half-lengths: part -> (axis, mean, sigma)
         self.size_priors: list[tuple[int, int, float, float]] = []
 
@@ -155,7 +154,6 @@ class BodyEKF:
                 Hq[:, q_slice(i)] = np.eye(4)
                 rows.append(Hq)
                 r.append(np.full(4, n.r_quaternion**2))
-        self.n_measured = int(sum(len(v) for v in z))  # rows from the voxels; ties and priors follow
         for a, b, sigma in ties or []:
             qa, qb = x[q_slice(a)], x[q_slice(b)]
             sgn = 1.0 if qa @ qb >= 0 else -1.0
@@ -198,7 +196,7 @@ class BodyEKF:
             if it == 0:
                 # the innovation of the voxel measurements alone (not of the ties and priors)
                 # (the leading block of the Cholesky factor is the factor of the leading block)
-                m = max(self.n_measured, 1)
+                m = max(10 * len(obs) + 11 * len(limbs or {}), 1)  # rows from the voxels come first
                 w = solve_triangular(cho[0][:m, :m], (z - h)[:m], lower=True, check_finite=False)
                 self.last_nis, self.last_dof = float(w @ w), m
                 if gate is not None and self.last_nis / m > gate:

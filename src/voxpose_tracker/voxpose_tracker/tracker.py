@@ -13,10 +13,20 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from voxpose_common.body import FULL_MODEL_PARTS
+from voxpose_common.body import FULL_MODEL_PARTS, mirror_name
 from voxpose_common.voxel_conversions import Grid
 from voxpose_tracker.acquisition import Acquisition, AcquisitionParams, acquire, crust_score_at, measure
-from voxpose_tracker.body_model import JOINT_OF, N_PARTS, TORSO, BodyModel, Configuration, ModelParams, R_to_quat
+from voxpose_tracker.body_model import (
+    CYLINDER,
+    JOINT_OF,
+    N_PARTS,
+    TORSO,
+    BodyModel,
+    Configuration,
+    ModelParams,
+    R_to_quat,
+    skew,
+)
 from voxpose_tracker.ekf import BodyEKF, NoiseParams, PartObservation, l_slice, q_slice
 from voxpose_tracker.labelling import UNLABELLED, label_voxels, measure_parts
 
@@ -36,6 +46,11 @@ PRIOR_HALF = {
     "upper_arm": (0.035, 0.035, 0.093), "lower_arm": (0.03, 0.03, 0.113),
     "thigh": (0.045, 0.045, 0.1225), "calf": (0.035, 0.035, 0.142),
 }
+
+
+def prior_kind(name: str) -> str:
+    """The PRIOR_HALF key of a part: torso, head, or the limb part without its side."""
+    return name if name in ("torso", "head") else name.rsplit("_", 1)[0]
 
 
 @dataclass
@@ -89,8 +104,6 @@ class TrackResult:
 def mirrored(a: Acquisition) -> Acquisition:
     """The same acquisition with left and right exchanged and every part frame turned by 180
     degrees about its z axis (the front/back flip voxels alone cannot rule out)."""
-    from voxpose_common.body import mirror_name
-
     flip = np.diag([-1.0, -1.0, 1.0])
     out = Acquisition(a.head_score, accepted=a.accepted, labels=None)
     for name, m in a.parts.items():
@@ -222,7 +235,7 @@ class Tracker:
         measured = np.zeros(N_PARTS, bool)
         for i, name in enumerate(FULL_MODEL_PARTS):
             m = a.parts.get(name)
-            kind = name.rsplit("_", 1)[0] if name not in ("torso", "head") else name
+            kind = prior_kind(name)
             if m is not None:
                 q[i], half[i] = R_to_quat(m.R), m.half_lengths
                 obs[i] = PartObservation(m.centroid, q[i].copy(), m.half_lengths.copy())
@@ -240,7 +253,7 @@ class Tracker:
         self.ekf.size_priors = []
         if self.p.size_prior_sigma > 0:
             for i, name in enumerate(FULL_MODEL_PARTS):
-                kind = name if name in ("torso", "head") else name.rsplit("_", 1)[0]
+                kind = prior_kind(name)
                 axes = self.p.size_prior_axes.get(kind, (2,))
                 for k in axes:
                     self.ekf.size_priors.append((i, k, PRIOR_HALF[kind][k] * height, self.p.size_prior_sigma))
@@ -403,7 +416,7 @@ class Tracker:
                 if sel.sum() >= self.p.min_part_voxels:
                     joints = joints or self.model.joints(self.ekf.config)
                     R_pred = self.model.rotations(self.ekf.config)[u]
-                    m = measure(region, points[sel], 1, toward=joints[JOINT_OF[u]], forward=R_pred[:, 0],
+                    m = measure(region, points[sel], CYLINDER, toward=joints[JOINT_OF[u]], forward=R_pred[:, 0],
                                 keep_roll=True)
                     limbs[(u, lo)] = PartObservation(m.centroid, R_to_quat(m.R), m.half_lengths)
                 ties.append((lo, u, self.p.tie_straight))
@@ -437,8 +450,7 @@ class Tracker:
         for i in range(N_PARTS):
             Pc = Jc[i] @ P[:73, :73] @ Jc[i].T
             w, u = cfg.q[i][0], cfg.q[i][1:]
-            G = 2.0 * np.hstack([-u[:, None], w * np.eye(3) - np.array([[0, -u[2], u[1]], [u[2], 0, -u[0]],
-                                                                           [-u[1], u[0], 0]])])
+            G = 2.0 * np.hstack([-u[:, None], w * np.eye(3) - skew(u)])
             Pq = G @ P[q_slice(i), q_slice(i)] @ G.T
             out[i] = np.concatenate([np.diag(Pc), np.diag(Pq), np.diag(P[l_slice(i), l_slice(i)])])
         return out
