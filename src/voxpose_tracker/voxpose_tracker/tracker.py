@@ -161,7 +161,8 @@ class Tracker:
         if self.tracking and dt is not None and dt <= self.p.max_dt:
             res = self._track(grid, points, dt)
             if res.state == TRACKING:
-                return self._corrected(grid, points, res) if self._needs_correction(grid, res) else res
+                a = self._needs_correction(grid, res)
+                return self._corrected(grid, points, res, a) if a is not None else res
             if res.state == LOST:
                 self.counters["losses"] += 1
             event = res.event
@@ -173,12 +174,14 @@ class Tracker:
         return res
 
     # ------------------------------------------------------------------------------------
-    def _initialize(self, grid: Grid, points: np.ndarray, previous: Configuration | None = None) -> TrackResult:
+    def _initialize(self, grid: Grid, points: np.ndarray, previous: Configuration | None = None,
+                    a: Acquisition | None = None) -> TrackResult:
         """Acquisition (section 3) and the first-frame adjustment. After a loss, `previous` (the
         model as predicted for this frame) fills in what acquisition does not find and keeps left
         and right where they were (paper section 5: combine the prediction with the procedure)."""
         self.counters["acquisitions"] += 1
-        a = acquire(grid, self.acq_params)
+        if a is None:
+            a = acquire(grid, self.acq_params)
         if not a.accepted or "head" not in a.parts:
             self.counters["acquisition_failures"] += 1
             self.tracking = False
@@ -269,27 +272,28 @@ class Tracker:
         return measure_parts(points, labels, self.model, self.ekf.config, self.p.min_part_voxels,
                              torso_roll=self.p.torso_roll, torso_round_ratio=self.p.torso_round_ratio)
 
-    def _needs_correction(self, grid: Grid, res: TrackResult) -> bool:
+    def _needs_correction(self, grid: Grid, res: TrackResult) -> Acquisition | None:
         """A large (not rejected) innovation: run acquisition and compare its torso's lateral axis
         with the model's. A fast turn that Mahalanobis labelling cannot follow shows here; the
-        frame is then re-initialised from acquisition and the prediction together."""
+        frame is then re-initialised from acquisition and the prediction together. Returns that
+        acquisition when the model has turned away from it, else None."""
         self._since_verify += 1
         if self.p.verify_nis <= 0 or self.ekf.last_nis / max(self.ekf.last_dof, 1) <= self.p.verify_nis:
-            return False
+            return None
         if self._since_verify < self.p.verify_cooldown:
-            return False
+            return None
         self._since_verify = 0
         self.counters["verifications"] += 1
         a = acquire(grid, self.acq_params)
         if not a.accepted or "torso" not in a.parts or res.config is None:
-            return False
+            return None
         y_acq = a.parts["torso"].R[:, 1]
         y_model = self.model.rotations(res.config)[TORSO][:, 1]
         angle = np.degrees(np.arccos(np.clip(abs(y_acq @ y_model), 0.0, 1.0)))
         if angle <= self.p.verify_angle_deg:
-            return False
+            return None
         res.event = f"model turned {angle:.0f} degrees away from the voxels"
-        return True
+        return a
 
     def _fit(self, points: np.ndarray, cfg: Configuration) -> float:
         """How well a configuration explains the voxels: mean Mahalanobis distance to the nearest
@@ -297,7 +301,7 @@ class Tracker:
         _, d = label_voxels(points, self.model, cfg, 1e9, self.p.min_sigma)
         return float(np.mean(np.minimum(d, self.p.label_gate)))
 
-    def _corrected(self, grid: Grid, points: np.ndarray, tracked: TrackResult) -> TrackResult:
+    def _corrected(self, grid: Grid, points: np.ndarray, tracked: TrackResult, a: Acquisition) -> TrackResult:
         """Re-initialise from acquisition and the prediction; keep it only if it explains the
         voxels better than the tracked model (acquisition's lateral axis can be wrong too, e.g.
         in a stride, where the body is widest front to back)."""
@@ -305,7 +309,7 @@ class Tracker:
                  dict(self._pending))
         before = self._fit(points, tracked.config)
         event = tracked.event
-        new = self._initialize(grid, points, tracked.config)
+        new = self._initialize(grid, points, tracked.config, a)
         if new.state == INITIALIZING and self._fit(points, new.config) < before:
             self.counters["corrections"] += 1
             new.event = f"{event}; re-initialised"
