@@ -67,3 +67,35 @@ def test_bad_input_good_frames_and_retrain(domain_id, probe, start_node) -> None
     assert probe.spin_until(lambda: got[-1].header.stamp.sec == 300, 10), node.output()
     assert np.frombuffer(bytes(got[-1].data), np.uint8).max() == 0
     assert node.interrupt() == 0
+
+
+def test_frames_during_training_are_kept_and_segmented_in_order(domain_id, probe, start_node) -> None:
+    """Learning a 640x480 background takes most of a second; the frames that arrive meanwhile (more
+    than the subscription's depth of 10) are segmented once the model is ready, none lost."""
+    from rclpy.qos import QoSProfile, ReliabilityPolicy
+    from sensor_msgs.msg import Image
+
+    node = start_node([executable("voxpose_segmentation", "segmentation_node"), "--ros-args", "-r", "__ns:=/cam0"],
+                      domain_id, "seg")
+    got: list = []
+    probe.node.create_subscription(Image, "/cam0/silhouette", got.append,
+                                   QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE))
+    pub = probe.node.create_publisher(Image, "/cam0/image_raw",
+                                      QoSProfile(depth=40, reliability=ReliabilityPolicy.BEST_EFFORT))
+    assert probe.spin_until(lambda: pub.get_subscription_count() > 0, 20), node.output()
+    probe.spin_until(lambda: False, 1.0)  # discovery settles on the node's side
+    rng = np.random.default_rng(1)
+    base = np.clip(np.round(np.array([120, 100, 80]) + rng.normal(0, 2, (480, 640, 3))), 0, 255).astype(np.uint8)
+    person = base.copy()
+    person[100:400, 200:360] = (30, 160, 40)
+    for k in range(20 + 15):
+        m = Image()
+        fill_image(m, base if k < 20 else person, "rgb8")
+        m.header.stamp.sec = k
+        pub.publish(m)
+        probe.spin_until(lambda: False, 0.04 if k < 20 else 0.012)
+    assert probe.spin_until(lambda: len(got) >= 15, 20), node.output()
+    probe.spin_until(lambda: False, 0.5)
+    assert [m.header.stamp.sec for m in got] == list(range(20, 35)), node.output()
+    assert all(np.frombuffer(bytes(m.data), np.uint8).reshape(480, 640)[250, 280] == 255 for m in got)
+    assert node.interrupt() == 0

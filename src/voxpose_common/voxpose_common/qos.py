@@ -16,8 +16,10 @@ SENSOR_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=10, reliability=R
 # Results (silhouettes, voxels, poses): reliable, keep last 10 (contract section 3).
 RESULT_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=10, reliability=ReliabilityPolicy.RELIABLE)
 # Stage inputs that follow a reliable result topic: best effort accepts reliable publishers too,
-# and a slow stage drops old frames instead of queueing them.
-STAGE_INPUT_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=10, reliability=ReliabilityPolicy.BEST_EFFORT)
+# and a stage that stays slower than its input drops old frames instead of queueing them. Depth 30
+# (1 s at 30 Hz) absorbs the transients of a live start: the segmentation backlog of the background
+# learning, then the tracker's acquisition (about 0.1 s).
+STAGE_INPUT_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=30, reliability=ReliabilityPolicy.BEST_EFFORT)
 
 
 # Offline processing (voxpose process / demo): every stage subscribes and publishes reliably and

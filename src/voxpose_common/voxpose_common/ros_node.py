@@ -66,7 +66,8 @@ class StageTimer:
             return f"[{self.name}] timing: 0 frames"
         ms = [1000.0 * v for v in sorted(self.samples)]
         p95 = ms[min(len(ms) - 1, int(0.95 * len(ms)))]
-        return f"[{self.name}] timing: {len(ms)} frames, median {ms[len(ms) // 2]:.2f} ms, p95 {p95:.2f} ms"
+        return (f"[{self.name}] timing: {len(ms)} frames, median {ms[len(ms) // 2]:.2f} ms, p95 {p95:.2f} ms, "
+                f"max {ms[-1]:.2f} ms")
 
     def print_summary(self) -> None:
         print(self.summary(), file=sys.stderr, flush=True)  # printed: the context may be shut down

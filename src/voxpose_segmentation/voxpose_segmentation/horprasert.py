@@ -57,26 +57,38 @@ class HorprasertModel:
     # -- training ---------------------------------------------------------------------------
     def train(self, frames: np.ndarray) -> None:
         """frames: (N, H, W, 3) or (N, H, W) uint8 of the empty scene (N >= 2)."""
-        f = np.asarray(frames, np.float32)
-        if f.ndim == 3:
-            f = f[..., None]
-        if f.shape[0] < 2:
+        raw = np.asarray(frames)
+        if raw.ndim == 3:
+            raw = raw[..., None]
+        if raw.shape[0] < 2:
             raise ValueError("training needs at least two frames")
-        self.channels = f.shape[-1]
-        self.shape = f.shape[1:3]
-        self.mu = f.mean(axis=0)
-        self.sigma = np.maximum(f.std(axis=0), self.p.sigma_floor)
+        n = raw.shape[0]
+        self.channels = raw.shape[-1]
+        self.shape = raw.shape[1:3]
+        # mean and spread from exact integer sums (no float copy of every frame)
+        if raw.dtype == np.uint8:
+            s1 = raw.sum(axis=0, dtype=np.uint32).astype(np.float64)
+            s2 = np.square(raw, dtype=np.uint16).sum(axis=0, dtype=np.uint32).astype(np.float64)
+        else:
+            s1, s2 = raw.sum(axis=0, dtype=np.float64), np.square(raw, dtype=np.float64).sum(axis=0)
+        self.mu = (s1 / n).astype(np.float32)
+        self.sigma = np.maximum(np.sqrt(np.maximum(s2 / n - (s1 / n) ** 2, 0)), self.p.sigma_floor).astype(np.float32)
         self._derive()
-        alpha, cd2 = self._distortions(f)
-        self.a = np.maximum(np.sqrt(np.mean((alpha - 1) ** 2, axis=0)), 1e-3)
+        # alpha and CD^2 of every training frame, frame by frame on the classification's own path
+        alpha = np.empty((n, *self.shape), np.float32)
+        cd2 = np.empty((n, *self.shape), np.float32)
+        for k in range(n):
+            alpha[k], cd2[k] = self._frame_distortions(raw[k])
+        np.maximum(cd2, 0, out=cd2)  # >= 0 despite rounding
+        self.a = np.maximum(np.sqrt(np.mean(np.square(alpha - 1), axis=0)), 1e-3)
         alpha_hat = (alpha - 1) / self.a
         lo_q, hi_q = (1 - self.p.detection_rate) / 2, 1 - (1 - self.p.detection_rate) / 2
         self.tau_alpha2, self.tau_alpha1 = (float(v) for v in np.quantile(alpha_hat, [lo_q, hi_q]))
         if self.channels == 3:
             self.b = np.maximum(np.sqrt(np.mean(cd2, axis=0)), 1e-3)
-            cd_hat = np.sqrt(np.maximum(cd2, 0)) / self.b
-            self.tau_cd = float(np.quantile(cd_hat, self.p.detection_rate))
-            dist = np.sqrt(np.sum(((f - self.mu) / self.sigma) ** 2, axis=-1))
+            self.tau_cd = float(np.quantile(np.sqrt(cd2) / self.b, self.p.detection_rate))
+            # normalised colour distance: |(I - E) / sigma|^2 = CD^2 + (alpha - 1)^2 (m . m)
+            dist = np.sqrt(cd2 + np.square(alpha - 1) * self.mm)
             self.tau_dark = float(np.quantile(dist, self.p.detection_rate))
         self._thresholds()
         self.trained = True
@@ -97,13 +109,6 @@ class HorprasertModel:
         self.alpha_lo = (1 + self.tau_alpha2 * self.a).astype(np.float32)
         if self.channels == 3:
             self.cd2_max = ((self.tau_cd * self.b) ** 2).astype(np.float32)
-
-    def _distortions(self, f: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """alpha (eq. brightness distortion) and CD^2 for frames (..., H, W, C) float32."""
-        x = f * self.inv_sigma
-        alpha = np.sum(x * self.m, axis=-1) / self.mm
-        cd2 = np.maximum(np.sum(x * x, axis=-1) - alpha * alpha * self.mm, 0)  # >= 0 despite rounding
-        return alpha, cd2
 
     # -- classification ---------------------------------------------------------------------
     def _frame_distortions(self, image: np.ndarray) -> tuple[np.ndarray, np.ndarray]:

@@ -5,10 +5,17 @@ model), then classifies every pixel as background, shadow, highlight or foregrou
 al.); foreground, cleaned up, is the silhouette. `method: opencv_mog2` uses OpenCV's MOG2 instead,
 for comparison. ~/retrain (std_srvs/Trigger) learns the background again from the next frames; a
 change of image size or encoding does so automatically.
+
+Learning takes a few hundred ms (four cameras at once stall two cores): it runs in a worker thread,
+and the frames that arrive meanwhile wait in a backlog (`training_backlog` frames; unbounded when
+lossless) that is segmented, in order, once the model is ready, instead of being lost.
 """
 
 from __future__ import annotations
 
+import time
+from collections import deque
+from concurrent.futures import Future, ThreadPoolExecutor
 from pathlib import Path
 
 import numpy as np
@@ -17,7 +24,7 @@ from sensor_msgs.msg import Image
 from std_srvs.srv import Trigger
 
 from voxpose_common.image_conversions import ImageFormatError, fill_image, image_to_array
-from voxpose_common.qos import SENSOR_QOS, stage_qos
+from voxpose_common.qos import LOSSLESS_QOS, SENSOR_QOS, stage_qos
 from voxpose_common.ros_node import DropCounter, StageTimer, declare, run_node
 from voxpose_segmentation.horprasert import (
     CLASS_COLOURS,
@@ -55,6 +62,13 @@ class SegmentationNode(Node):
         self.save_file = declare(self, "save_background_model", "", "save the learned background model here (.npz)")
         self.publish_classes = declare(self, "publish_classes", False, "publish ~/classes (rgb8 debug image)")
         self.input_qos, self.output_qos = stage_qos(self, SENSOR_QOS)
+        backlog = int(declare(self, "training_backlog", 60, "frames kept while the background model is being "
+                                                            "learned, segmented when it is ready (lossless: all)"))
+        self.backlog: deque = deque(maxlen=None if self.input_qos is LOSSLESS_QOS else max(1, backlog))
+        self._worker = ThreadPoolExecutor(max_workers=1, thread_name_prefix="training")
+        self._training: Future | None = None
+        self._training_poll = None
+        self._generation = 0  # a retrain discards a training already running
         self.drops = DropCounter(self)
         self.timer = StageTimer(f"segmentation {self.get_namespace().strip('/') or ''}".strip())
         if self.method not in METHODS:
@@ -78,6 +92,8 @@ class SegmentationNode(Node):
 
     def on_retrain(self, request, response):
         self.segmenter, self.training, self.layout = None, [], None
+        self._generation += 1
+        self.backlog.clear()
         response.success = True
         response.message = f"learning the background from the next {self.training_frames} frames"
         self.get_logger().info(response.message)
@@ -89,6 +105,15 @@ class SegmentationNode(Node):
         except ImageFormatError as exc:
             self.drops.drop("bad_image", str(exc))
             return
+        if self._training is not None:  # learning in the worker: keep the frame for later
+            if len(self.backlog) == self.backlog.maxlen:
+                self.drops.drop("training_backlog_full", "background still being learned: oldest waiting frame dropped")
+            self.backlog.append((msg, img))
+            return
+        self._drain_backlog()
+        self._handle(msg, img)
+
+    def _handle(self, msg: Image, img: np.ndarray) -> None:
         layout = (img.shape, "mono" if img.ndim == 2 else "colour")
         if self.segmenter is not None and getattr(self.segmenter, "shape", img.shape[:2]) != img.shape[:2]:
             self.get_logger().warn(f"image size changed to {img.shape[1]}x{img.shape[0]}: learning the background again")
@@ -100,7 +125,7 @@ class SegmentationNode(Node):
             self.layout = layout
             self.training.append(img)
             if len(self.training) >= self.training_frames:
-                self.train()
+                self._start_training()
             return
         if self.layout is not None and self.layout != layout:
             self.get_logger().warn("image encoding changed: learning the background again")
@@ -127,19 +152,53 @@ class SegmentationNode(Node):
         fill_image(out, clean_silhouette(fg, self.cleanup), "mono8")
         self.pub.publish(out)
 
-    def train(self) -> None:
-        frames = np.stack(self.training)
-        self.training = []
+    def _learn(self, frames: np.ndarray):
+        """The background model of frames (runs in the worker thread; numpy releases the GIL)."""
+        t0 = time.perf_counter()
         seg = HorprasertModel(self.params) if self.method == "horprasert" else Mog2Segmenter()
         seg.train(frames)
+        self._training_ms = 1000.0 * (time.perf_counter() - t0)
+        return seg
+
+    def _start_training(self) -> None:
+        frames = np.stack(self.training)
+        self.training = []
+        self._training = self._worker.submit(self._learn, frames)
+        self._training_generation = self._generation
+        self._training_frames = len(frames)
+        self._training_poll = self.create_timer(0.005, self._poll_training)
+
+    def _poll_training(self) -> None:
+        if self._training is None or not self._training.done():
+            return
+        future, self._training = self._training, None
+        self.destroy_timer(self._training_poll)
+        if self._training_generation != self._generation:  # retrained meanwhile
+            self.backlog.clear()
+            return
+        try:
+            seg = future.result()
+        except (ValueError, MemoryError) as exc:
+            self.drops.drop("training_failed", f"learning the background failed: {exc}; learning again")
+            self.layout = None
+            self.backlog.clear()
+            return
         self.segmenter = seg
-        self.get_logger().info(f"background learned from {len(frames)} frames ({self.method})")
+        self.get_logger().info(f"background learned from {self._training_frames} frames ({self.method}) in "
+                               f"{self._training_ms:.0f} ms; {len(self.backlog)} frames waited")
         if self.save_file and isinstance(seg, HorprasertModel):
             seg.save(self.save_file)
             self.get_logger().info(f"background model saved to {self.save_file}")
+        self._drain_backlog()
+
+    def _drain_backlog(self) -> None:
+        """Segment the frames that came while the model was being learned, oldest first."""
+        while self.backlog and self._training is None:
+            self._handle(*self.backlog.popleft())
 
 
     def destroy_node(self) -> None:
+        self._worker.shutdown(wait=True, cancel_futures=True)
         self.timer.print_summary()
         super().destroy_node()
 

@@ -4,7 +4,11 @@ a frame set's images are published to the moment its pose arrives.
 
 The input is a 12 s studio recording (the `slow` motion, 180 frames with the person), rendered
 once into out/bench/graph-recording-v2: long enough that the one acquisition at its start does not
-set the percentiles, and played as recorded (no restamping in the player)."""
+set the percentiles, and played as recorded (no restamping in the player).
+
+Rows: 15 and 30 Hz with each segmentation node learning its background from the first 20 frames
+(the learning, about 0.3 s per camera, delays the first second of poses), and 30 Hz with
+background models learned beforehand and loaded (a deployment's usual start)."""
 
 from __future__ import annotations
 
@@ -18,6 +22,7 @@ import numpy as np
 from voxpose_common.stamps import stamp_to_ns
 from voxpose_tools.supervisor import Graph, GraphWatcher, NodeSpec, executable
 
+BACKGROUND_FRAMES = 20  # the recording's empty-scene frames, which the segmentation nodes learn from
 TIMING = re.compile(r"\[(?P<stage>[^\]]+)\] timing: (?P<n>\d+) frames, median (?P<med>[\d.]+) ms, p95 (?P<p95>[\d.]+) ms")
 
 
@@ -37,14 +42,38 @@ def _stamps(bag: Path):
             yield t
 
 
-def run_rate(bag: Path, rate: float, domain_id: int, log_dir: Path) -> dict:
+def saved_backgrounds(bag: Path, out_dir: Path, frames: int = BACKGROUND_FRAMES) -> Path:
+    """Learn every camera's background from the bag's first frames, save the models (.npz) and
+    return a parameters file that makes each segmentation node load its own (a deployment learns
+    once, with `save_background_model`, and loads it at every start)."""
+    from voxpose_common.image_conversions import image_to_array
+    from voxpose_common.rig import load_rig
+    from voxpose_segmentation.horprasert import HorprasertModel
+    from voxpose_sim.evaluate import read_topics
+
+    rig = load_rig(bag / "rig.yaml")
+    topics = read_topics(bag, lambda t: t in {c.image_topic for c in rig.cameras})
+    lines = []
+    for cam in rig.cameras:
+        msgs = topics[cam.image_topic]
+        model = HorprasertModel()
+        model.train(np.stack([image_to_array(msgs[t]) for t in sorted(msgs)[:frames]]))
+        path = out_dir / f"{cam.name}_background.npz"
+        model.save(path)
+        lines += [f"/{cam.name}/segmentation:", "  ros__parameters:", f"    background_model: '{path.resolve()}'"]
+    params = out_dir / "saved_backgrounds.yaml"
+    params.write_text("\n".join(lines) + "\n")
+    return params
+
+
+def run_rate(bag: Path, rate: float, domain_id: int, log_dir: Path, params: Path | None = None) -> dict:
     from rclpy.qos import qos_profile_sensor_data
     from sensor_msgs.msg import Image
 
     from voxpose_common.qos import RESULT_QOS
     from voxpose_msgs.msg import BodyPose
 
-    graph = Graph(bag / "rig.yaml", None, log_dir, domain_id=domain_id)
+    graph = Graph(bag / "rig.yaml", params, log_dir, domain_id=domain_id)
     watcher = GraphWatcher(domain_id)
     images: dict[int, list[float]] = {}
     poses: dict[int, list[float]] = {}
@@ -62,15 +91,16 @@ def run_rate(bag: Path, rate: float, domain_id: int, log_dir: Path) -> dict:
         player = NodeSpec("/bag_player", [executable("voxpose_tools", "bag_player"), "--ros-args", "-p",
                                           f"bag:={bag.resolve()}", "-p", f"rate:={rate}",
                                           "-p", "wait_for_subscribers:=10.0", "-p", "settle:=2.0",
-                                          "-p", f"topics:={topics}"])
+                                          "-p", "exit_when_done:=true", "-p", f"topics:={topics}"])
         n_sets = len(list(_stamps(bag)))
         duration = n_sets / (15.0 * rate)
         t0 = time.monotonic()
         graph.start([player])
-        watcher.spin_for(duration + 3.0)
+        end = t0 + duration + 30.0  # the player starts, waits for its subscribers, settles, plays, exits
+        while graph.procs["/bag_player"].poll() is None and time.monotonic() < end:
+            watcher.spin_for(0.2)
         graph.stop_node("/bag_player")
-        t1 = time.monotonic()
-        watcher.spin_for(1.0)  # the last poses
+        watcher.spin_for(1.5)  # the last poses
     finally:
         graph.stop()
         watcher.close()
@@ -78,26 +108,38 @@ def run_rate(bag: Path, rate: float, domain_id: int, log_dir: Path) -> dict:
     for log in log_dir.glob("*.log"):
         for m in TIMING.finditer(log.read_text(errors="replace")):
             stages.setdefault(m["stage"], []).append((int(m["n"]), float(m["med"]), float(m["p95"])))
-    # latency: a pose against the last publication of its frame set's images before it
-    lat, steady = [], []
-    first = min(poses) if poses else 0
-    for stamp, arrivals in poses.items():
+    # latency: a pose against the last publication of its frame set's images before it, over the
+    # frame sets after the background frames; "steady": after the first 2 s of those
+    lat, steady, series = [], [], []
+    index = {st: i for i, st in enumerate(sorted(images))}
+    steady_from = BACKGROUND_FRAMES + int(2 * 15.0 * rate)
+    for stamp, arrivals in sorted(poses.items()):
         sent = images.get(stamp, [])
         for a in arrivals:
             before = [s for s in sent if s <= a]
-            if before:
+            if before and index[stamp] >= BACKGROUND_FRAMES:
                 lat.append(a - max(before))
-                if stamp > first + 2_000_000_000:  # after the acquisition and the queue it builds
+                series.append((index[stamp], a - max(before)))
+                if index[stamp] >= steady_from:
                     steady.append(a - max(before))
     n_sent = sum(len(v) for v in images.values())
     n_poses = sum(len(v) for v in poses.values())
+    n_poses_after = sum(len(v) for st, v in poses.items() if index.get(st, 0) >= BACKGROUND_FRAMES)
+    # rates over the span in which the frame sets after the background came (the player's start-up
+    # and settling excluded)
+    sent_times = sorted(t for st, v in images.items() if index[st] >= BACKGROUND_FRAMES for t in v)
+    span = sent_times[-1] - sent_times[0] + 1.0 / (15.0 * rate) if sent_times else 1.0
     return {
-        "input_hz": 15.0 * rate, "frame_sets_sent": n_sent, "poses": n_poses, "frame_sets_in_bag": n_sets,
-        "poses_per_s": n_poses / max(t1 - t0, 1e-9), "sets_per_s": n_sent / max(t1 - t0, 1e-9),
+        "input_hz": 15.0 * rate, "background": "saved" if params else "learned", "frame_sets_sent": n_sent,
+        "poses": n_poses, "poses_after_background": n_poses_after, "frame_sets_in_bag": n_sets,
+        "poses_per_s": n_poses_after / span, "sets_per_s": len(sent_times) / span,
         "latency_ms_median": 1000 * float(np.median(lat)) if lat else float("nan"),
         "latency_ms_p95": 1000 * float(np.percentile(lat, 95)) if lat else float("nan"),
         "steady_latency_ms_p95": 1000 * float(np.percentile(steady, 95)) if steady else float("nan"),
         "stages": stages,
+        "latency_series": series,  # (frame set index, latency s)
+        # the frame sets (index in the order sent) that got no pose, the background frames excepted
+        "no_pose": [i for i, st in enumerate(sorted(images)) if i >= BACKGROUND_FRAMES and st not in poses],
     }
 
 
@@ -117,16 +159,17 @@ def bench_recording(out: Path = Path("out/bench")) -> Path:
 def run(bag: Path | None = None, domain_id: int = 91) -> list[dict]:
     bag = bag or bench_recording()
     rows = []
-    for rate in (1.0, 2.0):
+    for rate, saved in ((1.0, False), (2.0, False), (2.0, True)):
         with tempfile.TemporaryDirectory() as d:
-            print(f"graph at {15 * rate:.0f} Hz ...", flush=True)
-            rows.append(run_rate(bag, rate, domain_id, Path(d)))
+            print(f"graph at {15 * rate:.0f} Hz{', saved background models' if saved else ''} ...", flush=True)
+            params = saved_backgrounds(bag, Path(d)) if saved else None
+            rows.append(run_rate(bag, rate, domain_id, Path(d), params))
     return rows
 
 
 def format_rows(rows: list[dict]) -> str:
-    out = ["| input | frame sets seen by the benchmark | poses (of the bag's sets after the 20 background frames) | poses / s | latency median (p95; p95 after the first 2 s), ms | "
-           "per-stage ms / frame, median (p95) |", "|---|---|---|---|---|---|"]
+    out = ["| input | background | frame sets seen by the benchmark | poses (of the bag's sets after the 20 background frames) | poses / s | latency median (p95; p95 after the first 2 s), ms | "
+           "per-stage ms / frame, median (p95) |", "|---|---|---|---|---|---|---|"]
     for r in rows:
         st = []
         for stage, vals in sorted(r["stages"].items()):
@@ -134,8 +177,8 @@ def format_rows(rows: list[dict]) -> str:
             med = np.average([v[1] for v in vals], weights=[max(v[0], 1) for v in vals])
             p95 = max(v[2] for v in vals)
             st.append(f"{stage} {med:.1f} ({p95:.1f})" + (f" x{len(vals)}" if len(vals) > 1 else "") + f" [{n}]")
-        kept = 100.0 * r["poses"] / max(r["frame_sets_in_bag"] - 20, 1)
-        out.append(f"| {r['input_hz']:.0f} Hz x 4 cameras | {r['frame_sets_sent']} | {r['poses']} ({kept:.0f} %) | "
+        kept = 100.0 * r["poses_after_background"] / max(r["frame_sets_in_bag"] - BACKGROUND_FRAMES, 1)
+        out.append(f"| {r['input_hz']:.0f} Hz x 4 cameras | {r['background']} | {r['frame_sets_sent']} | {r['poses_after_background']} ({kept:.0f} %) | "
                    f"{r['poses_per_s']:.1f} | "
                    f"{r['latency_ms_median']:.0f} ({r['latency_ms_p95']:.0f}; {r['steady_latency_ms_p95']:.0f}) | "
                    f"{'; '.join(st)} |")
