@@ -114,6 +114,30 @@ def test_cleanup_removes_noise_and_small_blobs() -> None:
     assert abs(int((out > 0).sum()) - 30 * 15) < 40
 
 
+def test_small_enclosed_holes_are_filled_and_nothing_else() -> None:
+    """Against a brute-force reference: flood-fill the background from the border, then fill what
+    it does not reach when that component is small."""
+    from scipy import ndimage
+
+    fg = np.zeros((60, 80), bool)
+    fg[5:50, 10:40] = True  # the person
+    fg[10, 15] = fg[20:23, 20:23] = False  # two small holes (1 and 9 px)
+    fg[30:40, 15:30] = False  # a large enclosed gap (150 px), say an arm against the hip
+    fg[45:50, 25:28] = False  # a notch open to the outside
+    fg[55:58, 60:63] = True  # a separate blob with no hole
+    out = clean_silhouette(fg, CleanupParams(min_blob_area=0, max_hole_area=20)) > 0
+    holes, n = ndimage.label(~fg, structure=[[0, 1, 0], [1, 1, 1], [0, 1, 0]])
+    expected = fg.copy()
+    for k in range(1, n + 1):
+        region = holes == k
+        border = region[0].any() or region[-1].any() or region[:, 0].any() or region[:, -1].any()
+        if not border and region.sum() <= 20:
+            expected |= region
+    np.testing.assert_array_equal(out, expected)
+    assert out[10, 15] and out[21, 21] and not out[35, 20] and not out[47, 26]
+    assert not (clean_silhouette(fg, CleanupParams(min_blob_area=0)) > 0)[21, 21]  # off by default
+
+
 def test_f1_on_a_studio_recording(tmp_path) -> None:
     from voxpose_segmentation.benchmark import accuracy
     from voxpose_sim.record import RecordingSpec, record

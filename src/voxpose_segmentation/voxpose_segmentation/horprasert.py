@@ -211,15 +211,39 @@ class HorprasertModel:
 
 @dataclass
 class CleanupParams:
-    # On the studio recordings any opening or closing lowered F1 (0.99 -> 0.96 with 3 / 5 px):
-    # the thresholds already keep 99.9 % of the background, so only the blob filter is on by default.
+    # On the studio an opening lowered F1 (0.99 -> 0.96 with 3 / 5 px open / close). A 3 px closing
+    # with the filling of holes up to 50 px mends the speckled outline where clothes match the
+    # background (cam0 of `slow`): swap-tolerant MPJPE through the graph slow 65 -> 45 mm, turn
+    # 45 -> 42, arms 39 -> 40, but walk 141 -> 140 with head located 80 -> 65 %, hard 85 -> 92.
+    # Off by default; `close_size: 3, max_hole_area: 50` for slow movements.
     open_size: int = 0  # morphological opening kernel (0: none)
     close_size: int = 0  # closing kernel (0: none)
     min_blob_area: int = 40  # connected components smaller than this (pixels) are removed
+    max_hole_area: int = 0  # background regions enclosed by the silhouette up to this area are filled (0: none)
+
+
+def fill_small_holes(m: np.ndarray, max_area: int) -> np.ndarray:
+    """Fill the background regions (4-connected) that touch no image border and are at most
+    max_area pixels: a person's silhouette has no small holes, a pixel whose colour happens to
+    match the background does. Unlike a closing, the outline never moves."""
+    n, labels, stats, _ = cv2.connectedComponentsWithStats(np.where(m > 0, 0, 255).astype(np.uint8), connectivity=4)
+    if n <= 1:
+        return m
+    x, y, w, h, area = (stats[:, k] for k in (cv2.CC_STAT_LEFT, cv2.CC_STAT_TOP, cv2.CC_STAT_WIDTH,
+                                               cv2.CC_STAT_HEIGHT, cv2.CC_STAT_AREA))
+    inner = (x > 0) & (y > 0) & (x + w < m.shape[1]) & (y + h < m.shape[0])
+    fill = inner & (area <= max_area)
+    fill[0] = False  # label 0: the silhouette itself
+    if not fill.any():
+        return m
+    out = m.copy()
+    out[fill[labels]] = 255
+    return out
 
 
 def clean_silhouette(fg: np.ndarray, p: CleanupParams) -> np.ndarray:
-    """Morphological opening and closing, then removal of small blobs; uint8 0/255."""
+    """Morphological opening and closing, removal of small blobs, then filling of small enclosed
+    holes; uint8 0/255."""
     m = np.where(fg, 255, 0).astype(np.uint8)
     if p.open_size > 1:
         m = cv2.morphologyEx(m, cv2.MORPH_OPEN, cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (p.open_size,) * 2))
@@ -231,6 +255,8 @@ def clean_silhouette(fg: np.ndarray, p: CleanupParams) -> np.ndarray:
         keep[0] = 0
         if n > 1 and not keep[1:].all():
             m = keep[labels]
+    if p.max_hole_area > 0:
+        m = fill_small_holes(m, p.max_hole_area)
     return m
 
 

@@ -53,10 +53,13 @@ class SegmentationNode(Node):
             dark_level=declare(self, "dark_level", 45.0, "background darker than this (sum of means): intensity only"),
             update_rate=declare(self, "update_rate", 0.0, "slow update of the model on background pixels (0: off)"),
         )
+        d = CleanupParams()
         self.cleanup = CleanupParams(
-            open_size=declare(self, "open_size", 0, "morphological opening kernel, px (0: none)"),
-            close_size=declare(self, "close_size", 0, "morphological closing kernel, px (0: none)"),
-            min_blob_area=declare(self, "min_blob_area", 40, "blobs smaller than this are removed, px"),
+            open_size=declare(self, "open_size", d.open_size, "morphological opening kernel, px (0: none)"),
+            close_size=declare(self, "close_size", d.close_size, "morphological closing kernel, px (0: none)"),
+            min_blob_area=declare(self, "min_blob_area", d.min_blob_area, "blobs smaller than this are removed, px"),
+            max_hole_area=declare(self, "max_hole_area", d.max_hole_area,
+                                  "enclosed background regions up to this area are filled, px (0: none)"),
         )
         self.model_file = declare(self, "background_model", "", "load the background model from this .npz if it exists")
         self.save_file = declare(self, "save_background_model", "", "save the learned background model here (.npz)")

@@ -447,15 +447,16 @@ class Tracker:
         return res
 
     def _part_covariances(self, cfg: Configuration) -> dict[int, np.ndarray]:
-        """Per part: centroid (world), small rotations about the local axes, half-lengths."""
+        """Per part: centroid (world), small rotations about the local axes, half-lengths (the
+        diagonals of J P J^T, from one product for all centroids)."""
         P = self.ekf.P
-        Jc = self.model.centroid_jacobian(cfg)
+        J = self.model.centroid_jacobian(cfg).reshape(3 * N_PARTS, -1)
+        pc = np.einsum("ij,ij->i", J @ P[:73, :73], J).reshape(N_PARTS, 3)
         out = {}
         for i in range(N_PARTS):
-            Pc = Jc[i] @ P[:73, :73] @ Jc[i].T
             w, u = cfg.q[i][0], cfg.q[i][1:]
             G = 2.0 * np.hstack([-u[:, None], w * np.eye(3) - skew(u)])
-            Pq = G @ P[q_slice(i), q_slice(i)] @ G.T
-            out[i] = np.concatenate([np.diag(Pc), np.diag(Pq), np.diag(P[l_slice(i), l_slice(i)])])
+            pq = np.einsum("ij,jk,ik->i", G, P[q_slice(i), q_slice(i)], G)
+            out[i] = np.concatenate([pc[i], pq, np.diag(P[l_slice(i), l_slice(i)])])
         return out
 
