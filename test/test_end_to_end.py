@@ -11,8 +11,8 @@ from voxpose_sim.evaluate import evaluate
 from voxpose_sim.recordings import COMMITTED
 from voxpose_tools.process import run_process
 
-# measured through the graph (README): swap-tolerant MPJPE mm / PCP % / head located %: slow 65 / 96
-# / 100, arms 39 / 100 / 100, turn 45 / 100 / 100, walk 141 / 79 / 80, hard 85 / 94 / 100; the
+# measured through the graph (README): swap-tolerant MPJPE mm / PCP % / head located %: slow 67 / 97
+# / 100, arms 40 / 100 / 100, turn 45 / 100 / 100, walk 140 / 80 / 82, hard 85 / 95 / 100; the
 # thresholds leave room (the graph is lossless, but DDS delivery order and timing still vary)
 THRESHOLDS = {  # recording: (swap-tolerant MPJPE below, mm; swap-tolerant PCP at least, %; head located at least, %)
     "slow": (80.0, 92.0, 100.0),
