@@ -11,15 +11,16 @@ from voxpose_sim.evaluate import evaluate
 from voxpose_sim.recordings import COMMITTED
 from voxpose_tools.process import run_process
 
-# measured through the graph (README): swap-tolerant MPJPE mm / PCP % / head located %: slow 67 / 97
-# / 100, arms 40 / 100 / 100, turn 45 / 100 / 100, walk 140 / 80 / 82, hard 85 / 95 / 100; the
-# thresholds leave room (the graph is lossless, but DDS delivery order and timing still vary)
+# measured through the graph (README): swap-tolerant MPJPE mm / PCP % / head located %: slow 32 / 100
+# / 100, arms 34 / 100 / 100, turn 34 / 100 / 100, walk 140 / 80 / 98, hard 66 / 97 / 100. The slow
+# recordings are held to the tracker issue's targets (40 mm, 95 %); the lossless graph is
+# deterministic here, the others leave room
 THRESHOLDS = {  # recording: (swap-tolerant MPJPE below, mm; swap-tolerant PCP at least, %; head located at least, %)
-    "slow": (80.0, 92.0, 100.0),
-    "arms": (55.0, 95.0, 100.0),
-    "turn": (60.0, 95.0, 100.0),
-    "walk": (180.0, 70.0, 70.0),
-    "hard": (110.0, 88.0, 100.0),
+    "slow": (40.0, 95.0, 100.0),
+    "arms": (40.0, 95.0, 100.0),
+    "turn": (40.0, 95.0, 100.0),
+    "walk": (170.0, 72.0, 90.0),
+    "hard": (80.0, 92.0, 100.0),
 }
 
 

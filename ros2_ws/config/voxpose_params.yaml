@@ -16,4 +16,4 @@
     acquisition:
       min_head_score: 0.15
     noise:
-      r_centroid: 0.03
+      r_centroid: 0.045

@@ -125,7 +125,7 @@ def test_small_enclosed_holes_are_filled_and_nothing_else() -> None:
     fg[30:40, 15:30] = False  # a large enclosed gap (150 px), say an arm against the hip
     fg[45:50, 25:28] = False  # a notch open to the outside
     fg[55:58, 60:63] = True  # a separate blob with no hole
-    out = clean_silhouette(fg, CleanupParams(min_blob_area=0, max_hole_area=20)) > 0
+    out = clean_silhouette(fg, CleanupParams(close_size=0, min_blob_area=0, max_hole_area=20)) > 0
     holes, n = ndimage.label(~fg, structure=[[0, 1, 0], [1, 1, 1], [0, 1, 0]])
     expected = fg.copy()
     for k in range(1, n + 1):
@@ -135,7 +135,7 @@ def test_small_enclosed_holes_are_filled_and_nothing_else() -> None:
             expected |= region
     np.testing.assert_array_equal(out, expected)
     assert out[10, 15] and out[21, 21] and not out[35, 20] and not out[47, 26]
-    assert not (clean_silhouette(fg, CleanupParams(min_blob_area=0)) > 0)[21, 21]  # off by default
+    assert not (clean_silhouette(fg, CleanupParams(close_size=0, min_blob_area=0, max_hole_area=0)) > 0)[21, 21]
 
 
 def test_f1_on_a_studio_recording(tmp_path) -> None:

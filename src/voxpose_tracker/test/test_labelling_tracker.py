@@ -11,8 +11,17 @@ import pytest
 from voxpose_common.body import JOINT_NAMES
 from voxpose_common.voxel_conversions import Grid
 from voxpose_tracker.body_model import N_PARTS, BodyModel, Configuration, quat_to_R
-from voxpose_tracker.labelling import UNLABELLED, label_voxels, mahalanobis_distances, measure_parts, part_sigmas
-from voxpose_tracker.tracker import INITIALIZING, LOST, NO_PERSON, TRACKING, Tracker
+from voxpose_tracker.labelling import (
+    UNLABELLED,
+    contested_pairs,
+    label_voxels,
+    labels_from_distances,
+    mahalanobis_distances,
+    measure_parts,
+    part_sigmas,
+    set_aside_contested,
+)
+from voxpose_tracker.tracker import INITIALIZING, LOST, NO_PERSON, TRACKING, Tracker, TrackerParams
 
 BAGS = Path(__file__).resolve().parents[3] / "bags"
 
@@ -75,15 +84,54 @@ def slow_frames():
     return _frames("slow")
 
 
+def test_contested_voxels_against_a_direct_loop() -> None:
+    rng = np.random.default_rng(3)
+    d = rng.uniform(0.2, 4.0, (400, N_PARTS))
+    d[:200, 6] = rng.uniform(0.05, 0.1, 200)  # many voxels between the two thighs
+    d[:200, 7] = d[:200, 6] * rng.uniform(1.0, 1.4, 200)
+    labels, _ = labels_from_distances(d, gate=3.5)
+    pairs = contested_pairs((6, 7, 8, 9))
+    assert pairs[6, 7] and pairs[6, 9] and pairs[8, 9] and not pairs[6, 8] and not pairs[7, 9] and not pairs[0, 6]
+    for share in (0.3, 0.99):
+        out = set_aside_contested(labels, d, pairs, 1.5, share)
+        contested = np.zeros(len(d), bool)
+        for k in range(len(d)):
+            a, b = np.argsort(d[k])[:2]
+            contested[k] = labels[k] != UNLABELLED and pairs[a, b] and d[k, b] < 1.5 * d[k, a]
+        expected = labels.copy()
+        for part in range(N_PARTS):
+            mine = labels == part
+            if contested[mine].sum() <= share * max(mine.sum(), 1):
+                expected[mine & contested] = UNLABELLED
+        np.testing.assert_array_equal(out, expected)
+        # thigh 6 is mostly contested: its voxels are all kept at share 0.3, set aside at 0.99
+        assert (out[:200] == 6).all() == (share == 0.3) and (out[:200] == UNLABELLED).any() == (share == 0.99)
+    np.testing.assert_array_equal(set_aside_contested(labels, d, pairs, 0.0), labels)
+
+
+def test_contested_voxels_set_aside_pull_the_legs_apart(slow_frames) -> None:
+    """The hull fills the space between the legs apart of `slow`; measured without those voxels
+    the knees and ankles come out (mean error 58 -> 36 mm from true silhouettes)."""
+    from voxpose_tracker.benchmark import tracking_stats
+
+    def leg_error(ratio: float) -> float:
+        m = tracking_stats(slow_frames, Tracker(TrackerParams(contested_ratio=ratio)))
+        names = ("knee_left", "knee_right", "ankle_left", "ankle_right")
+        return float(np.mean([np.linalg.norm(r.joints[n] - f["joints"][n]) for f, r in m["results"] for n in names]))
+
+    without, with_rule = leg_error(0.0), leg_error(1.5)
+    assert with_rule < without - 0.01, (without, with_rule)
+
+
 def test_tracking_the_slow_recording(slow_frames) -> None:
     """Acquisition in the first frame with a person, then tracking every frame: no lost frame,
-    swap-tolerant MPJPE and PCP thresholds (measured 55 mm / 100 % from true silhouettes)."""
+    swap-tolerant MPJPE and PCP thresholds (measured 33 mm / 100 % from true silhouettes)."""
     from voxpose_tracker.benchmark import tracking_stats
 
     m = tracking_stats(slow_frames)
     assert m["lost_frames"] == 0
     assert m["states"].get(str(INITIALIZING)) == 1 and m["states"].get(str(TRACKING)) == 39
-    assert m["mpjpe_swap_tolerant_mm"] < 75
+    assert m["mpjpe_swap_tolerant_mm"] < 45
     assert m["pcp_swap_tolerant_mean_percent"] >= 95
     assert m["head_located_percent"] == 100
 

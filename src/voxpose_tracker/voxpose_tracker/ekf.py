@@ -42,8 +42,11 @@ class NoiseParams:
     q_velocity: float = 0.5  # m / s / sqrt(s): torso acceleration
     q_orientation: float = 0.8  # quaternion components / sqrt(s)
     q_size: float = 0.003  # m / sqrt(s): the body does not change size
-    r_centroid: float = 0.03  # m
-    r_quaternion: float = 0.6  # the voxels of a 50 mm part say little about its orientation
+    # A part's centroid from its labelled voxels errs by several cm in a 50 mm hull (it fills
+    # between the legs and between arms and body); its orientation is the better measurement.
+    # Measured on the studio recordings and 5 fresh ones (0.03 / 0.6 before): see the README.
+    r_centroid: float = 0.045  # m
+    r_quaternion: float = 0.4
     r_size: float = 0.1  # m: voxel-measured sizes are weak (see the size priors)
     torso_centroid_weight: float = 1.0  # r_centroid multiplier for the torso
 

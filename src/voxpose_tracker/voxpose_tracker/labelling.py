@@ -13,6 +13,7 @@ from voxpose_tracker.body_model import (
     HEAD,
     JOINT_OF,
     N_PARTS,
+    PARENT,
     SHAPES,
     TORSO,
     BodyModel,
@@ -50,12 +51,52 @@ def label_voxels(points: np.ndarray, model: BodyModel, cfg: Configuration, gate:
     Returns (labels uint8, distance to the chosen part)."""
     if len(points) == 0:
         return np.zeros(0, np.uint8), np.zeros(0)
-    d = mahalanobis_distances(points, model, cfg, min_sigma)
+    return labels_from_distances(mahalanobis_distances(points, model, cfg, min_sigma), gate)
+
+
+def labels_from_distances(d: np.ndarray, gate: float) -> tuple[np.ndarray, np.ndarray]:
+    """(labels, distance to the chosen part) from the (N, 10) Mahalanobis distances."""
     best = np.argmin(d, axis=1)
-    dmin = d[np.arange(len(points)), best]
+    dmin = d[np.arange(len(d)), best]
     labels = best.astype(np.uint8)
     labels[dmin > gate] = UNLABELLED
     return labels, dmin
+
+
+def contested_pairs(parts: tuple[int, ...]) -> np.ndarray:
+    """(10, 10) bool: the pairs among `parts` that are not neighbours in the kinematic chain."""
+    pairs = np.zeros((N_PARTS, N_PARTS), bool)
+    for a in parts:
+        for b in parts:
+            pairs[a, b] = a != b and PARENT.get(a) != b and PARENT.get(b) != a
+    return pairs
+
+
+def set_aside_contested(labels: np.ndarray, d: np.ndarray, pairs: np.ndarray, ratio: float,
+                        max_share: float = 0.5) -> np.ndarray:
+    """The labels for measuring: a voxel whose two nearest parts are a contested pair (say the two
+    thighs) and whose second distance is within `ratio` of the first is left out. At 50 mm the hull
+    fills the space between the legs; those voxels, shared by both, pull each leg towards the other.
+    A part whose voxels are more than max_share contested (legs together) keeps them all."""
+    if ratio <= 1.0 or len(labels) == 0:
+        return labels
+    best = np.argmin(d, axis=1)
+    idx = np.flatnonzero(pairs.any(axis=1)[best] & (labels != UNLABELLED))  # voxels of a part that can be contested
+    sub = d[idx].copy()
+    first = sub[np.arange(len(idx)), best[idx]]
+    sub[np.arange(len(idx)), best[idx]] = np.inf
+    second_part = np.argmin(sub, axis=1)
+    second = sub[np.arange(len(idx)), second_part]
+    contested = np.zeros(len(labels), bool)
+    contested[idx] = pairs[best[idx], second_part] & (second < ratio * first)
+    if not contested.any():
+        return labels
+    n_all = np.bincount(labels[labels != UNLABELLED], minlength=N_PARTS)
+    n_contested = np.bincount(labels[contested], minlength=N_PARTS)
+    keep = n_contested > max_share * np.maximum(n_all, 1)
+    out = labels.copy()
+    out[contested & ~keep[np.minimum(labels, N_PARTS - 1)]] = UNLABELLED
+    return out
 
 
 def measure_parts(points: np.ndarray, labels: np.ndarray, model: BodyModel, cfg: Configuration,

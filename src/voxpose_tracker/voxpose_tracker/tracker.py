@@ -28,12 +28,21 @@ from voxpose_tracker.body_model import (
     skew,
 )
 from voxpose_tracker.ekf import BodyEKF, NoiseParams, PartObservation, l_slice, q_slice
-from voxpose_tracker.labelling import UNLABELLED, label_voxels, measure_parts
+from voxpose_tracker.labelling import (
+    UNLABELLED,
+    contested_pairs,
+    label_voxels,
+    labels_from_distances,
+    mahalanobis_distances,
+    measure_parts,
+    set_aside_contested,
+)
 
 NO_PERSON, INITIALIZING, TRACKING, LOST = 0, 1, 2, 3
 # multilevel body model (paper section 6): per region, the level of detail the data supports
 LEVEL_COARSE, LEVEL_INTERMEDIATE, LEVEL_FULL = 1, 2, 3
 REGIONS = {"arm_left": (2, 4), "arm_right": (3, 5), "leg_left": (6, 8), "leg_right": (7, 9)}
+LEG_PAIRS = contested_pairs((6, 7, 8, 9))  # a left leg part against a right one
 REGION_PART = {"arm_left": 10, "arm_right": 11, "leg_left": 12, "leg_right": 13}  # BodyPart.PART_ARM_LEFT ...
 DISTAL_JOINTS = {"arm_left": ("elbow_left", "wrist_left"), "arm_right": ("elbow_right", "wrist_right"),
                  "leg_left": ("knee_left", "ankle_left"), "leg_right": ("knee_right", "ankle_right")}
@@ -59,6 +68,8 @@ class TrackerParams:
     label_gate: float = 3.5  # Mahalanobis distance beyond which a voxel is unexplained
     min_sigma: float = 0.04  # m, floor on part sigmas in the labelling (0.8 of a 50 mm voxel)
     min_part_voxels: int = 3  # fewer labelled voxels: the part is not measured this frame
+    contested_ratio: float = 1.5  # a voxel nearly as near (within this ratio) a part of the other leg: not measured (0: off)
+    contested_share: float = 0.3  # ... unless more than this share of the part's voxels are contested (legs together)
     adjust_iterations: int = 8  # first frame: relabel-and-update rounds after the acquisition update
     label_iterations: int = 1  # tracking: > 1 relabels with the updated model and updates again
     update_iterations: int = 1  # tracking: EKF linearisations per update (1: the paper's EKF; 2 measured
@@ -203,8 +214,8 @@ class Tracker:
         _, _, ties = self._by_level(points, np.full(len(points), UNLABELLED, np.uint8), {})
         self.ekf.update(obs, iterations=20, ties=ties)  # first frame: F = I, iterate until stable
         for _ in range(self.p.adjust_iterations):
-            labels, _ = label_voxels(points, self.model, self.ekf.config, self.p.label_gate, self.p.min_sigma)
-            obs, limbs, ties = self._by_level(points, labels, self._observe(points, labels))
+            _, meas = self._label(points)
+            obs, limbs, ties = self._by_level(points, meas, self._observe(points, meas))
             self.ekf.P += self.ekf.process_noise(0.05)
             self.ekf.update(obs, iterations=5, limbs=limbs, ties=ties)
         self.tracking = True
@@ -270,6 +281,13 @@ class Tracker:
         P0[73:76] = 0.2**2
         return cfg, np.diag(P0), obs
 
+    def _label(self, points: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Mahalanobis labels of the voxels to the current model, and the labels to measure from
+        (contested voxels between the legs set aside)."""
+        d = mahalanobis_distances(points, self.model, self.ekf.config, self.p.min_sigma)
+        labels, _ = labels_from_distances(d, self.p.label_gate)
+        return labels, set_aside_contested(labels, d, LEG_PAIRS, self.p.contested_ratio, self.p.contested_share)
+
     def _observe(self, points: np.ndarray, labels: np.ndarray) -> dict[int, PartObservation]:
         return measure_parts(points, labels, self.model, self.ekf.config, self.p.min_part_voxels,
                              torso_roll=self.p.torso_roll, torso_round_ratio=self.p.torso_round_ratio)
@@ -327,13 +345,14 @@ class Tracker:
         x_prior, P_prior = self.ekf.x.copy(), self.ekf.P.copy()
         ok = True
         for it in range(max(1, self.p.label_iterations)):
-            labels, _ = label_voxels(points, self.model, self.ekf.config, self.p.label_gate, self.p.min_sigma)
-            obs = self._observe(points, labels)
+            labels, meas = self._label(points)
+            obs = self._observe(points, meas)
             if it == 0 and self.p.multilevel:
                 self._update_levels(points, labels)
-            obs, limbs, ties = self._by_level(points, labels, obs)
+            obs, limbs, ties = self._by_level(points, meas, obs)
             self.ekf.x, self.ekf.P = x_prior.copy(), P_prior.copy()
-            ok = self.ekf.update(obs, iterations=max(1, self.p.update_iterations), gate=self.p.innovation_gate, limbs=limbs, ties=ties)
+            ok = self.ekf.update(obs, iterations=max(1, self.p.update_iterations), gate=self.p.innovation_gate,
+                                 limbs=limbs, ties=ties)
             if not ok:
                 self.counters["rejected_updates"] += 1
                 break
