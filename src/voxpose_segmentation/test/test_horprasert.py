@@ -138,6 +138,25 @@ def test_small_enclosed_holes_are_filled_and_nothing_else() -> None:
     assert not (clean_silhouette(fg, CleanupParams(close_size=0, min_blob_area=0, max_hole_area=0)) > 0)[21, 21]
 
 
+def test_cleanup_in_the_bounding_box_equals_the_whole_frame() -> None:
+    from voxpose_segmentation.horprasert import clean_whole_frame
+
+    rng = np.random.default_rng(5)
+    params = [CleanupParams(), CleanupParams(open_size=3, close_size=5, min_blob_area=30, max_hole_area=80),
+              CleanupParams(close_size=0, max_hole_area=0), CleanupParams(open_size=5, close_size=7)]
+    for k in range(60):
+        fg = np.zeros((90, 120), bool)
+        y, x = rng.integers(-10, 80), rng.integers(-10, 110)  # the person, sometimes cut by the border
+        fg[max(y, 0):y + rng.integers(10, 60), max(x, 0):x + rng.integers(5, 30)] = True
+        fg &= rng.random(fg.shape) > 0.05  # speckled holes
+        if k % 3 == 0:
+            fg |= rng.random(fg.shape) > 0.998  # noise anywhere
+        fg[rng.integers(0, 90), rng.integers(0, 120)] = k % 2 == 0
+        for p in params:
+            np.testing.assert_array_equal(clean_silhouette(fg, p), clean_whole_frame(fg, p))
+    assert not clean_silhouette(np.zeros((20, 30), bool), CleanupParams()).any()
+
+
 def test_f1_on_a_studio_recording(tmp_path) -> None:
     from voxpose_segmentation.benchmark import accuracy
     from voxpose_sim.record import RecordingSpec, record

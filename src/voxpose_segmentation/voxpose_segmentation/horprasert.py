@@ -242,7 +242,27 @@ def fill_small_holes(m: np.ndarray, max_area: int) -> np.ndarray:
 
 def clean_silhouette(fg: np.ndarray, p: CleanupParams) -> np.ndarray:
     """Morphological opening and closing, removal of small blobs, then filling of small enclosed
-    holes; uint8 0/255."""
+    holes; uint8 0/255. Done inside the bounding box of the foreground with a margin of background
+    wide enough that the result is that of the whole frame (`clean_whole_frame`), which the person
+    covers a tenth of."""
+    m = fg.astype(np.uint8)
+    x, y, w, h = cv2.boundingRect(m)
+    if w == 0:
+        return np.zeros(fg.shape, np.uint8)
+    pad = 2 * (max(p.open_size, p.close_size) // 2) + 2  # closing grows a mask by the kernel radius
+    x0, y0 = max(x - pad, 0), max(y - pad, 0)
+    x1, y1 = min(x + w + pad, fg.shape[1]), min(y + h + pad, fg.shape[0])
+    if (x1 - x0) * (y1 - y0) > 0.6 * fg.size:
+        return clean_whole_frame(fg, p)
+    # a crop that stops short of the image border has background all round: a region touching its
+    # border is connected to the outside, as in the whole frame
+    out = np.zeros(fg.shape, np.uint8)
+    out[y0:y1, x0:x1] = clean_whole_frame(fg[y0:y1, x0:x1], p)
+    return out
+
+
+def clean_whole_frame(fg: np.ndarray, p: CleanupParams) -> np.ndarray:
+    """clean_silhouette on the whole frame."""
     m = np.where(fg, 255, 0).astype(np.uint8)
     if p.open_size > 1:
         m = cv2.morphologyEx(m, cv2.MORPH_OPEN, cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (p.open_size,) * 2))
