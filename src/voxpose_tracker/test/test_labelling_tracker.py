@@ -111,7 +111,7 @@ def test_contested_voxels_against_a_direct_loop() -> None:
 
 def test_contested_voxels_set_aside_pull_the_legs_apart(slow_frames) -> None:
     """The hull fills the space between the legs apart of `slow`; measured without those voxels
-    the knees and ankles come out (mean error 58 -> 36 mm from true silhouettes)."""
+    the knees and ankles come out (mean error 61 -> 38 mm from true silhouettes)."""
     from voxpose_tracker.benchmark import tracking_stats
 
     def leg_error(ratio: float) -> float:
