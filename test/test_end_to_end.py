@@ -40,3 +40,9 @@ def test_recording_through_the_graph(name, tmp_path) -> None:
     assert r["mpjpe_swap_tolerant_mm"] < mpjpe
     assert r["pcp_swap_tolerant_mean_percent"] >= pcp
     assert r["mpjpe_mm"] >= r["mpjpe_swap_tolerant_mm"]
+    # the same stages called directly, without DDS, give the same poses: the graph loses, reorders
+    # or corrupts nothing, and `voxpose bench tracker`'s computed-silhouette figures are the graph's
+    from voxpose_tracker.benchmark import carved_frames, tracking_stats
+
+    offline = tracking_stats(carved_frames(bag, silhouettes="computed"))
+    assert abs(offline["mpjpe_mm"] - r["mpjpe_mm"]) < 0.5, (offline["mpjpe_mm"], r["mpjpe_mm"])

@@ -12,6 +12,10 @@
   <exec_depend>visualization_msgs</exec_depend>
   <exec_depend>voxpose_msgs</exec_depend>
   <exec_depend>voxpose_common</exec_depend>
+  <!-- voxpose bench tracker only: carving, studio ground truth, segmentation -->
+  <exec_depend>voxpose_carving</exec_depend>
+  <exec_depend>voxpose_segmentation</exec_depend>
+  <exec_depend>voxpose_sim</exec_depend>
   <exec_depend>python3-numpy</exec_depend>
   <exec_depend>python3-scipy</exec_depend>
 

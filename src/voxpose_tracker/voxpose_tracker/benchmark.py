@@ -21,9 +21,14 @@ MIN_BEND_DEG = {"arm": 15.0, "leg": 8.0}
 MIN_AWAY_M = {"arm": 0.25, "leg": 0.25}  # elbow from the torso axis; ankles apart
 
 
-def carved_frames(bag: Path, voxel_size: float = 0.05) -> list[dict]:
-    """Every frame of a studio recording: stamp, the grid carved from its true silhouettes, and the
-    ground-truth joints and part centroids (empty dicts while nobody is in view)."""
+def carved_frames(bag: Path, voxel_size: float = 0.05, silhouettes: str = "truth",
+                  training_frames: int = 20) -> list[dict]:
+    """Every frame of a studio recording: stamp, the carved grid, and the ground-truth joints and
+    part centroids (empty dicts while nobody is in view).
+
+    silhouettes "truth": carved from the recording's true silhouettes. "computed": what the graph
+    computes, offline: each camera's Horprasert model learned from the first `training_frames`
+    images and the default clean-up (those frames then give no grid, as in the graph)."""
     from voxpose_carving.benchmark import ROOM
     from voxpose_carving.camera_models import make_camera
     from voxpose_carving.carve import VoxelCarver
@@ -33,14 +38,30 @@ def carved_frames(bag: Path, voxel_size: float = 0.05) -> list[dict]:
 
     rig = load_rig(bag / "rig.yaml")
     carver = VoxelCarver([make_camera(c) for c in rig.cameras], *ROOM, voxel_size=voxel_size)
-    topics = read_topics(bag, lambda t: t.endswith("/silhouette_truth") or t == "/ground_truth/body_pose")
+    suffix = "/silhouette_truth" if silhouettes == "truth" else "/image_raw"
+    topics = read_topics(bag, lambda t: t.endswith(suffix) or t == "/ground_truth/body_pose")
     truth = topics["/ground_truth/body_pose"]
+    sils: dict[str, dict[int, np.ndarray]] = {}
+    for c in rig.cameras:
+        msgs = topics[f"/{c.name}{suffix}"]
+        if silhouettes == "truth":
+            sils[c.name] = {t: image_to_array(m, ("mono8",)) for t, m in msgs.items()}
+            continue
+        from voxpose_segmentation.horprasert import CleanupParams, HorprasertModel, clean_silhouette
+
+        stamps = sorted(msgs)
+        model = HorprasertModel()
+        model.train(np.stack([image_to_array(msgs[t]) for t in stamps[:training_frames]]))
+        sils[c.name] = {t: clean_silhouette(model.foreground(image_to_array(msgs[t])), CleanupParams())
+                        for t in stamps[training_frames:]}
     frames = []
     for t in sorted(truth):
-        sils = {c.name: image_to_array(topics[f"/{c.name}/silhouette_truth"][t], ("mono8",)) for c in rig.cameras}
+        if not all(t in sils[c.name] for c in rig.cameras):
+            continue
         m = truth[t]
         frames.append({
-            "stamp": t, "grid": carver.carve(sils, coarse_to_fine=True), "person": m.tracking_state != 0,
+            "stamp": t, "grid": carver.carve({c.name: sils[c.name][t] for c in rig.cameras}, coarse_to_fine=True),
+            "person": m.tracking_state != 0,
             "joints": {n: np.array([p.x, p.y, p.z]) for n, p in zip(m.joint_names, m.joint_positions, strict=True)},
             "parts": {p.name: np.array([p.pose.position.x, p.pose.position.y, p.pose.position.z]) for p in m.parts},
         })
@@ -176,7 +197,8 @@ def run(bags_dir: str = "bags", out_dir: str | None = None, progress: bool = Tru
     bags = sorted(p for p in Path(bags_dir).iterdir() if (p / "rig.yaml").exists())
     for k, bag in enumerate(bags):
         if progress:
-            print(f"[{k + 1}/{len(bags)}] {bag.name}: carving, acquisition, tracking", flush=True)
+            print(f"[{k + 1}/{len(bags)}] {bag.name}: carving, acquisition, tracking (true and computed silhouettes)",
+                  flush=True)
         frames = carved_frames(bag)
         acq = acquisition_stats(frames)
         trk = tracking_stats(frames)
@@ -190,7 +212,8 @@ def run(bags_dir: str = "bags", out_dir: str | None = None, progress: bool = Tru
             Path(out_dir).mkdir(parents=True, exist_ok=True)
             acquisition_figure(bag.name, acq, Path(out_dir) / f"acquisition_{bag.name}.png")
             tracking_figure(bag.name, trk, Path(out_dir) / f"tracking_{bag.name}.png")
-        rows.append({"recording": bag.name, "acquisition": acq, "tracking": trk, "paper": base})
+        computed = tracking_stats(carved_frames(bag, silhouettes="computed"))  # the graph, offline
+        rows.append({"recording": bag.name, "acquisition": acq, "tracking": trk, "paper": base, "computed": computed})
     return rows
 
 
@@ -214,13 +237,16 @@ def format_rows(rows: list[dict]) -> str:
     out += ["", "Tracking (acquisition, EKF adjustment, Mahalanobis labelling, EKF tracking; multilevel model and "
             "innovation check on; 'paper' = 10-part model only, no check, no straight-limb priors):", "",
             "| recording | MPJPE strict, mm | swap-tolerant, mm | PCP % (swap-tol.) | head located | lost | "
-            "ms / frame tracking (p95) | ms acquisition + adjustment | paper: strict / swap-tol. MPJPE, PCP % |",
-            "|---|---|---|---|---|---|---|---|---|"]
+            "ms / frame tracking (p95) | ms acquisition + adjustment | paper: strict / swap-tol. MPJPE, PCP % | "
+            "computed silhouettes (the graph, offline): swap-tol. MPJPE, PCP %, head located |",
+            "|---|---|---|---|---|---|---|---|---|---|"]
     for r in rows:
-        t, b = r["tracking"], r["paper"]
+        t, b, c = r["tracking"], r["paper"], r["computed"]
         out.append(f"| {r['recording']} | {t['mpjpe_mm']:.0f} | {t['mpjpe_swap_tolerant_mm']:.0f} | "
                    f"{t['pcp_mean_percent']:.0f} ({t['pcp_swap_tolerant_mean_percent']:.0f}) | "
                    f"{t['head_located_percent']:.0f} % | {t['lost_frames']} | {t['tracking_ms_median']:.1f} "
                    f"({t['tracking_ms_p95']:.1f}) | {t['initializing_ms_median']:.0f} | "
-                   f"{b['mpjpe_mm']:.0f} / {b['mpjpe_swap_tolerant_mm']:.0f}, {b['pcp_mean_percent']:.0f} |")
+                   f"{b['mpjpe_mm']:.0f} / {b['mpjpe_swap_tolerant_mm']:.0f}, {b['pcp_mean_percent']:.0f} | "
+                   f"{c['mpjpe_swap_tolerant_mm']:.0f}, {c['pcp_swap_tolerant_mean_percent']:.0f}, "
+                   f"{c['head_located_percent']:.0f} % |")
     return "\n".join(out)
