@@ -122,6 +122,10 @@ def run_process(bag: Path, rig_path: Path, out: Path, params: Path | None = None
         player = NodeSpec("/bag_player", [executable("voxpose_tools", "bag_player"), "--ros-args",
                                           "-p", f"bag:={bag.resolve()}", "-p", f"rate:={float(rate)}",
                                           "-p", "exit_when_done:=true", "-p", "wait_for_subscribers:=10.0",
+                                          # the stages' own links (carving -> tracker, ...) match
+                                          # in their own time, and volatile data sent before
+                                          # is lost: seen once on a loaded machine
+                                          "-p", f"settle:={2.0 if lossless else 0.0}",
                                           "-p", f"reliable:={str(lossless).lower()}",
                                           "-p", "topics:=[" + ",".join(f"'{t}'" for t in inputs) + "]"])
         from voxpose_msgs.msg import BodyPose
