@@ -22,6 +22,22 @@ def make_segmenter(method: str, params: HorprasertParams | None = None):
     return HorprasertModel(params) if method == "horprasert" else Mog2Segmenter()
 
 
+def learned_backgrounds(images: dict[str, dict[int, object]], training_frames: int = 20,
+                        params: HorprasertParams | None = None) -> dict[str, tuple[HorprasertModel, dict[int, np.ndarray]]]:
+    """camera -> (its Horprasert model learned, as the segmentation node does, from its first
+    `training_frames` images, {stamp: image} of the later ones), from each camera's Image
+    messages by stamp."""
+    from voxpose_common.image_conversions import image_to_array
+
+    out = {}
+    for cam, msgs in images.items():
+        stamps = sorted(msgs)
+        model = HorprasertModel(params)
+        model.train(np.stack([image_to_array(msgs[t]) for t in stamps[:training_frames]]))
+        out[cam] = (model, {t: image_to_array(msgs[t]) for t in stamps[training_frames:]})
+    return out
+
+
 def read_camera_streams(bag: Path) -> dict[str, dict[str, list[np.ndarray]]]:
     """camera -> {"image": [...], "truth": [...], "shadow": [...]} in stamp order."""
     from voxpose_common.image_conversions import image_to_array

@@ -25,6 +25,11 @@ from voxpose_sim.metrics import evaluate_poses, f1_score, silhouette_f1, voxel_i
 STATE_NO_PERSON, STATE_LOST = 0, 3
 
 
+def pose_joints(pose) -> dict[str, np.ndarray]:
+    """A BodyPose's joints by name (only those it estimates)."""
+    return {n: np.array([p.x, p.y, p.z]) for n, p in zip(pose.joint_names, pose.joint_positions, strict=True)}
+
+
 def _joints(pose) -> np.ndarray:
     j = np.full((len(JOINT_NAMES), 3), np.nan)
     for name, p in zip(pose.joint_names, pose.joint_positions, strict=False):

@@ -47,10 +47,6 @@ def silhouette_figure(pred_bag: Path, truth_bag: Path, path: Path) -> None:
     cv2.imwrite(str(path), np.hstack(cols)[:, :, ::-1])
 
 
-def _pose_joints(pose) -> dict[str, np.ndarray]:
-    return {n: np.array([p.x, p.y, p.z]) for n, p in zip(pose.joint_names, pose.joint_positions, strict=True)}
-
-
 def _pick_frames(stamps: list[int], n: int = 4) -> list[int]:
     return [stamps[int(round(i))] for i in np.linspace(0, len(stamps) - 1, min(n, len(stamps)))] if stamps else []
 
@@ -58,7 +54,7 @@ def _pick_frames(stamps: list[int], n: int = 4) -> list[int]:
 def voxel_figure(pred_bag: Path, truth_bag: Path, path: Path) -> None:
     """The voxels coloured by the part they were labelled to (Mahalanobis labelling), with the
     fitted model's skeleton (solid) and the ground truth (dotted), front and side views."""
-    from voxpose_sim.evaluate import read_topics
+    from voxpose_sim.evaluate import pose_joints, read_topics
     from voxpose_tracker.figures import labelled_voxels_figure
 
     topics = read_topics(pred_bag, lambda t: t in ("/voxpose/labelled_voxels", "/voxpose/body_pose"))
@@ -72,8 +68,8 @@ def voxel_figure(pred_bag: Path, truth_bag: Path, path: Path) -> None:
         xyz = buf[:, :12].copy().view("<f4").reshape(-1, 3).astype(float)
         labels = buf[:, 12] if c.point_step > 12 else np.full(len(xyz), 255, np.uint8)
         state = {0: "no person", 1: "initializing", 2: "tracking", 3: "lost"}.get(poses[t].tracking_state, "?")
-        frames.append({"points": xyz, "labels": labels, "joints": _pose_joints(poses[t]),
-                       "truth": _pose_joints(truth[t]) if t in truth else None,
+        frames.append({"points": xyz, "labels": labels, "joints": pose_joints(poses[t]),
+                       "truth": pose_joints(truth[t]) if t in truth else None,
                        "caption": f"t = {(t - stamps[0]) / 1e9:.2f} s, {state}"})
     if frames:
         labelled_voxels_figure(frames, path, "Voxels labelled by part, fitted model (solid) and ground truth (dotted)")
@@ -105,7 +101,7 @@ def reprojection_figure(pred_bag: Path, input_bag: Path, rig_path: Path, path: P
 
     from voxpose_carving.camera_models import make_camera
     from voxpose_common.rig import load_rig
-    from voxpose_sim.evaluate import read_topics
+    from voxpose_sim.evaluate import pose_joints, read_topics
     from voxpose_tracker.figures import PART_COLOURS, SKELETON
 
     rig = load_rig(rig_path)
@@ -119,7 +115,7 @@ def reprojection_figure(pred_bag: Path, input_bag: Path, rig_path: Path, path: P
                              squeeze=False)
     for r, t in enumerate(picked):
         pose = poses[t]
-        joints = _pose_joints(pose)
+        joints = pose_joints(pose)
         for k, spec in enumerate(rig.cameras):
             ax = axes[r, k]
             cam = make_camera(spec)

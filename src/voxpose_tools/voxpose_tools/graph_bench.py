@@ -46,20 +46,17 @@ def saved_backgrounds(bag: Path, out_dir: Path, frames: int = BACKGROUND_FRAMES)
     """Learn every camera's background from the bag's first frames, save the models (.npz) and
     return a parameters file that makes each segmentation node load its own (a deployment learns
     once, with `save_background_model`, and loads it at every start)."""
-    from voxpose_common.image_conversions import image_to_array
     from voxpose_common.rig import load_rig
-    from voxpose_segmentation.horprasert import HorprasertModel
+    from voxpose_segmentation.benchmark import learned_backgrounds
     from voxpose_sim.evaluate import read_topics
 
     rig = load_rig(bag / "rig.yaml")
     topics = read_topics(bag, lambda t: t in {c.image_topic for c in rig.cameras})
+    models = learned_backgrounds({c.name: topics[c.image_topic] for c in rig.cameras}, frames)
     lines = []
     for cam in rig.cameras:
-        msgs = topics[cam.image_topic]
-        model = HorprasertModel()
-        model.train(np.stack([image_to_array(msgs[t]) for t in sorted(msgs)[:frames]]))
         path = out_dir / f"{cam.name}_background.npz"
-        model.save(path)
+        models[cam.name][0].save(path)
         lines += [f"/{cam.name}/segmentation:", "  ros__parameters:", f"    background_model: '{path.resolve()}'"]
     params = out_dir / "saved_backgrounds.yaml"
     params.write_text("\n".join(lines) + "\n")

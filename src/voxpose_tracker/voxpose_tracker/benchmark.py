@@ -34,26 +34,23 @@ def carved_frames(bag: Path, voxel_size: float = 0.05, silhouettes: str = "truth
     from voxpose_carving.carve import VoxelCarver
     from voxpose_common.image_conversions import image_to_array
     from voxpose_common.rig import load_rig
-    from voxpose_sim.evaluate import read_topics
+    from voxpose_sim.evaluate import pose_joints, read_topics
 
     rig = load_rig(bag / "rig.yaml")
     carver = VoxelCarver([make_camera(c) for c in rig.cameras], *ROOM, voxel_size=voxel_size)
-    suffix = "/silhouette_truth" if silhouettes == "truth" else "/image_raw"
-    topics = read_topics(bag, lambda t: t.endswith(suffix) or t == "/ground_truth/body_pose")
+    sil_topics = {c.name: f"/{c.name}/silhouette_truth" if silhouettes == "truth" else c.image_topic for c in rig.cameras}
+    topics = read_topics(bag, lambda t: t in sil_topics.values() or t == "/ground_truth/body_pose")
     truth = topics["/ground_truth/body_pose"]
-    sils: dict[str, dict[int, np.ndarray]] = {}
-    for c in rig.cameras:
-        msgs = topics[f"/{c.name}{suffix}"]
-        if silhouettes == "truth":
-            sils[c.name] = {t: image_to_array(m, ("mono8",)) for t, m in msgs.items()}
-            continue
-        from voxpose_segmentation.horprasert import CleanupParams, HorprasertModel, clean_silhouette
+    if silhouettes == "truth":
+        sils = {cam: {t: image_to_array(m, ("mono8",)) for t, m in topics[topic].items()}
+                for cam, topic in sil_topics.items()}
+    else:
+        from voxpose_segmentation.benchmark import learned_backgrounds
+        from voxpose_segmentation.horprasert import CleanupParams, clean_silhouette
 
-        stamps = sorted(msgs)
-        model = HorprasertModel()
-        model.train(np.stack([image_to_array(msgs[t]) for t in stamps[:training_frames]]))
-        sils[c.name] = {t: clean_silhouette(model.foreground(image_to_array(msgs[t])), CleanupParams())
-                        for t in stamps[training_frames:]}
+        learned = learned_backgrounds({cam: topics[topic] for cam, topic in sil_topics.items()}, training_frames)
+        sils = {cam: {t: clean_silhouette(model.foreground(img), CleanupParams()) for t, img in later.items()}
+                for cam, (model, later) in learned.items()}
     frames = []
     for t in sorted(truth):
         if not all(t in sils[c.name] for c in rig.cameras):
@@ -62,7 +59,7 @@ def carved_frames(bag: Path, voxel_size: float = 0.05, silhouettes: str = "truth
         frames.append({
             "stamp": t, "grid": carver.carve({c.name: sils[c.name][t] for c in rig.cameras}, coarse_to_fine=True),
             "person": m.tracking_state != 0,
-            "joints": {n: np.array([p.x, p.y, p.z]) for n, p in zip(m.joint_names, m.joint_positions, strict=True)},
+            "joints": pose_joints(m),
             "parts": {p.name: np.array([p.pose.position.x, p.pose.position.y, p.pose.position.z]) for p in m.parts},
         })
     return frames
