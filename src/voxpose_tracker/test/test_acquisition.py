@@ -111,3 +111,25 @@ def test_never_invents_a_part_when_the_pose_hides_it() -> None:
         a = acquire(f["grid"])
         assert {"head", "torso"} <= set(a.parts)
         assert not ({"thigh_left", "thigh_right"} <= set(a.parts))  # legs together: not two legs
+
+
+def test_crust_score_at_one_centre_equals_the_full_correlation() -> None:
+    """The tracker's check of the head, against the crust template correlated over the whole grid
+    (surface voxels, empty outside the grid), at centres inside, at the border and outside."""
+    from scipy import ndimage
+
+    from voxpose_common.voxel_conversions import Grid, surface_voxels
+    from voxpose_tracker.acquisition import AcquisitionParams, crust_kernel, crust_score_at
+
+    rng = np.random.default_rng(4)
+    occ = np.zeros((14, 16, 20), bool)
+    occ[3:11, 4:12, 2:18] = rng.random((8, 8, 16)) > 0.2
+    grid = Grid(occ, np.array([-0.3, 0.2, 0.0]), 0.05)
+    p = AcquisitionParams()
+    kern = crust_kernel(p.head_diameter_min / 2, p.head_diameter_max / 2, 0.05)
+    full = ndimage.correlate(surface_voxels(occ).astype(float), kern.astype(float), mode="constant") / kern.sum()
+    for idx in [(7, 8, 10), (0, 0, 0), (13, 15, 19), (2, 9, 17), (5, 1, 3)]:
+        centre = grid.origin + (np.array(idx) + 0.5) * 0.05
+        assert crust_score_at(grid, centre, p) == pytest.approx(full[idx], abs=1e-6)  # float32 kernel
+    assert crust_score_at(grid, grid.origin - 0.01, p) == 0.0  # outside the grid
+    assert crust_score_at(grid, grid.origin + np.array(occ.shape) * 0.05 + 0.01, p) == 0.0

@@ -123,12 +123,15 @@ def crust_score_at(grid: Grid, centre: np.ndarray, p: AcquisitionParams) -> floa
     kern = crust_kernel(p.head_diameter_min / 2, p.head_diameter_max / 2, vs)
     n = kern.shape[0] // 2
     c = np.floor((np.asarray(centre) - grid.origin) / vs).astype(int)
-    # the window around the centre, one voxel wider for the surface test, padded with empty space
-    pad = np.pad(grid.occupancy, n + 1)
-    lo = c  # voxel c - n - 1 of the grid, in padded coordinates
-    if np.any(lo < 0) or np.any(lo + 2 * n + 3 > np.array(pad.shape)):
+    shape = np.array(grid.occupancy.shape)
+    if np.any(c < 0) or np.any(c >= shape):
         return 0.0
-    win = pad[lo[0]:lo[0] + 2 * n + 3, lo[1]:lo[1] + 2 * n + 3, lo[2]:lo[2] + 2 * n + 3]
+    # the window around the centre, one voxel wider for the surface test; outside the grid is empty
+    lo, hi = c - n - 1, c + n + 2
+    src_lo, src_hi = np.maximum(lo, 0), np.minimum(hi, shape)
+    win = np.zeros((2 * n + 3,) * 3, bool)
+    win[tuple(slice(a - b, e - b) for a, e, b in zip(src_lo, src_hi, lo, strict=True))] = \
+        grid.occupancy[tuple(slice(a, e) for a, e in zip(src_lo, src_hi, strict=True))]
     surf = surface_voxels(win)[1:-1, 1:-1, 1:-1]
     return float(np.sum(surf * kern) / kern.sum())
 
