@@ -1,3 +1,5 @@
+from glob import glob
+
 from setuptools import find_packages, setup
 
 package_name = "voxpose_sim"
@@ -9,7 +11,7 @@ setup(
     data_files=[
         ("share/ament_index/resource_index/packages", ["resource/" + package_name]),
         ("share/" + package_name, ["package.xml"]),
-        ("share/" + package_name + "/data", ["data/131_02.bvh", "data/PROVENANCE.md"]),
+        ("share/" + package_name + "/data", sorted(glob("data/*"))),
     ],
     install_requires=["setuptools"],
     zip_safe=True,

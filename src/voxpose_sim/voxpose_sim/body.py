@@ -37,6 +37,12 @@ class Subject:
     trousers: tuple[int, int, int] = (60, 50, 45)
     skin: tuple[int, int, int] = (215, 170, 140)
     hair: tuple[int, int, int] = (50, 35, 25)
+    # build, beyond height and girth (1.0 / 0.0: the committed recordings' body)
+    limb_girth: float = 1.0  # arm and leg radii, times girth
+    torso_girth: float = 1.0  # torso and pelvis radii, times girth
+    torso_depth: float = 1.0  # front-to-back thickness of the torso at the same width
+    loose: float = 0.0  # m added to the radius of torso, upper arms and thighs (loose clothes)
+    hair_volume: float = 0.0  # 0..1: from close-cropped to a large head of hair (grows back and up)
 
     def lengths(self) -> dict[str, float]:
         H = self.height
@@ -115,33 +121,41 @@ class Capsule:
 def capsules(subject: Subject, j: dict[str, np.ndarray]) -> list[Capsule]:
     """The body surface as a union of capsules."""
     H, g = subject.height / 1.75, subject.girth
-    L = subject.lengths()
+    gt, gl, lo = g * subject.torso_girth, g * subject.limb_girth, subject.loose
     caps: list[Capsule] = []
     neck_to_head = j["head"] - j["neck"]
     axis = neck_to_head / np.linalg.norm(neck_to_head)
     r_head = 0.085 * H
-    caps.append(Capsule(j["head"] - axis * 0.025 * H, j["head"] + axis * 0.03 * H, r_head, subject.skin, "head"))
-    caps.append(Capsule(j["head"] + axis * 0.045 * H, j["head"] + axis * 0.035 * H, r_head * 1.02, subject.hair, "head"))
     mid_sh = 0.5 * (j["shoulder_left"] + j["shoulder_right"])
-    caps.append(Capsule(j["neck"], mid_sh, 0.05 * H * g, subject.skin, "torso"))
     mid_hip = 0.5 * (j["hip_left"] + j["hip_right"])
     lateral = j["shoulder_left"] - j["shoulder_right"]
     lateral /= np.linalg.norm(lateral)
     up = mid_sh - mid_hip
+    caps.append(Capsule(j["head"] - axis * 0.025 * H, j["head"] + axis * 0.03 * H, r_head, subject.skin, "head"))
+    hv = subject.hair_volume
+    back = np.cross(axis, lateral)  # towards the person's back (axis up, lateral to the left)
+    caps.append(Capsule(j["head"] + axis * (0.045 + 0.01 * hv) * H + back * 0.03 * hv * H,
+                        j["head"] + axis * 0.035 * H + back * 0.05 * hv * H, r_head * (1.02 + 0.1 * hv),
+                        subject.hair, "head"))
+    caps.append(Capsule(j["neck"], mid_sh, 0.05 * H * gt, subject.skin, "torso"))
+    # two columns of the torso: radius = half its depth, spaced to keep its width
+    r_col = 0.1 * H * gt * subject.torso_depth + lo
+    spread = max(0.175 * H * gt - r_col + lo, 0.0)
     for s in (1.0, -1.0):
-        off = lateral * s * 0.075 * H * g
-        caps.append(Capsule(mid_hip + off + 0.12 * up, mid_sh + off - 0.08 * up, 0.1 * H * g, subject.shirt, "torso"))
+        off = lateral * s * spread
+        caps.append(Capsule(mid_hip + off + 0.12 * up, mid_sh + off - 0.08 * up, r_col, subject.shirt, "torso"))
     hip_lat = j["hip_left"] - j["hip_right"]
     caps.append(Capsule(j["hip_left"] + 0.05 * up - 0.1 * hip_lat, j["hip_right"] + 0.05 * up + 0.1 * hip_lat,
-                        0.1 * H * g, subject.trousers, "torso"))
+                        0.1 * H * gt + lo, subject.trousers, "torso"))
     for side in ("left", "right"):
-        caps.append(Capsule(j[f"shoulder_{side}"], j[f"elbow_{side}"], 0.045 * H * g, subject.shirt, f"upper_arm_{side}"))
-        caps.append(Capsule(j[f"elbow_{side}"], j[f"wrist_{side}"], 0.037 * H * g, subject.skin, f"lower_arm_{side}"))
+        caps.append(Capsule(j[f"shoulder_{side}"], j[f"elbow_{side}"], 0.045 * H * gl + lo, subject.shirt,
+                            f"upper_arm_{side}"))
+        caps.append(Capsule(j[f"elbow_{side}"], j[f"wrist_{side}"], 0.037 * H * gl, subject.skin, f"lower_arm_{side}"))
         caps.append(Capsule(j[f"wrist_{side}"], j[f"hand_end_{side}"], 0.033 * H, subject.skin, f"lower_arm_{side}"))
-        caps.append(Capsule(j[f"hip_{side}"], j[f"knee_{side}"], 0.075 * H * g, subject.trousers, f"thigh_{side}"))
-        caps.append(Capsule(j[f"knee_{side}"], j[f"ankle_{side}"], 0.055 * H * g, subject.trousers, f"calf_{side}"))
+        caps.append(Capsule(j[f"hip_{side}"], j[f"knee_{side}"], 0.075 * H * gl + lo, subject.trousers, f"thigh_{side}"))
+        caps.append(Capsule(j[f"knee_{side}"], j[f"ankle_{side}"], 0.055 * H * gl + 0.5 * lo, subject.trousers,
+                            f"calf_{side}"))
         caps.append(Capsule(j[f"heel_{side}"], j[f"toe_{side}"], 0.038 * H, (30, 30, 30), f"calf_{side}"))
-    del L
     return caps
 
 

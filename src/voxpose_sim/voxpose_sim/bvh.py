@@ -124,7 +124,9 @@ def forward_kinematics(m: Motion) -> tuple[np.ndarray, np.ndarray]:
             rot[:, ji] = R
         else:
             pr = rot[:, j.parent]
-            pos[:, ji] = pos[:, j.parent] + pr @ j.offset
+            # a joint with position channels (Bandai-Namco's 6-channel joints): they replace OFFSET
+            off = trans if any(ch.endswith("position") for ch in j.channels) else j.offset
+            pos[:, ji] = pos[:, j.parent] + np.einsum("fij,fj->fi", pr, np.broadcast_to(off, (F, 3)))
             rot[:, ji] = pr @ R
         if j.end_site is not None:
             ends[:, ji] = pos[:, ji] + rot[:, ji] @ j.end_site
@@ -136,11 +138,26 @@ def to_world(p: np.ndarray) -> np.ndarray:
     return p[..., [2, 0, 1]]
 
 
-# studio bone -> (BVH start joint, BVH end joint or "<name>@end" for an end site)
-BONES = {
-    "upper_arm": ("{S}Shoulder", "{S}Elbow"), "forearm": ("{S}Elbow", "{S}Wrist"), "hand": ("{S}Wrist", "{s}hand"),
-    "thigh": ("{S}Hip", "{S}Knee"), "shank": ("{S}Knee", "{S}Ankle"), "foot": ("{S}Ankle", "{S}Toe"),
+# Joint names of the two skeletons the shared clips use, per contract joint ({S}: Left/Right or
+# L/R): CMU (cgspeed conversion) and Bandai-Namco Research Motion Dataset 2.
+SKELETONS = {
+    "cmu": {"hip": "{S}Hip", "knee": "{S}Knee", "ankle": "{S}Ankle", "toe": "{S}Toe", "shoulder": "{S}Shoulder",
+            "elbow": "{S}Elbow", "wrist": "{S}Wrist", "hand": "{s}hand", "spine_top": "lowerneck", "head": "Head",
+            "sides": (("Left", "l"), ("Right", "r"))},
+    "bandai": {"hip": "UpperLeg_{S}", "knee": "LowerLeg_{S}", "ankle": "Foot_{S}", "toe": "Toes_{S}",
+               "shoulder": "UpperArm_{S}", "elbow": "LowerArm_{S}", "wrist": "Hand_{S}", "hand": None,
+               "spine_top": "Neck", "head": "Head", "sides": (("L", "l"), ("R", "r"))},
 }
+
+
+def skeleton_kind(m: Motion) -> str:
+    """Which of SKELETONS a clip's joint names follow."""
+    names = {j.name for j in m.joints}
+    for kind, names_of in SKELETONS.items():
+        S, s = names_of["sides"][0]
+        if names_of["hip"].format(S=S, s=s) in names and names_of["spine_top"] in names:
+            return kind
+    raise ValueError(f"BVH skeleton not recognised (joints {sorted(names)[:8]} ...)")
 
 
 @dataclass
@@ -156,52 +173,59 @@ def retarget(m: Motion, subject: Subject, rate_hz: float, start_s: float = 0.0, 
     """Sample the clip at rate_hz from start_s and map it onto the subject's skeleton."""
     pos, ends = forward_kinematics(m)
     pos, ends = to_world(pos), to_world(ends)
+    names_of = SKELETONS[skeleton_kind(m)]
     L = subject.lengths()
     n_src = pos.shape[0]
     t = np.arange(start_s, (n_src - 1) * m.frame_time if duration_s is None else start_s + duration_s, 1.0 / rate_hz)
     idx = np.clip(np.round(t / m.frame_time).astype(int), 0, n_src - 1)
     J = {j.name: i for i, j in enumerate(m.joints)}
+    (SL, sl), (SR, sr) = names_of["sides"]
 
-    def P(name: str, f: int) -> np.ndarray:
-        return pos[f, J[name]]
+    def P(key: str, f: int, S: str = SL, s: str = sl) -> np.ndarray:
+        return pos[f, J[names_of[key].format(S=S, s=s)]]
 
     def unit(v: np.ndarray) -> np.ndarray:
         return v / (np.linalg.norm(v) + 1e-12)
 
     f0 = idx[0]
-    bvh_leg = np.linalg.norm(P("LeftKnee", f0) - P("LeftHip", f0)) + np.linalg.norm(P("LeftAnkle", f0) - P("LeftKnee", f0))
+    bvh_leg = np.linalg.norm(P("knee", f0) - P("hip", f0)) + np.linalg.norm(P("ankle", f0) - P("knee", f0))
     scale = (L["thigh"] + L["shank"]) / bvh_leg
-    roots = np.array([0.5 * (P("LeftHip", f) + P("RightHip", f)) for f in idx]) * scale
+    roots = np.array([0.5 * (P("hip", f) + P("hip", f, SR, sr)) for f in idx]) * scale
     offset = np.zeros(3)
     if centre:
         offset[:2] = -0.5 * (roots[:, :2].min(axis=0) + roots[:, :2].max(axis=0))
+    head_j = J[names_of["head"]]
     # feet on the floor: the lowest ankle over the clip at the subject's ankle height
     out = []
     for k, f in enumerate(idx):
         j: dict[str, np.ndarray] = {}
         mid_hip = roots[k] + offset
-        lat_hip = unit(P("LeftHip", f) - P("RightHip", f))
-        spine = unit(P("lowerneck", f) - 0.5 * (P("LeftHip", f) + P("RightHip", f)))
-        lat_sh = unit(P("LeftShoulder", f) - P("RightShoulder", f))
+        lat_hip = unit(P("hip", f) - P("hip", f, SR, sr))
+        spine = unit(P("spine_top", f) - 0.5 * (P("hip", f) + P("hip", f, SR, sr)))
+        lat_sh = unit(P("shoulder", f) - P("shoulder", f, SR, sr))
         j["neck"] = mid_hip + spine * (L["neck_z"] - L["hip_z"])
-        head_dir = unit(ends[f, J["Head"]] - P("Head", f)) if np.all(np.isfinite(ends[f, J["Head"]])) else spine
+        if np.all(np.isfinite(ends[f, head_j])) and np.linalg.norm(ends[f, head_j] - pos[f, head_j]) > 1e-9:
+            head_dir = unit(ends[f, head_j] - pos[f, head_j])
+        else:  # no end site (Bandai-Namco): the head continues the neck
+            head_dir = unit(pos[f, head_j] - P("spine_top", f))
         j["head"] = j["neck"] + head_dir * 0.5 * L["head_height"]
         mid_sh = mid_hip + spine * (L["shoulder_z"] - L["hip_z"])
-        for side, S, s in (("left", "Left", "l"), ("right", "Right", "r")):
+        for side, (S, s) in (("left", (SL, sl)), ("right", (SR, sr))):
             sgn = 1.0 if side == "left" else -1.0
             j[f"shoulder_{side}"] = mid_sh + sgn * lat_sh * L["shoulder_half_width"]
             j[f"hip_{side}"] = mid_hip + sgn * lat_hip * L["hip_half_width"]
 
-            def d(bone: str, S=S, s=s, f=f) -> np.ndarray:
-                a, b = BONES[bone]
-                return unit(P(b.format(S=S, s=s), f) - P(a.format(S=S, s=s), f))
+            def d(a: str, b: str, S=S, s=s, f=f) -> np.ndarray:
+                return unit(P(b, f, S, s) - P(a, f, S, s))
 
-            j[f"elbow_{side}"] = j[f"shoulder_{side}"] + d("upper_arm") * L["upper_arm"]
-            j[f"wrist_{side}"] = j[f"elbow_{side}"] + d("forearm") * L["forearm"]
-            j[f"hand_end_{side}"] = j[f"wrist_{side}"] + d("hand") * 0.75 * L["hand"]
-            j[f"knee_{side}"] = j[f"hip_{side}"] + d("thigh") * L["thigh"]
-            j[f"ankle_{side}"] = j[f"knee_{side}"] + d("shank") * L["shank"]
-            foot = d("foot")
+            forearm = d("elbow", "wrist")
+            hand = d("wrist", "hand") if names_of["hand"] else forearm
+            j[f"elbow_{side}"] = j[f"shoulder_{side}"] + d("shoulder", "elbow") * L["upper_arm"]
+            j[f"wrist_{side}"] = j[f"elbow_{side}"] + forearm * L["forearm"]
+            j[f"hand_end_{side}"] = j[f"wrist_{side}"] + hand * 0.75 * L["hand"]
+            j[f"knee_{side}"] = j[f"hip_{side}"] + d("hip", "knee") * L["thigh"]
+            j[f"ankle_{side}"] = j[f"knee_{side}"] + d("knee", "ankle") * L["shank"]
+            foot = d("ankle", "toe")
             foot_h = unit(np.array([foot[0], foot[1], 0.0]))
             j[f"toe_{side}"] = j[f"ankle_{side}"] + foot_h * 0.75 * L["foot"] + np.array([0, 0, -0.5 * L["ankle_z"]])
             j[f"heel_{side}"] = j[f"ankle_{side}"] - foot_h * 0.2 * L["foot"] + np.array([0, 0, -0.5 * L["ankle_z"]])

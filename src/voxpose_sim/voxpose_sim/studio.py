@@ -70,14 +70,15 @@ class CameraView:
     rays: np.ndarray  # (H, W, 3) unit world direction of each pixel centre's ray
 
 
-def make_view(spec: CameraSpec) -> CameraView:
+def make_view(spec: CameraSpec, room_half: float = ROOM_HALF) -> CameraView:
+    """A camera's view of the empty room (walls at x, y = +-room_half)."""
     cam = TsaiCamera(spec)
     v, u = np.mgrid[0: spec.height, 0: spec.width].astype(float)
     centre, d = cam.ray(u.ravel(), v.ravel())  # pixel centres at integer coordinates
     t_best = np.full(d.shape[0], np.inf)
     axis_best = np.zeros(d.shape[0], int)
     with np.errstate(divide="ignore", invalid="ignore"):
-        planes = [(2, 0.0)] + [(ax, s * ROOM_HALF) for ax in (0, 1) for s in (1, -1)] + [(2, 3.2)]
+        planes = [(2, 0.0)] + [(ax, s * room_half) for ax in (0, 1) for s in (1, -1)] + [(2, 3.2)]
         for ax, val in planes:
             t = (val - centre[ax]) / d[:, ax]
             ok = (t > 1e-6) & (t < t_best)
@@ -89,7 +90,7 @@ def make_view(spec: CameraSpec) -> CameraView:
         m = axis_best == ax
         col[m] = _texture(pts[m], ax)
     # soft fall-off of the room light towards the walls
-    col *= (1.0 - 0.08 * np.clip(np.linalg.norm(pts[:, :2], axis=1) / ROOM_HALF, 0, 1.5))[:, None]
+    col *= (1.0 - 0.08 * np.clip(np.linalg.norm(pts[:, :2], axis=1) / room_half, 0, 1.5))[:, None]
     h, w = spec.height, spec.width
     return CameraView(cam, col.reshape(h, w, 3).astype(np.float32), pts.reshape(h, w, 3), d.reshape(h, w, 3))
 
@@ -174,6 +175,20 @@ def shadow_mask(view: CameraView, caps: list[Capsule]) -> np.ndarray:
         on_plane = np.abs(view.world[..., ax] - val) < 1e-3
         out |= layer.astype(bool) & on_plane
     return out
+
+
+def person_silhouette(view: CameraView, caps: list[Capsule]) -> np.ndarray:
+    """The exact ground-truth silhouette (uint8, 255 = person) of the capsules, without rendering
+    the image: the same pixel-centre ray cast as `render`."""
+    h, w = view.background.shape[:2]
+    person = np.zeros((h, w), np.uint8)
+    box = _person_box(view, caps) if caps else None
+    if box is not None:
+        u0, v0, u1, v1 = box
+        d = view.rays[v0: v1 + 1, u0: u1 + 1].reshape(-1, 3)
+        idx, _, _ = ray_cast_capsules(view.model.spec.centre, d, caps)
+        person[v0: v1 + 1, u0: u1 + 1] = (idx >= 0).reshape(v1 - v0 + 1, u1 - u0 + 1) * np.uint8(255)
+    return person
 
 
 def render(view: CameraView, caps: list[Capsule], gain: float = 1.0, noise: np.ndarray | None = None,
