@@ -9,6 +9,12 @@
     min_cameras: 0          # 0: all cameras of the rig; N-1 keeps carving when one camera stalls
 /tracker:
   ros__parameters:
+    method: ekf             # ekf (the paper's tracker) | fit (whole-body skeleton fit); read-only
+    fit_tracker:            # voxpose_tracker.fit_tracker.FitTrackerParams (method fit)
+      headings: 8
+      limb_search: true
+    fit:                    # voxpose_tracker.skeleton_fit.FitParams (method fit)
+      inside_tol: 0.4
     tracker:                # voxpose_tracker.tracker.TrackerParams (README: tracker parameters)
       min_voxels: 20
       multilevel: true

@@ -33,6 +33,8 @@ from voxpose_tracker.acquisition import AcquisitionParams  # noqa: E402
 from voxpose_tracker.body_model import SHAPES, ModelParams  # noqa: E402
 from voxpose_tracker.ekf import NoiseParams  # noqa: E402
 from voxpose_tracker.figures import PART_COLOURS, SKELETON  # noqa: E402
+from voxpose_tracker.fit_tracker import FitTracker, FitTrackerParams  # noqa: E402
+from voxpose_tracker.skeleton_fit import FitParams  # noqa: E402
 from voxpose_tracker.tracker import (  # noqa: E402
     LEVEL_FULL,
     LEVEL_INTERMEDIATE,
@@ -48,6 +50,8 @@ from voxpose_tracker.tracker import (  # noqa: E402
 
 PARAM_GROUPS = (("tracker", TrackerParams), ("acquisition", AcquisitionParams), ("model", ModelParams),
                 ("noise", NoiseParams))
+FIT_GROUPS = (("fit_tracker", FitTrackerParams), ("fit", FitParams))  # method "fit" (issue 14)
+METHODS = ("ekf", "fit")
 
 
 def declare_dataclass(node: Node, prefix: str, cls: type) -> object:
@@ -153,8 +157,18 @@ class TrackerNode(Node):
 
     def __init__(self) -> None:
         super().__init__("tracker")
-        groups = {prefix: declare_dataclass(self, prefix, cls) for prefix, cls in PARAM_GROUPS}
-        self.tracker = Tracker(groups["tracker"], groups["acquisition"], groups["model"], groups["noise"])
+        self.method = declare(self, "method", "ekf", "tracking method: 'ekf' (the paper's: acquisition, EKF, "
+                              "Mahalanobis labelling, multilevel model) or 'fit' (whole-body skeleton fit, issue 14)",
+                              read_only=True)
+        groups = {prefix: declare_dataclass(self, prefix, cls) for prefix, cls in PARAM_GROUPS + FIT_GROUPS}
+        if self.method == "fit":
+            self.tracker = FitTracker(groups["fit_tracker"], groups["fit"], groups["acquisition"])
+        else:
+            if self.method != "ekf":
+                self.get_logger().error(f"unknown method {self.method!r} (one of {', '.join(METHODS)}): using 'ekf'")
+                self.method = "ekf"
+            self.tracker = Tracker(groups["tracker"], groups["acquisition"], groups["model"], groups["noise"])
+        self.get_logger().info(f"tracking method: {self.method}")
         self.publish_labelled = declare(self, "publish_labelled_voxels", True,
                                         "also publish voxpose/labelled_voxels (PointCloud2 with a label field)")
         self.drops = DropCounter(self)
