@@ -46,3 +46,25 @@ def test_recording_through_the_graph(name, tmp_path) -> None:
 
     offline = tracking_stats(carved_frames(bag, silhouettes="computed"))
     assert abs(offline["mpjpe_mm"] - r["mpjpe_mm"]) < 0.5, (offline["mpjpe_mm"], r["mpjpe_mm"])
+
+
+@pytest.mark.slow
+def test_fit_method_through_the_graph(tmp_path) -> None:
+    """The tracker node with `method: fit` (issue 14) in the real graph: one pose per frame set,
+    never lost, and the same poses as the FitTracker called on the same stages without DDS."""
+    bag = ROOT / "bags" / "slow"
+    params = tmp_path / "params.yaml"
+    params.write_text("/tracker:\n  ros__parameters:\n    method: fit\n")
+    counts = run_process(bag, bag / "rig.yaml", tmp_path / "out", params=params, rate=2.0,
+                         domain_id=next_domain_id(), quiet=True)
+    assert counts["/voxpose/body_pose"] == COMMITTED["slow"].frames
+    r = evaluate(tmp_path / "out", bag)
+    # measured: 78 mm swap-tolerant (302 strict: front and back exchanged), head located 90 %; the
+    # default tracker (ekf) gives 32 mm here: the fit is not the default
+    assert r["lost_frames"] == 0 and r["head_located_percent"] >= 85.0
+    assert r["mpjpe_swap_tolerant_mm"] < 95.0
+    from voxpose_tracker.benchmark import carved_frames, tracking_stats
+    from voxpose_tracker.fit_tracker import FitTracker
+
+    offline = tracking_stats(carved_frames(bag, silhouettes="computed"), FitTracker())
+    assert abs(offline["mpjpe_mm"] - r["mpjpe_mm"]) < 0.5, (offline["mpjpe_mm"], r["mpjpe_mm"])

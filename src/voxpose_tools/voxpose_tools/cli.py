@@ -21,9 +21,20 @@ def build_parser() -> argparse.ArgumentParser:
     d.add_argument("--out", help="report folder (default: out/demo-<time>)")
     d.add_argument("--rate", type=float, default=1.0, help="playback rate factor")
     b = sub.add_parser("bench", help="benchmarks (median timings; results table to stdout and --out)")
-    b.add_argument("what", choices=["carving", "segmentation", "tracker", "graph"], help="which benchmark")
+    b.add_argument("what", choices=["carving", "segmentation", "tracker", "graph", "generalization"],
+                   help="which benchmark")
     b.add_argument("--out", help="markdown file to write the table to")
-    b.add_argument("--figures", help="tracker: folder for the acquisition and tracking PNGs (default: beside --out)")
+    b.add_argument("--figures", help="tracker, generalization: folder for the PNGs (default: beside --out)")
+    b.add_argument("--half", choices=["dev", "check", "both"], default="both",
+                   help="generalization: the tuning half, the held-out half (never tuned on), or both")
+    b.add_argument("--sequences", type=int, default=30, help="generalization: sequences per half")
+    b.add_argument("--silhouettes", choices=["truth", "computed", "both"], default="both",
+                   help="generalization: exact silhouettes (the tracker alone) or the graph's stages offline")
+    b.add_argument("--methods", default="fit,voxpose,paper,standing",
+                   help="generalization: comma-separated methods: fit (whole-body fit), fit_sil (the same with "
+                        "the silhouettes, slow), voxpose (the default tracker), paper, standing (no tracker)")
+    b.add_argument("--only", help="generalization: comma-separated sequence names")
+    b.add_argument("--workers", type=int, default=2, help="generalization: processes")
     e = sub.add_parser("eval", help="accuracy of a prediction bag against a studio recording's ground truth")
     e.add_argument("--pred", required=True, help="output bag of voxpose process")
     e.add_argument("--truth", required=True, help="the studio recording it was computed from")
@@ -75,6 +86,8 @@ def main_bench(args) -> int:
 
         figures = args.figures or (str(Path(args.out).parent / "figures") if args.out else "out/bench-tracker")
         table = format_tracker(run_tracker("bags", figures)) + f"\n\nFigures: {figures}"
+    elif args.what == "generalization":
+        table = bench_generalization(args)
     header = (f"voxpose bench {args.what}: {platform.processor() or platform.machine()}, {os.cpu_count()} cores, "
               f"Python {platform.python_version()}, {time.strftime('%Y-%m-%d')}")
     print(header)
@@ -82,6 +95,33 @@ def main_bench(args) -> int:
     if args.out:
         Path(args.out).write_text(header + "\n\n" + table + "\n")
     return 0
+
+
+def bench_generalization(args) -> str:
+    """Both halves, both kinds of silhouettes (as asked): tables, JSON and the worst sequences' PNGs."""
+    import json
+    from pathlib import Path
+
+    from voxpose_tracker.generalization import format_rows, run, strip_for_json, worst_figure
+
+    figures = Path(args.figures or (Path(args.out).parent / "figures" if args.out else "out/bench-generalization"))
+    figures.mkdir(parents=True, exist_ok=True)
+    methods = [m.strip() for m in args.methods.split(",") if m.strip()]
+    halves = ["dev", "check"] if args.half == "both" else [args.half]
+    kinds = ["truth", "computed"] if args.silhouettes == "both" else [args.silhouettes]
+    only = args.only.split(",") if args.only else None
+    parts, dump = [], {}
+    for kind in kinds:
+        for half in halves:
+            rows = run(half, args.sequences, kind, methods, workers=args.workers, only=only)
+            title = (f"### {half} half ({'tuning' if half == 'dev' else 'held out, never tuned on'}), "
+                     f"{'true' if kind == 'truth' else 'computed'} silhouettes, 50 mm voxels")
+            parts.append(format_rows(rows, methods, title))
+            for m in methods:
+                worst_figure(rows, m, figures / f"worst_{half}_{kind}_{m}.png")
+            dump[f"{half}_{kind}"] = strip_for_json(rows, methods)
+    (figures / "generalization.json").write_text(json.dumps(dump, indent=1, default=float))
+    return "\n\n".join(parts) + f"\n\nFigures and JSON: {figures}"
 
 
 def main_sim(args) -> int:
