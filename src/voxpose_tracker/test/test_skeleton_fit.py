@@ -168,3 +168,28 @@ def test_configuration_from_joints_puts_parts_on_the_bones() -> None:
     d = J["shoulder_left"] - J["elbow_left"]
     np.testing.assert_allclose(z, d / np.linalg.norm(d), atol=1e-9)  # z from the distal to the proximal joint
     np.testing.assert_allclose(cfg.l[2, 2], 0.5 * np.linalg.norm(d))
+
+
+def test_fit_tracker_states_on_bad_input() -> None:
+    from voxpose_common.voxel_conversions import Grid
+    from voxpose_tracker.fit_tracker import FitTracker
+    from voxpose_tracker.tracker import INITIALIZING, LOST, NO_PERSON, TRACKING
+
+    tr = FitTracker()
+    empty = np.zeros((20, 20, 20), bool)
+    empty[0, 0, :5] = True
+    assert tr.process(Grid(empty, np.zeros(3), 0.05), 1.0).state == NO_PERSON
+    # a scatter that no body explains: skipped with a reason, not a confident pose
+    rng = np.random.default_rng(0)
+    scatter = rng.random((60, 60, 44)) < 0.02
+    r = tr.process(Grid(scatter, np.array([-1.5, -1.5, 0.0]), 0.05), 2.0)
+    assert r.state == LOST and "no model explains" in r.event and not r.joints
+    # the body's own hull: acquired, then tracked; a stamp that goes back is skipped
+    occ, origin = _hull(_pose(), vs=0.05)
+    grid = Grid(occ, origin, 0.05)
+    assert tr.process(grid, 3.0).state == INITIALIZING
+    r = tr.process(grid, 3.1)
+    assert r.state == TRACKING and set(r.joints) == set(JOINT_NAMES)
+    assert r.labels is not None and len(r.labels) == int(occ.sum())
+    stale = tr.process(grid, 3.05)
+    assert stale.state == LOST and stale.stale
