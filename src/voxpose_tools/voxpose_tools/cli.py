@@ -34,6 +34,9 @@ def build_parser() -> argparse.ArgumentParser:
                    help="generalization: comma-separated methods: fit (whole-body fit), fit_sil (the same with "
                         "the silhouettes, slow), voxpose (the default tracker), paper, standing (no tracker)")
     b.add_argument("--only", help="generalization: comma-separated sequence names")
+    b.add_argument("--ablation", action="store_true",
+                   help="generalization: the whole-body fit with each of its parts switched off (tuning half, "
+                        "true silhouettes unless --half / --silhouettes say otherwise)")
     b.add_argument("--workers", type=int, default=2, help="generalization: processes")
     e = sub.add_parser("eval", help="accuracy of a prediction bag against a studio recording's ground truth")
     e.add_argument("--pred", required=True, help="output bag of voxpose process")
@@ -109,6 +112,12 @@ def bench_generalization(args) -> str:
     methods = [m.strip() for m in args.methods.split(",") if m.strip()]
     halves = ["dev", "check"] if args.half == "both" else [args.half]
     kinds = ["truth", "computed"] if args.silhouettes == "both" else [args.silhouettes]
+    if args.ablation:
+        from voxpose_tracker.generalization import ABLATION
+
+        methods = list(ABLATION)
+        halves = ["dev"] if args.half == "both" else halves
+        kinds = ["truth"] if args.silhouettes == "both" else kinds
     only = args.only.split(",") if args.only else None
     parts, dump = [], {}
     for kind in kinds:
@@ -118,7 +127,7 @@ def bench_generalization(args) -> str:
                      f"{'true' if kind == 'truth' else 'computed'} silhouettes, 50 mm voxels")
             parts.append(format_rows(rows, methods, title))
             for m in methods:
-                worst_figure(rows, m, figures / f"worst_{half}_{kind}_{m}.png")
+                worst_figure(rows, m, figures / f"worst_{half}_{kind}_{m.replace('+', '_').replace('=', '')}.png")
             dump[f"{half}_{kind}"] = strip_for_json(rows, methods)
     (figures / "generalization.json").write_text(json.dumps(dump, indent=1, default=float))
     return "\n\n".join(parts) + f"\n\nFigures and JSON: {figures}"

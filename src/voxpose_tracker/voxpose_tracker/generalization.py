@@ -39,11 +39,41 @@ def _make_tracker(method: str):
         return Tracker(TrackerParams(multilevel=False, verify_nis=0.0, leg_bend_prior=0.0, arm_bend_prior=0.0))
     if method == "voxpose":
         return Tracker()
-    if method in ("fit", "fit_sil"):
-        from voxpose_tracker.fit_tracker import FitTracker
+    base, _, rest = method.partition("+")
+    if base in ("fit", "fit_sil"):
+        from voxpose_tracker.fit_tracker import FitTracker, FitTrackerParams
+        from voxpose_tracker.skeleton_fit import FitParams
 
-        return FitTracker()
+        return FitTracker(*_overrides(rest, (FitTrackerParams, FitParams)))
     raise ValueError(f"unknown method {method!r} (one of {', '.join(METHODS)})")
+
+
+def _overrides(spec: str, classes: tuple) -> list:
+    """Parameter objects of the given dataclasses with 'key=value+key=value' overrides (an
+    ablation's method name: "fit+limb_search=false")."""
+    objs = [c() for c in classes]
+    for item in filter(None, spec.split("+")):
+        key, _, value = item.partition("=")
+        for o in objs:
+            if hasattr(o, key):
+                cur = getattr(o, key)
+                v = value.lower() in ("1", "true", "yes") if isinstance(cur, bool) else type(cur)(value)
+                setattr(o, key, v)
+                break
+        else:
+            raise ValueError(f"no parameter {key!r} in {', '.join(c.__name__ for c in classes)}")
+    return objs
+
+
+# Ablation of the whole-body fit: what each of its parts gives (`bench generalization --ablation`).
+ABLATION = {
+    "fit": "the whole-body fit at its defaults",
+    "fit+limb_search=false": "no limb search (acquisition and tracking)",
+    "fit+reacquire_every=0": "no periodic fresh whole-body fit",
+    "fit+check_every=0": "no mirrored / limb-swapped alternatives",
+    "fit+sigma_girth=0.0001": "girth not estimated (lean-adult radii)",
+    "fit+inside_tol=0.7": "a looser hull tolerance (0.7 voxels)",
+}
 
 
 def sequence_frames(spec, silhouettes: str = "truth", voxel_size: float = 0.05) -> tuple[object, list[dict]]:
@@ -132,7 +162,7 @@ def track_sequence(frames: list[dict], method: str) -> dict:
             joints = standing_skeleton(pts, f["grid"].voxel_size) if len(pts) >= 20 else {}
             state = 2 if joints else NO_PERSON
         else:
-            if method == "fit_sil":
+            if method.startswith("fit_sil"):
                 from voxpose_tracker.skeleton_fit import Cameras
 
                 cams = Cameras(f["cameras"], [f["silhouettes"][c.spec.name] for c in f["cameras"]])

@@ -1,0 +1,60 @@
+"""Pieces of `voxpose bench generalization`: ablation overrides, the no-tracker yardstick, runs of
+lost frames, distributions, and one short sequence end to end (same seed, same numbers)."""
+
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+import pytest
+
+from voxpose_tracker.fit_tracker import FitTrackerParams
+from voxpose_tracker.generalization import (
+    _overrides,
+    distribution,
+    longest_run,
+    sequence_frames,
+    standing_skeleton,
+    track_sequence,
+)
+from voxpose_tracker.skeleton_fit import FitParams
+
+
+def test_overrides_reach_the_right_parameter_class() -> None:
+    tp, fp = _overrides("limb_search=false+headings=4+inside_tol=0.7", (FitTrackerParams, FitParams))
+    assert tp.limb_search is False and tp.headings == 4 and fp.inside_tol == 0.7
+    assert _overrides("", (FitTrackerParams,))[0] == FitTrackerParams()
+    with pytest.raises(ValueError, match="no parameter"):
+        _overrides("nope=1", (FitTrackerParams, FitParams))
+
+
+def test_standing_yardstick_stands_in_the_hull() -> None:
+    rng = np.random.default_rng(1)
+    # a box 0.5 m wide along y, 0.25 m deep, 1.7 m tall, standing at (0.3, -0.2)
+    pts = np.stack([rng.uniform(0.175, 0.425, 2000), rng.uniform(-0.45, 0.05, 2000), rng.uniform(0.0, 1.7, 2000)], 1)
+    j = standing_skeleton(pts, 0.05)
+    assert abs(j["head"][2] - (1.7 - 0.065 * 1.7)) < 0.06
+    assert min(j["ankle_left"][2], j["ankle_right"][2]) < 0.1
+    lat = j["shoulder_left"] - j["shoulder_right"]
+    assert abs(lat[1]) > 0.95 * np.linalg.norm(lat)  # the shoulders along the widest axis (y)
+    mid = 0.5 * (j["hip_left"] + j["hip_right"])
+    assert np.linalg.norm(mid[:2] - [0.3, -0.2]) < 0.05
+
+
+def test_runs_and_distribution() -> None:
+    assert longest_run([True, False, True, True, True, False, True]) == 3
+    assert longest_run([]) == 0
+    med, p90, worst = distribution([float(x) for x in range(1, 11)] + [float("nan")])
+    assert worst == np.inf and med == 6.0 and p90 == 10.0  # a NaN sequence counts as the worst
+
+
+@pytest.mark.slow
+def test_short_sequence_is_reproducible() -> None:
+    from voxpose_sim.variation import suite
+
+    spec = dataclasses.replace(suite("check", 30)[3], duration_s=1.0)
+    a = track_sequence(sequence_frames(spec, "truth")[1], "standing")
+    b = track_sequence(sequence_frames(spec, "truth")[1], "standing")
+    assert a["frames"] > 5
+    assert a["mpjpe_swap_tolerant_mm"] == b["mpjpe_swap_tolerant_mm"]
+    assert a["mpjpe_mm"] >= a["mpjpe_swap_tolerant_mm"]
