@@ -48,3 +48,56 @@ def test_corrupt_bag_is_reported(tmp_path) -> None:
     mcap.write_bytes(mcap.read_bytes()[:5000])
     with pytest.raises(ProcessError, match="cannot read bag"):
         run_process(broken, broken / "rig.yaml", tmp_path / "o")
+
+
+def test_a_recording_with_foreign_poses_is_refused(tmp_path) -> None:
+    """What another graph on the same domain would leave in the recording: stamps the input does
+    not have, or more poses than frame sets."""
+    from voxpose_common.bag_io import BagWriter, make_msg
+    from voxpose_tools.process import check_recording
+
+    def poses(path, stamps):
+        with BagWriter(path) as w:
+            w.add_topic("/voxpose/body_pose", "voxpose_msgs/msg/BodyPose")
+            for t in stamps:
+                m = make_msg("voxpose_msgs/msg/BodyPose")
+                m.header.stamp.sec, m.header.stamp.nanosec = divmod(t, 1_000_000_000)
+                w.write("/voxpose/body_pose", t, m)
+
+    start = 1_700_000_000_000_000_000
+    ours = [start + int(round(k * 1e9 / 15)) for k in range(20, 60)]  # the recording's frame stamps
+    poses(tmp_path / "good", ours)
+    check_recording(BAG, tmp_path / "good")  # the bag's own stamps: accepted
+    poses(tmp_path / "foreign", ours[:10] + [start + 4_000_000_000 + 7])
+    with pytest.raises(ProcessError, match="another graph shares this ROS domain"):
+        check_recording(BAG, tmp_path / "foreign")
+
+
+@pytest.mark.slow
+def test_two_runs_at_once_do_not_mix(tmp_path) -> None:
+    """Two `voxpose process` runs at the same time, neither told a domain: each claims its own, and
+    each gives what the graph's stages give on its bag alone (the end-to-end tests show those equal
+    a lone run through DDS)."""
+    from voxpose_sim.evaluate import evaluate
+    from voxpose_tracker.benchmark import carved_frames, tracking_stats
+
+    env = {k: v for k, v in ros_env().items() if k != "ROS_DOMAIN_ID"}
+    env["VOXPOSE_LOCK_DIR"] = str(tmp_path / "locks")
+    runs = {}
+    for name in ("slow", "arms"):
+        bag = ROOT / "bags" / name
+        runs[name] = subprocess.Popen([str(ROOT / "ros2_ws" / "voxpose"), "process", "--bag", str(bag), "--rig",
+                                       str(bag / "rig.yaml"), "--out", str(tmp_path / name), "--rate", "2"],
+                                      env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    domains = set()
+    for name, p in runs.items():
+        out, err = p.communicate(timeout=400)
+        assert p.returncode == 0, err[-2000:]
+        domains |= {line.rsplit(" ", 1)[1] for line in err.splitlines() if "graph on ROS domain" in line}
+    assert len(domains) == 2, domains
+    for name in runs:
+        bag = ROOT / "bags" / name
+        r = evaluate(tmp_path / name, bag)
+        assert r["pose_messages"] == 40 and r["frames"] == 40
+        alone = tracking_stats(carved_frames(bag, silhouettes="computed"))
+        assert abs(alone["mpjpe_mm"] - r["mpjpe_mm"]) < 0.5, (name, alone["mpjpe_mm"], r["mpjpe_mm"])

@@ -89,3 +89,29 @@ def test_rig_needs_two_unique_cameras() -> None:
         parse_rig({"cameras": [CAM, CAM]})
     rig = parse_rig({"frame_id": "world", "cameras": [CAM, dict(CAM, name="cam1", image_topic="/x/img")]})
     assert rig.camera("cam1").image_topic == "/x/img" and rig.camera("cam0").silhouette_topic == "/cam0/silhouette"
+
+
+def test_domain_claims_are_exclusive_and_released(tmp_path, monkeypatch) -> None:
+    """Two runs never get the same ROS domain; a released (or dead) run's domain is free again."""
+    import os
+    import subprocess
+    import sys
+
+    from voxpose_common.dds import claim_domain
+
+    monkeypatch.setenv("VOXPOSE_LOCK_DIR", str(tmp_path))
+    a = claim_domain(candidates=range(215, 218))
+    b = claim_domain(candidates=range(215, 218))
+    assert a.domain_id != b.domain_id
+    # another process sees both taken and gets the third; with all three held it is refused
+    code = ("import sys; from voxpose_common.dds import claim_domain; "
+            "l = claim_domain(candidates=range(215, 218)); print(l.domain_id); "
+            "\ntry:\n    claim_domain(candidates=range(215, 218))\nexcept RuntimeError:\n    print('full')")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, env={**os.environ}, check=True)
+    third, full = out.stdout.split()
+    assert int(third) not in (a.domain_id, b.domain_id) and full == "full"
+    a.close()
+    with claim_domain(candidates=range(215, 218)) as c:
+        assert c.domain_id == a.domain_id  # released, and the dead child's lock went with it
+    assert claim_domain(42).domain_id == 42  # a requested domain is joined, not claimed
+    b.close()

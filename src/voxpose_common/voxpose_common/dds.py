@@ -51,3 +51,54 @@ def ros_env(domain_id: int | None = None, base: dict[str, str] | None = None) ->
 def apply_defaults() -> None:
     """Put the defaults into this process's own environment (before rclpy.init)."""
     os.environ.update(ros_env())
+
+
+# Domains a run of `voxpose process` / `demo` claims for a graph of its own (issue 15): ROS 2's
+# other safe range on Linux (0-101 and 215-232 keep Fast DDS's ports clear of the ephemeral
+# range); the tests use 1-100.
+CLAIM_DOMAINS = range(215, 233)
+
+
+class DomainLease:
+    """A ROS domain id held for one run: an exclusive lock on a file per id, released on close
+    (or by the kernel when the process ends), so runs on one machine never share a graph."""
+
+    def __init__(self, domain_id: int, fd: int | None = None) -> None:
+        self.domain_id = domain_id
+        self._fd = fd
+
+    def close(self) -> None:
+        if self._fd is not None:
+            os.close(self._fd)
+            self._fd = None
+
+    def __enter__(self) -> DomainLease:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
+
+
+def lock_dir() -> Path:
+    return Path(os.environ.get("VOXPOSE_LOCK_DIR") or os.environ.get("XDG_RUNTIME_DIR") or "/tmp") / "voxpose-domains"
+
+
+def claim_domain(requested: int | None = None, candidates=CLAIM_DOMAINS) -> DomainLease:
+    """The domain to run a graph on: `requested` when given (joining a given domain), else a free
+    one of `candidates`, locked until the lease is closed. Raises RuntimeError when all are taken."""
+    import fcntl
+
+    if requested is not None:
+        return DomainLease(int(requested))
+    d = lock_dir()
+    d.mkdir(parents=True, exist_ok=True)
+    for dom in candidates:
+        fd = os.open(d / f"{dom}.lock", os.O_CREAT | os.O_RDWR, 0o666)
+        try:
+            fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except OSError:
+            os.close(fd)
+            continue
+        return DomainLease(dom, fd)
+    raise RuntimeError(f"every ROS domain of {candidates.start}-{candidates.stop - 1} is taken by another "
+                       f"voxpose run on this machine (locks in {d}); pass --domain-id to join one")

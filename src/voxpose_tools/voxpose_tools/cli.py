@@ -16,10 +16,13 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--out", required=True, help="output rosbag2 folder (must not exist)")
     p.add_argument("--params", help="parameters YAML for the nodes")
     p.add_argument("--rate", type=float, default=1.0, help="playback rate factor (default 1.0: real time)")
+    p.add_argument("--domain-id", type=int, help="join this ROS domain (default: ROS_DOMAIN_ID if set, else a free "
+                                                 "domain claimed for the run, so that runs never mix)")
     d = sub.add_parser("demo", help="the main job on the bundled default recording, with a report")
     d.add_argument("--bag", help="recording to use (default: bags/README.md's default)")
     d.add_argument("--out", help="report folder (default: out/demo-<time>)")
     d.add_argument("--rate", type=float, default=1.0, help="playback rate factor")
+    d.add_argument("--domain-id", type=int, help="join this ROS domain (default: as for process)")
     b = sub.add_parser("bench", help="benchmarks (median timings; results table to stdout and --out)")
     b.add_argument("what", choices=["carving", "segmentation", "tracker", "graph", "generalization"],
                    help="which benchmark")

@@ -154,9 +154,16 @@ def main_demo(args) -> int:
     rig = bag / "rig.yaml"
     print(f"voxpose demo: {bag.name} -> {report}")
     t0 = time.monotonic()
+    from voxpose_common.dds import claim_domain
+    from voxpose_tools.process import check_recording, requested_domain
+
     try:
-        counts = run_process(bag, rig, report / "outputs", rate=args.rate, log_dir=report / "logs")
-    except ProcessError as exc:
+        with claim_domain(requested_domain(args)) as lease:
+            print(f"voxpose demo: graph on ROS domain {lease.domain_id}")
+            counts = run_process(bag, rig, report / "outputs", rate=args.rate, log_dir=report / "logs",
+                                 domain_id=lease.domain_id)
+            check_recording(bag, report / "outputs")
+    except (ProcessError, RuntimeError) as exc:
         print(f"voxpose demo: error: {exc}", file=sys.stderr)
         return 2
     wall = time.monotonic() - t0

@@ -167,11 +167,52 @@ def run_process(bag: Path, rig_path: Path, out: Path, params: Path | None = None
     return bag_info(out).counts
 
 
-def main_process(args) -> int:
+def requested_domain(args) -> int | None:
+    """--domain-id, else an explicit ROS_DOMAIN_ID, else None (claim a free domain for the run)."""
+    if getattr(args, "domain_id", None) is not None:
+        return int(args.domain_id)
+    return int(os.environ["ROS_DOMAIN_ID"]) if os.environ.get("ROS_DOMAIN_ID") else None
+
+
+def check_recording(bag: Path, out: Path) -> None:
+    """The recording holds only what was played: one pose per input frame set at most, each with
+    a stamp of the input (another graph on the same domain would add its own)."""
+    from voxpose_common.bag_io import open_reader
+    from voxpose_common.stamps import stamp_to_ns
+
+    def stamps(path: Path, keep) -> dict[str, list[int]]:
+        out_: dict[str, list[int]] = {}
+        with open_reader(path) as r:
+            conns = [c for c in r.connections if keep(c.topic)]
+            for c, _, raw in r.messages(connections=conns):
+                out_.setdefault(c.topic, []).append(stamp_to_ns(r.deserialize(raw, c.msgtype).header.stamp))
+        return out_
+
     try:
-        counts = run_process(Path(args.bag), Path(args.rig), Path(args.out), Path(args.params) if args.params else None,
-                             rate=args.rate, domain_id=int(os.environ["ROS_DOMAIN_ID"]) if "ROS_DOMAIN_ID" in os.environ else None)
-    except ProcessError as exc:
+        played = stamps(bag, lambda t: t.endswith(("/image_raw", "/silhouette")))
+        poses = stamps(out, lambda t: t == "/voxpose/body_pose").get("/voxpose/body_pose", [])
+    except Exception as exc:  # noqa: BLE001 - an unreadable recording is the error to report
+        raise ProcessError(f"cannot read back the recording {out}: {exc}") from exc
+    known = set().union(*played.values()) if played else set()
+    foreign = [t for t in poses if t not in known]
+    sets = max((len(v) for v in played.values()), default=0)
+    if foreign or len(poses) > sets:
+        raise ProcessError(f"the recording holds {len(poses)} poses for {sets} frame sets played, {len(foreign)} "
+                           f"with stamps the input does not have: another graph shares this ROS domain "
+                           f"(run without ROS_DOMAIN_ID or --domain-id to get a graph of its own)")
+
+
+def main_process(args) -> int:
+    from voxpose_common.dds import claim_domain
+
+    try:
+        with claim_domain(requested_domain(args)) as lease:
+            print(f"voxpose process: graph on ROS domain {lease.domain_id}", file=sys.stderr)
+            counts = run_process(Path(args.bag), Path(args.rig), Path(args.out),
+                                 Path(args.params) if args.params else None, rate=args.rate,
+                                 domain_id=lease.domain_id)
+            check_recording(Path(args.bag), Path(args.out))
+    except (ProcessError, RuntimeError) as exc:
         print(f"voxpose process: error: {exc}", file=sys.stderr)
         return 2
     print(f"recorded into {args.out}:")
