@@ -101,3 +101,23 @@ def test_two_runs_at_once_do_not_mix(tmp_path) -> None:
         assert r["pose_messages"] == 40 and r["frames"] == 40
         alone = tracking_stats(carved_frames(bag, silhouettes="computed"))
         assert abs(alone["mpjpe_mm"] - r["mpjpe_mm"]) < 0.5, (name, alone["mpjpe_mm"], r["mpjpe_mm"])
+
+
+def test_relative_paths_are_the_callers(tmp_path) -> None:
+    """Called from another directory, `process` reads relative paths from there (issue 15, item 5)."""
+    shutil.copytree(BAG, tmp_path / "mybag")
+    r = subprocess.run([str(ROOT / "ros2_ws" / "voxpose"), "process", "--bag", "mybag", "--rig", "mybag/rig.yaml",
+                        "--out", "o", "--params", "absent.yaml"], capture_output=True, text=True, cwd=tmp_path,
+                       env={k: v for k, v in ros_env(next_domain_id()).items() if k != "VOXPOSE_CALLER_CWD"},
+                       timeout=120)
+    assert r.returncode != 0
+    assert r.stderr.strip().splitlines()[-1] == f"voxpose process: error: parameters file {tmp_path / 'absent.yaml'} not found"
+
+
+def test_run_of_an_unknown_package_is_one_line() -> None:
+    r = subprocess.run([str(ROOT / "ros2_ws" / "voxpose"), "run", "voxpose_nope", "x"], capture_output=True, text=True,
+                       timeout=120)
+    assert r.returncode != 0
+    lines = [ln for ln in r.stderr.splitlines() if ln.strip() and "setup" not in ln and "colcon" not in ln.lower()
+             and "Summary" not in ln and "packages" not in ln]
+    assert lines == ["[voxpose] error: package 'voxpose_nope' not found in the ament index"], r.stderr

@@ -156,8 +156,30 @@ def main_sim(args) -> int:
     return 0
 
 
+PATH_OPTIONS = ("bag", "rig", "out", "params", "pred", "truth", "json", "figures")
+
+
+def callers_paths(args, parser: argparse.ArgumentParser) -> None:
+    """Relative paths the caller gave are relative to the caller's directory (the `voxpose`
+    wrapper runs from the repository root and says where it was called from); defaults stay
+    relative to the repository."""
+    import os
+    from pathlib import Path
+
+    cwd = os.environ.get("VOXPOSE_CALLER_CWD")
+    if not cwd:
+        return
+    sub = parser._subparsers._group_actions[0].choices[args.command]  # noqa: SLF001 - argparse has no public way
+    for name in PATH_OPTIONS:
+        value = getattr(args, name, None)
+        if isinstance(value, str) and value and value != sub.get_default(name) and not Path(value).is_absolute():
+            setattr(args, name, str(Path(cwd) / value))
+
+
 def main(argv: list[str] | None = None) -> int:
-    args = build_parser().parse_args(sys.argv[1:] if argv is None else argv)
+    parser = build_parser()
+    args = parser.parse_args(sys.argv[1:] if argv is None else argv)
+    callers_paths(args, parser)
     if args.command == "process":
         from voxpose_tools.process import main_process
 
