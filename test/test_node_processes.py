@@ -28,3 +28,21 @@ def test_node_joins_graph_and_exits_cleanly_on_sigint(pkg, exe, domain_id, probe
     assert seen and proc.proc.poll() is None, f"{name} not in graph {probe.node_names()}:\n{proc.output()}"
     assert proc.interrupt() == 0, proc.output()
     assert "Traceback" not in proc.output()
+
+
+@pytest.mark.parametrize(("pkg", "exe"), sorted(EXPECTED))
+def test_help_lists_topics_and_parameters(pkg, exe, domain_id) -> None:
+    """`EXE --ros-args --help` (issue 15, item 4): the node's own declarations, no traceback."""
+    import subprocess
+
+    from voxpose_common.dds import ros_env
+
+    r = subprocess.run([str(executable(pkg, exe)), "--ros-args", "--help"], capture_output=True, text=True,
+                       env=ros_env(domain_id), timeout=60)
+    assert r.returncode == 0, r.stderr
+    assert "Traceback" not in r.stdout + r.stderr
+    assert "parameters (--ros-args -p name:=value" in r.stdout
+    if exe not in ("bag_player", "bag_recorder"):  # their topics are the bag's, or given
+        assert ("subscribes" in r.stdout) or ("publishes" in r.stdout)
+    if exe == "tracker_node":
+        assert "  method = 'ekf' (read-only)" in r.stdout and "fit_tracker.limb_search = True" in r.stdout

@@ -73,10 +73,48 @@ class StageTimer:
         print(self.summary(), file=sys.stderr, flush=True)  # printed: the context may be shut down
 
 
+def describe_node(node: Node) -> str:
+    """What `--help` prints: the node's topics, services and parameters (from the declarations
+    the node itself makes, with their defaults and descriptions)."""
+    lines = [f"{node.get_fully_qualified_name()}: topics (relative names remap with --ros-args -r; a player's "
+             "come from its bag):"]
+    for sub in node.subscriptions:
+        lines.append(f"  subscribes {sub.topic_name}  [{sub.msg_type.__module__.split('.')[0]}/{sub.msg_type.__name__}]")
+    for pub in node.publishers:
+        if pub.topic_name.endswith(("/rosout", "/parameter_events")):
+            continue
+        lines.append(f"  publishes  {pub.topic_name}  [{pub.msg_type.__module__.split('.')[0]}/{pub.msg_type.__name__}]")
+    own = [s.srv_name for s in node.services if not s.srv_name.split("/")[-1].endswith(
+        ("parameters", "parameters_atomically", "parameter_types", "get_type_description"))]
+    if own:
+        lines.append("services: " + ", ".join(own))
+    names = sorted(n for n in node.list_parameters([], 0).names
+                   if n not in ("use_sim_time", "start_type_description_service"))
+    lines.append("parameters (--ros-args -p name:=value, or --params-file FILE):")
+    for name, value, desc in zip(names, node.get_parameters(names), node.describe_parameters(names), strict=True):
+        flag = " (read-only)" if desc.read_only else ""
+        lines.append(f"  {name} = {value.value!r}{flag}: {desc.description}")
+    return "\n".join(lines)
+
+
 def run_node(factory: Callable[[], Node], args: list[str] | None = None) -> int:
-    """rclpy init -> spin -> clean shutdown; exits 0 on Ctrl-C / SIGINT / external shutdown."""
+    """rclpy init -> spin -> clean shutdown; exits 0 on Ctrl-C / SIGINT / external shutdown.
+    With -h / --help (before or after --ros-args): print the node's topics and parameters and exit."""
     apply_defaults()
-    rclpy.init(args=sys.argv if args is None else args)
+    argv = list(sys.argv if args is None else args)
+    if "-h" in argv or "--help" in argv:
+        rclpy.init(args=[a for a in argv if a not in ("-h", "--help")])
+        try:
+            node = factory()
+            print(describe_node(node))
+            node.destroy_node()
+        except Exception as exc:  # noqa: BLE001 - the help must not end in a traceback
+            print(f"cannot describe the node: {exc}", file=sys.stderr)
+            return 2
+        finally:
+            rclpy.try_shutdown()
+        return 0
+    rclpy.init(args=argv)
     node = None
     try:
         node = factory()
