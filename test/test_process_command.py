@@ -90,8 +90,8 @@ def test_two_runs_at_once_do_not_mix(tmp_path) -> None:
                                        str(bag / "rig.yaml"), "--out", str(tmp_path / name), "--rate", "2"],
                                       env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     domains = set()
-    for name, p in runs.items():
-        out, err = p.communicate(timeout=400)
+    for p in runs.values():
+        _, err = p.communicate(timeout=400)
         assert p.returncode == 0, err[-2000:]
         domains |= {line.rsplit(" ", 1)[1] for line in err.splitlines() if "graph on ROS domain" in line}
     assert len(domains) == 2, domains
