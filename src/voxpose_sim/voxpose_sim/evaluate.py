@@ -142,8 +142,9 @@ def plot_errors(r: dict, path: Path) -> None:
     fig, ax = plt.subplots(figsize=(7, 3))
     if r["mpjpe_per_frame_mm"]:
         t = r["stamps_s"]
-        ax.plot(t, r["mpjpe_per_frame_mm"], label="MPJPE strict")
-        ax.plot(t, r["mpjpe_swap_tolerant_per_frame_mm"], label="swap-tolerant")
+        # the swap-tolerant line wide underneath, the strict one dashed on top: both show where they coincide
+        ax.plot(t, r["mpjpe_swap_tolerant_per_frame_mm"], label="MPJPE swap-tolerant", lw=3.0, alpha=0.5)
+        ax.plot(t, r["mpjpe_per_frame_mm"], "--", label="MPJPE strict", lw=1.2)
         ax.legend()
     else:
         ax.text(0.5, 0.5, "no frame with an estimated pose", ha="center", va="center", transform=ax.transAxes)

@@ -22,8 +22,13 @@ def repo_root() -> Path:
 
 
 def silhouette_figure(pred_bag: Path, truth_bag: Path, path: Path) -> None:
-    """Camera image, ground-truth and computed silhouette of every camera at the middle person frame."""
-    import cv2
+    """Camera image and computed silhouette against the truth, every camera, at the middle person
+    frame: white = both, red = missed (truth only), blue = extra (computed only)."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    from matplotlib.patches import Patch
 
     from voxpose_sim.evaluate import read_topics
 
@@ -31,20 +36,36 @@ def silhouette_figure(pred_bag: Path, truth_bag: Path, path: Path) -> None:
     pred = read_topics(pred_bag, lambda t: t.endswith("/silhouette"))
     cams = sorted({t.strip("/").split("/")[0] for t in truth if t.endswith("/image_raw")})
     common = sorted(set.intersection(*[set(pred.get(f"/{c}/silhouette", {})) for c in cams])) if pred else []
-    cols = []
-    for c in cams:
+    if not cams:
+        return
+    first = min(min(truth[f"/{c}/image_raw"]) for c in cams)
+    fig, axes = plt.subplots(2, len(cams), figsize=(3.2 * len(cams), 5.2), squeeze=False)
+    t = None
+    for k, c in enumerate(cams):
         imgs = truth[f"/{c}/image_raw"]
         t = common[len(common) // 2] if common else sorted(imgs)[-1]
         img = image_to_array(imgs[t])
         gt = image_to_array(truth[f"/{c}/silhouette_truth"][t], ("mono8",))
         sil = image_to_array(pred[f"/{c}/silhouette"][t], ("mono8",)) if common else np.zeros_like(gt)
-        # computed silhouette in white, truth-only pixels in red, extra pixels in blue
         over = np.zeros(img.shape, np.uint8)
         over[(sil > 0) & (gt > 0)] = 255
         over[(sil == 0) & (gt > 0)] = (255, 0, 0)
         over[(sil > 0) & (gt == 0)] = (0, 120, 255)
-        cols.append(np.vstack([img, over]))
-    cv2.imwrite(str(path), np.hstack(cols)[:, :, ::-1])
+        axes[0, k].imshow(img)
+        axes[0, k].set_title(c, fontsize=9)
+        axes[1, k].imshow(over)
+        for ax in axes[:, k]:
+            ax.set_xticks([])
+            ax.set_yticks([])
+    axes[0, 0].set_ylabel("camera image")
+    axes[1, 0].set_ylabel("silhouette vs truth")
+    handles = [Patch(facecolor="white", edgecolor="k", label="computed and true"),
+               Patch(color=(1, 0, 0), label="missed (true only)"), Patch(color=(0, 0.47, 1), label="extra (computed only)")]
+    fig.legend(handles=handles, loc="lower center", ncol=3, fontsize=8)
+    fig.suptitle(f"Silhouettes at t = {(t - first) / 1e9:.2f} s of the recording" if t is not None else "Silhouettes")
+    fig.tight_layout(rect=(0, 0.06, 1, 0.95))
+    fig.savefig(path, dpi=80)
+    plt.close(fig)
 
 
 def _pick_frames(stamps: list[int], n: int = 4) -> list[int]:
@@ -111,8 +132,9 @@ def reprojection_figure(pred_bag: Path, input_bag: Path, rig_path: Path, path: P
     picked = _pick_frames(stamps, frames)
     if not picked:
         return
-    fig, axes = plt.subplots(len(picked), len(rig.cameras), figsize=(3.2 * len(rig.cameras), 2.6 * len(picked)),
+    fig, axes = plt.subplots(len(picked), len(rig.cameras), figsize=(3.2 * len(rig.cameras), 2.6 * len(picked) + 0.6),
                              squeeze=False)
+    shown: dict[int, str] = {}
     for r, t in enumerate(picked):
         pose = poses[t]
         joints = pose_joints(pose)
@@ -126,7 +148,8 @@ def reprojection_figure(pred_bag: Path, input_bag: Path, rig_path: Path, path: P
             for part in pose.parts:
                 uv, z = cam.project(part_surface(part))
                 uv = uv[z > 0]
-                ax.plot(uv[:, 0], uv[:, 1], ".", ms=1.0, color=PART_COLOURS[part.id % len(PART_COLOURS)], alpha=0.5)
+                ax.plot(uv[:, 0], uv[:, 1], ".", ms=1.0, color=PART_COLOURS[part.id], alpha=0.5)
+                shown[part.id] = part.name
             for a, b in SKELETON:
                 if a in joints and b in joints:
                     uv, _ = cam.project(np.stack([joints[a], joints[b]]))
@@ -138,8 +161,12 @@ def reprojection_figure(pred_bag: Path, input_bag: Path, rig_path: Path, path: P
             if r == 0:
                 ax.set_title(spec.name, fontsize=9)
         axes[r, 0].set_ylabel(f"t = {(t - stamps[0]) / 1e9:.2f} s", fontsize=9)
+    from matplotlib.patches import Patch
+
+    fig.legend(handles=[Patch(color=PART_COLOURS[i], label=n) for i, n in sorted(shown.items())] +
+               [Patch(facecolor="white", edgecolor="k", label="skeleton")], loc="lower center", ncol=6, fontsize=7)
     fig.suptitle("Fitted body model projected into the camera images")
-    fig.tight_layout()
+    fig.tight_layout(rect=(0, 0.07, 1, 0.97))
     fig.savefig(path, dpi=80)
     plt.close(fig)
 
@@ -178,6 +205,8 @@ def main_demo(args) -> int:
         print(f"  {topic:32s} {n:5d}")
     print(f"\nresults ({wall:.1f} s through the DDS graph):")
     print(format_table(result))
-    print(f"  pose states                 {result['states']}  (0 no person, 1 initializing, 2 tracking, 3 lost)")
+    names = {"0": "no person", "1": "initializing", "2": "tracking", "3": "lost", "missing": "missing"}
+    for key, n in sorted(result["states"].items()):
+        print(f"  {'poses ' + names.get(key, key):<26}  {n}")
     print(f"\nreport: {report} (eval.json, error_over_time.png, silhouettes.png, voxels.png, reprojection.png, logs/)")
     return 0

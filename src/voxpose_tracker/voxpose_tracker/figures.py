@@ -8,10 +8,12 @@ import numpy as np
 
 from voxpose_common.body import FULL_MODEL_PARTS
 
-# one colour per part id (0..9), grey for unlabelled
+# one colour per part id (BodyPart.PART_*: the 10 parts, then the multilevel regions and the body),
+# grey for unlabelled
 PART_COLOURS = np.array([
     [0.20, 0.45, 0.50], [0.95, 0.75, 0.20], [0.85, 0.15, 0.15], [0.15, 0.35, 0.85], [1.00, 0.55, 0.55],
     [0.45, 0.65, 1.00], [0.60, 0.10, 0.60], [0.10, 0.55, 0.30], [0.85, 0.45, 0.85], [0.40, 0.85, 0.50],
+    [0.55, 0.30, 0.05], [0.00, 0.70, 0.75], [0.75, 0.75, 0.00], [0.35, 0.35, 0.35], [0.95, 0.50, 0.05],
 ])
 SKELETON = [("head", "neck"), ("neck", "shoulder_left"), ("neck", "shoulder_right"),
             ("shoulder_left", "elbow_left"), ("elbow_left", "wrist_left"),
@@ -23,7 +25,7 @@ SKELETON = [("head", "neck"), ("neck", "shoulder_left"), ("neck", "shoulder_righ
 
 def label_colours(labels: np.ndarray) -> np.ndarray:
     out = np.full((len(labels), 3), 0.88)
-    ok = labels < len(PART_COLOURS)
+    ok = labels < 10  # voxels are labelled to the 10 parts
     out[ok] = PART_COLOURS[labels[ok]]
     return out
 
