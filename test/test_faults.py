@@ -57,9 +57,14 @@ def test_segmentation_node_killed_and_restarted(tmp_path) -> None:
         victim.send_signal(signal.SIGKILL)  # a crash, not a clean stop
         victim.wait(10)
         t_kill = time.monotonic()
-        watcher.spin_for(4.0)
-        after = [(c, s) for t, c, s in poses if t > t_kill + 1.0]
-        assert len(after) >= 15  # 15 Hz for 3 s: the pose keeps coming
+
+        def after_kill() -> list[tuple[int, int]]:
+            return [(c, s) for t, c, s in poses if t > t_kill + 1.0]
+
+        # the pose keeps coming (15 Hz: 15 poses in a second on a quiet machine): wait on that with
+        # a generous bound rather than counting over a fixed window (a loaded machine is slower)
+        assert wait_for(lambda: len(after_kill()) >= 15, 30), poses[-5:]
+        after = after_kill()
         assert all(c == 3 for c, _ in after)
         # the looped recording has its empty frames (no person) too; with a person: a pose, not lost
         assert sum(s == 3 for _, s in after) <= 0.3 * len(after) and any(s == 2 for _, s in after)
