@@ -106,3 +106,38 @@ def test_example_parameters_file_names_declared_parameters(domain_id) -> None:
                 node.destroy_node()
     finally:
         rclpy.shutdown()
+
+
+def test_parameters_apply_live_or_are_refused(domain_id) -> None:
+    """`ros2 param set` (issue 15, item 3): the tracker's gates, noise and fit weights and the
+    segmentation's clean-up are applied to the running node, validated; the rest is read-only."""
+    import rclpy
+    from rclpy.parameter import Parameter
+
+    from voxpose_segmentation.node import SegmentationNode
+    from voxpose_tracker.node import TrackerNode
+
+    rclpy.init(args=["test"], domain_id=domain_id)
+    try:
+        node = TrackerNode()
+        try:
+            ok = node.set_parameters([Parameter("tracker.label_gate", value=4.5), Parameter("noise.r_centroid", value=0.05)])
+            assert all(r.successful for r in ok)
+            assert node.tracker.p.label_gate == 4.5 and node.tracker.ekf.noise.r_centroid == 0.05
+            for bad in (Parameter("tracker.label_gate", value=-1.0), Parameter("tracker.label_gate", value="wide"),
+                        Parameter("tracker.min_voxels", value=2.5), Parameter("method", value="fit")):
+                r = node.set_parameters([bad])[0]
+                assert not r.successful and r.reason, bad.name
+            assert node.tracker.p.label_gate == 4.5 and node.get_parameter("method").value == "ekf"
+        finally:
+            node.destroy_node()
+        seg = SegmentationNode()
+        try:
+            assert seg.set_parameters([Parameter("close_size", value=5)])[0].successful
+            assert seg.cleanup.close_size == 5
+            r = seg.set_parameters([Parameter("detection_rate", value=0.9)])[0]
+            assert not r.successful and seg.params.detection_rate == 0.999
+        finally:
+            seg.destroy_node()
+    finally:
+        rclpy.shutdown()

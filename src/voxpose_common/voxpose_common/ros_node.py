@@ -18,10 +18,62 @@ from rclpy.node import Node
 from voxpose_common.dds import apply_defaults
 
 
-def declare(node: Node, name: str, default: Any, description: str, read_only: bool = False) -> Any:
-    """Declare a parameter with a descriptor and return its value."""
+def declare(node: Node, name: str, default: Any, description: str, read_only: bool = True) -> Any:
+    """Declare a parameter with a descriptor and return its value. Parameters are read-only (set
+    at start-up, a later `ros2 param set` is refused) unless a LiveParameters applies them."""
     desc = ParameterDescriptor(description=description, read_only=read_only)
     return node.declare_parameter(name, default, desc).value
+
+
+class LiveParameters:
+    """Parameters a node applies while it runs (`ros2 param set`): each is validated (its type, a
+    lower bound, finite) and handed to its setter; a change that fails is refused with the reason
+    and nothing is applied. Call activate() after the node's declarations."""
+
+    def __init__(self, node: Node) -> None:
+        self.node = node
+        self._live: dict[str, tuple[type, Callable[[Any], None], float | None]] = {}
+
+    def declare(self, name: str, default: Any, description: str, setter: Callable[[Any], None],
+                minimum: float | None = None) -> Any:
+        value = declare(self.node, name, default, description + " (applied live)", read_only=False)
+        self._live[name] = (type(default), setter, minimum)
+        return value
+
+    def activate(self) -> None:
+        self.node.add_on_set_parameters_callback(self._on_set)
+
+    def check(self, name: str, value: Any) -> str | None:
+        """Why a value cannot be applied, or None."""
+        if name not in self._live:
+            return None  # not ours (read-only ones rclpy refuses itself)
+        kind, _, minimum = self._live[name]
+        if kind is float and isinstance(value, int) and not isinstance(value, bool):
+            value = float(value)
+        if type(value) is not kind:
+            return f"{name} must be {kind.__name__}, not {type(value).__name__}"
+        if kind in (int, float):
+            import math
+
+            if not math.isfinite(value):
+                return f"{name} must be finite"
+            if minimum is not None and value < minimum:
+                return f"{name} must be at least {minimum}"
+        return None
+
+    def _on_set(self, params):
+        from rcl_interfaces.msg import SetParametersResult
+
+        for p in params:
+            why = self.check(p.name, p.value)
+            if why:
+                return SetParametersResult(successful=False, reason=why)
+        for p in params:
+            if p.name in self._live:
+                kind = self._live[p.name][0]
+                self._live[p.name][1](kind(p.value))
+                self.node.get_logger().info(f"parameter {p.name} set to {p.value!r}")
+        return SetParametersResult(successful=True)
 
 
 class DropCounter:

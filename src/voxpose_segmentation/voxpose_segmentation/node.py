@@ -25,7 +25,7 @@ from std_srvs.srv import Trigger
 
 from voxpose_common.image_conversions import ImageFormatError, fill_image, image_to_array
 from voxpose_common.qos import LOSSLESS_QOS, SENSOR_QOS, stage_qos
-from voxpose_common.ros_node import DropCounter, StageTimer, declare, run_node
+from voxpose_common.ros_node import DropCounter, LiveParameters, StageTimer, declare, run_node
 from voxpose_segmentation.horprasert import (
     CLASS_COLOURS,
     CleanupParams,
@@ -54,13 +54,14 @@ class SegmentationNode(Node):
             update_rate=declare(self, "update_rate", 0.0, "slow update of the model on background pixels (0: off)"),
         )
         d = CleanupParams()
-        self.cleanup = CleanupParams(
-            open_size=declare(self, "open_size", d.open_size, "morphological opening kernel, px (0: none)"),
-            close_size=declare(self, "close_size", d.close_size, "morphological closing kernel, px (0: none)"),
-            min_blob_area=declare(self, "min_blob_area", d.min_blob_area, "blobs smaller than this are removed, px"),
-            max_hole_area=declare(self, "max_hole_area", d.max_hole_area,
-                                  "enclosed background regions up to this area are filled, px (0: none)"),
-        )
+        self.cleanup = CleanupParams()
+        self.live = LiveParameters(self)
+        for name, what in (("open_size", "morphological opening kernel, px (0: none)"),
+                           ("close_size", "morphological closing kernel, px (0: none)"),
+                           ("min_blob_area", "blobs smaller than this are removed, px"),
+                           ("max_hole_area", "enclosed background regions up to this area are filled, px (0: none)")):
+            setattr(self.cleanup, name, self.live.declare(name, getattr(d, name), what,
+                                                          lambda v, n=name: setattr(self.cleanup, n, v), minimum=0))
         self.model_file = declare(self, "background_model", "", "load the background model from this .npz if it exists")
         self.save_file = declare(self, "save_background_model", "", "save the learned background model here (.npz)")
         self.publish_classes = declare(self, "publish_classes", False, "publish ~/classes (rgb8 debug image)")
@@ -91,6 +92,7 @@ class SegmentationNode(Node):
             except (OSError, KeyError, ValueError) as exc:
                 self.get_logger().error(f"cannot load {self.model_file}: {exc}; learning from the stream")
         self.sub = self.create_subscription(Image, "image_raw", self.on_image, self.input_qos)
+        self.live.activate()  # the clean-up applies live; the rest is read at start-up
         self.get_logger().info(f"segmentation ({self.method}) on '{self.sub.topic_name}' -> '{self.pub.topic_name}'")
 
     def on_retrain(self, request, response):

@@ -25,7 +25,7 @@ from visualization_msgs.msg import Marker, MarkerArray  # noqa: E402
 
 from voxpose_common.body import FULL_MODEL_PARTS, JOINT_NAMES, REGION_NAMES  # noqa: E402
 from voxpose_common.qos import STAGE_INPUT_QOS, stage_qos  # noqa: E402
-from voxpose_common.ros_node import DropCounter, StageTimer, declare, run_node  # noqa: E402
+from voxpose_common.ros_node import DropCounter, LiveParameters, StageTimer, declare, run_node  # noqa: E402
 from voxpose_common.stamps import stamp_to_ns  # noqa: E402
 from voxpose_common.voxel_conversions import fill_point_cloud, msg_to_grid  # noqa: E402
 from voxpose_msgs.msg import BodyPart, BodyPose, VoxelGrid  # noqa: E402
@@ -54,14 +54,20 @@ FIT_GROUPS = (("fit_tracker", FitTrackerParams), ("fit", FitParams))  # method "
 METHODS = ("ekf", "fit")
 
 
-def declare_dataclass(node: Node, prefix: str, cls: type) -> object:
-    """Declare every scalar field of a parameter dataclass as prefix.field; return the filled instance."""
+def declare_dataclass(node: Node, prefix: str, cls: type, live: LiveParameters | None = None) -> object:
+    """Declare every scalar field of a parameter dataclass as prefix.field; return the filled instance.
+    With `live`, a later change (non-negative, of the field's type) is applied to that instance,
+    which the tracker reads every frame."""
     obj = cls()
     for f in dataclasses.fields(cls):
         value = getattr(obj, f.name)
         if isinstance(value, bool | int | float):
-            setattr(obj, f.name, type(value)(declare(node, f"{prefix}.{f.name}", value,
-                                                     f"{cls.__name__}.{f.name} (voxpose_tracker, see README)")))
+            name, what = f"{prefix}.{f.name}", f"{cls.__name__}.{f.name} (voxpose_tracker, see README)"
+            if live is None:
+                v = declare(node, name, value, what)
+            else:
+                v = live.declare(name, value, what, lambda x, o=obj, n=f.name: setattr(o, n, x), minimum=0)
+            setattr(obj, f.name, type(value)(v))
     return obj
 
 
@@ -160,7 +166,10 @@ class TrackerNode(Node):
         self.method = declare(self, "method", "ekf", "tracking method: 'ekf' (the paper's: acquisition, EKF, "
                               "Mahalanobis labelling, multilevel model) or 'fit' (whole-body skeleton fit, issue 14)",
                               read_only=True)
-        groups = {prefix: declare_dataclass(self, prefix, cls) for prefix, cls in PARAM_GROUPS + FIT_GROUPS}
+        # the tracker's gates, noise and fit weights apply live (ros2 param set); method and the rest
+        # are read-only
+        self.live = LiveParameters(self)
+        groups = {prefix: declare_dataclass(self, prefix, cls, self.live) for prefix, cls in PARAM_GROUPS + FIT_GROUPS}
         if self.method == "fit":
             self.tracker = FitTracker(groups["fit_tracker"], groups["fit"], groups["acquisition"])
         else:
@@ -180,6 +189,7 @@ class TrackerNode(Node):
         self.sub = self.create_subscription(VoxelGrid, "voxpose/voxels", self.on_voxels, self.input_qos)
         self.state = None
         self.states = {name: 0 for name in STATE_NAMES.values()}
+        self.live.activate()
 
     def on_voxels(self, msg: VoxelGrid) -> None:
         with self.timer.measure():
