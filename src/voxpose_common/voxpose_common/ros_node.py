@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import signal
 import sys
+import threading
 import time
 from collections import Counter, deque
 from collections.abc import Callable, Iterator
@@ -167,6 +168,11 @@ def run_node(factory: Callable[[], Node], args: list[str] | None = None) -> int:
             rclpy.try_shutdown()
         return 0
     rclpy.init(args=argv)
+
+    def hang_up(_signum, _frame):  # SIGHUP (a closed terminal): the same clean stop as Ctrl-C
+        raise KeyboardInterrupt
+
+    signal.signal(signal.SIGHUP, hang_up)
     node = None
     try:
         node = factory()
@@ -174,7 +180,11 @@ def run_node(factory: Callable[[], Node], args: list[str] | None = None) -> int:
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     finally:
-        signal.signal(signal.SIGINT, signal.SIG_IGN)  # a second Ctrl-C must not interrupt the cleanup
+        for sig in (signal.SIGINT, signal.SIGTERM, signal.SIGHUP):  # nothing may interrupt the cleanup ...
+            signal.signal(sig, signal.SIG_IGN)
+        watchdog = threading.Timer(SHUTDOWN_TIMEOUT_S, _shutdown_hung)  # ... nor may it hang for ever
+        watchdog.daemon = True
+        watchdog.start()
         for _ in range(3):  # ... nor one that was already on its way (the recorder must close its bag)
             try:
                 if node is not None:
@@ -184,4 +194,18 @@ def run_node(factory: Callable[[], Node], args: list[str] | None = None) -> int:
                 break
             except KeyboardInterrupt:
                 continue
+        watchdog.cancel()
     return 0
+
+
+# A node whose shutdown hangs (seen once: Fast DDS's participant teardown deadlocked with a
+# discovery callback) exits anyway after this long, saying so.
+SHUTDOWN_TIMEOUT_S = 10.0
+
+
+def _shutdown_hung() -> None:
+    import os
+
+    print(f"shutdown did not finish within {SHUTDOWN_TIMEOUT_S:.0f} s (DDS teardown hung): exiting anyway",
+          file=sys.stderr, flush=True)
+    os._exit(0)

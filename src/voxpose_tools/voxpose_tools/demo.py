@@ -183,7 +183,9 @@ def main_demo(args) -> int:
     t0 = time.monotonic()
     from voxpose_common.dds import claim_domain
     from voxpose_tools.process import check_recording, requested_domain
+    from voxpose_tools.supervisor import Stop, raise_on_signals
 
+    raise_on_signals()
     try:
         with claim_domain(requested_domain(args)) as lease:
             print(f"voxpose demo: graph on ROS domain {lease.domain_id}")
@@ -193,6 +195,9 @@ def main_demo(args) -> int:
     except (ProcessError, RuntimeError) as exc:
         print(f"voxpose demo: error: {exc}", file=sys.stderr)
         return 2
+    except (Stop, KeyboardInterrupt) as exc:
+        print(f"voxpose demo: stopped by {exc or 'SIGINT'}; the graph is down", file=sys.stderr)
+        return 130
     wall = time.monotonic() - t0
     result = evaluate(report / "outputs", bag)
     (report / "eval.json").write_text(json.dumps(result, indent=1, default=float))

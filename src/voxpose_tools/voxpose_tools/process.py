@@ -11,7 +11,16 @@ from pathlib import Path
 
 from voxpose_common.bag_io import open_reader
 from voxpose_common.rig import Rig, RigError, load_rig
-from voxpose_tools.supervisor import Graph, GraphWatcher, NodeSpec, executable
+from voxpose_tools.supervisor import (
+    Graph,
+    GraphWatcher,
+    NodeSpec,
+    Stop,
+    executable,
+    ignore_signals,
+    raise_on_signals,
+    restore_signals,
+)
 
 OUTPUT_TOPICS = ["/voxpose/voxels", "/voxpose/voxels/points", "/voxpose/body_pose", "/voxpose/body_markers",
                  "/voxpose/labelled_voxels"]
@@ -160,8 +169,12 @@ def run_process(bag: Path, rig_path: Path, out: Path, params: Path | None = None
         # messages with it)
         watcher.spin_for(3.0)
     finally:
-        codes = graph.stop()
-        watcher.close()
+        saved = ignore_signals()  # a second Ctrl-C must not leave the nodes running
+        try:
+            codes = graph.stop()
+            watcher.close()
+        finally:
+            restore_signals(saved)
     if not (out / "metadata.yaml").exists():
         raise ProcessError(f"the recorder wrote no bag (exit codes {codes}, logs: {log_dir})")
     return bag_info(out).counts
@@ -205,6 +218,7 @@ def check_recording(bag: Path, out: Path) -> None:
 def main_process(args) -> int:
     from voxpose_common.dds import claim_domain
 
+    raise_on_signals()  # SIGTERM and SIGHUP too take the graph down (run_process's finally)
     try:
         with claim_domain(requested_domain(args)) as lease:
             print(f"voxpose process: graph on ROS domain {lease.domain_id}", file=sys.stderr)
@@ -215,6 +229,9 @@ def main_process(args) -> int:
     except (ProcessError, RuntimeError) as exc:
         print(f"voxpose process: error: {exc}", file=sys.stderr)
         return 2
+    except (Stop, KeyboardInterrupt) as exc:
+        print(f"voxpose process: stopped by {exc or 'SIGINT'}; the graph is down", file=sys.stderr)
+        return 130
     print(f"recorded into {args.out}:")
     for topic, n in sorted(counts.items()):
         print(f"  {topic:40s} {n:6d}")

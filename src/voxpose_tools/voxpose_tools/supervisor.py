@@ -20,6 +20,40 @@ from pathlib import Path
 from voxpose_common.dds import ros_env
 from voxpose_common.rig import Rig, RigError, load_rig
 
+# Bounded waits when the graph is taken down: after SIGINT, after SIGTERM, after SIGKILL (s).
+STOP_SIGINT_S, STOP_SIGTERM_S, STOP_SIGKILL_S = 10.0, 5.0, 5.0
+
+
+class Stop(Exception):
+    """A signal asked the supervisor (or `process`) to take the graph down."""
+
+
+def raise_on_signals(signals=(signal.SIGINT, signal.SIGTERM, signal.SIGHUP)) -> None:
+    """From now on SIGINT, SIGTERM and SIGHUP raise Stop wherever the main thread is (start-up,
+    waiting, running), so that the caller's `finally` takes every child down."""
+    def handler(signum, _frame):
+        raise Stop(signal.Signals(signum).name)
+
+    for sig in signals:
+        signal.signal(sig, handler)
+
+
+def ignore_signals(signals=(signal.SIGINT, signal.SIGTERM, signal.SIGHUP)) -> dict:
+    """While the graph is being taken down, a second Ctrl-C must not interrupt that; returns the
+    handlers it replaced (for restore_signals)."""
+    import contextlib
+
+    old = {}
+    for sig in signals:
+        with contextlib.suppress(ValueError):  # not the main thread: signals are not ours to handle
+            old[sig] = signal.signal(sig, signal.SIG_IGN)
+    return old
+
+
+def restore_signals(old: dict) -> None:
+    for sig, handler in old.items():
+        signal.signal(sig, handler)
+
 
 def executable(pkg: str, exe: str) -> str:
     """lib/PKG/EXE under the package prefix from the ament index (what `ros2 run` executes)."""
@@ -80,29 +114,44 @@ class Graph:
     def start(self, specs: list[NodeSpec] | None = None) -> None:
         self.log_dir.mkdir(parents=True, exist_ok=True)
         env = ros_env(self.domain_id)
+        stops = {signal.SIGINT, signal.SIGTERM, signal.SIGHUP}
         for spec in specs if specs is not None else self.specs():
             log = open(self.log_dir / (spec.name.strip("/").replace("/", "_") + ".log"), "ab")  # noqa: SIM115
-            self.procs[spec.name] = subprocess.Popen(spec.cmd, env=env, stdout=log, stderr=subprocess.STDOUT,
-                                                     start_new_session=True)
-            log.close()
+            # a stop signal arriving now waits until the child is in procs (else nothing would stop
+            # it); the child itself starts with the signals unblocked
+            signal.pthread_sigmask(signal.SIG_BLOCK, stops)
+            try:
+                self.procs[spec.name] = subprocess.Popen(
+                    spec.cmd, env=env, stdout=log, stderr=subprocess.STDOUT, start_new_session=True,
+                    preexec_fn=lambda: signal.pthread_sigmask(signal.SIG_UNBLOCK, stops))  # noqa: PLW1509
+            finally:
+                signal.pthread_sigmask(signal.SIG_UNBLOCK, stops)
+                log.close()
 
     def dead(self) -> dict[str, int]:
         """Nodes that have exited, with their exit codes."""
         return {n: p.returncode for n, p in self.procs.items() if p.poll() is not None}
 
-    def stop_node(self, name: str, timeout: float = 10.0) -> int:
+    def stop_node(self, name: str, timeout: float = STOP_SIGINT_S) -> int:
+        """SIGINT, then SIGTERM, then SIGKILL (to the node's whole process group), each after a
+        bounded wait; the exit code."""
         p = self.procs[name]
-        if p.poll() is None:
-            p.send_signal(signal.SIGINT)
+        for sig, wait in ((signal.SIGINT, timeout), (signal.SIGTERM, STOP_SIGTERM_S), (signal.SIGKILL, STOP_SIGKILL_S)):
+            if p.poll() is not None:
+                break
             try:
-                p.wait(timeout)
+                os.killpg(p.pid, sig) if sig != signal.SIGINT else p.send_signal(sig)
+            except ProcessLookupError:
+                break
+            try:
+                p.wait(wait)
             except subprocess.TimeoutExpired:
-                os.killpg(p.pid, signal.SIGKILL)
-                p.wait()
-        return p.returncode
+                print(f"supervisor: {name} did not stop within {wait:.0f} s of {signal.Signals(sig).name}",
+                      file=sys.stderr, flush=True)
+        return p.returncode if p.returncode is not None else -signal.SIGKILL
 
-    def stop(self, timeout: float = 10.0) -> dict[str, int]:
-        """SIGINT every node (as Ctrl-C), wait, kill what hangs; exit codes by node."""
+    def stop(self, timeout: float = STOP_SIGINT_S) -> dict[str, int]:
+        """SIGINT every node (as Ctrl-C), wait, then escalate for those that hang; exit codes by node."""
         for p in self.procs.values():
             if p.poll() is None:
                 p.send_signal(signal.SIGINT)
@@ -179,24 +228,31 @@ def main(argv: list[str] | None = None) -> int:
     except RigError as exc:
         print(f"supervisor: {exc}", file=sys.stderr)
         return 2
-    graph.start()
-    watcher = GraphWatcher(None)
-    missing = watcher.wait_for_nodes([s.name for s in graph.specs()], 30.0, graph)
-    watcher.close()
-    print(f"supervisor: graph up ({len(graph.procs)} nodes)" + (f", missing {missing}" if missing else ""), flush=True)
-    reported: set[str] = set()
+    raise_on_signals()
+    reason = "stopped"
     try:
+        graph.start()
+        watcher = GraphWatcher(None)
+        try:
+            missing = watcher.wait_for_nodes([s.name for s in graph.specs()], 30.0, graph)
+        finally:
+            watcher.close()
+        print(f"supervisor: graph up ({len(graph.procs)} nodes)" + (f", missing {missing}" if missing else ""),
+              flush=True)
+        reported: set[str] = set()
         while True:
             for name, rc in graph.dead().items():
                 if name not in reported:
                     print(f"supervisor: node {name} died with exit code {rc} (log: {args.log_dir})", flush=True)
                     reported.add(name)
             time.sleep(0.5)
-    except KeyboardInterrupt:
-        pass
-    codes = graph.stop()
+    except (Stop, KeyboardInterrupt) as exc:
+        reason = f"stopped by {exc or 'SIGINT'}"
+    finally:
+        ignore_signals()
+        codes = graph.stop()
     bad = {n: c for n, c in codes.items() if c not in (0, -signal.SIGINT)}
-    print(f"supervisor: stopped; exit codes {codes}", flush=True)
+    print(f"supervisor: {reason}; exit codes {codes}", flush=True)
     return 1 if bad else 0
 
 

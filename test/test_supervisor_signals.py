@@ -1,0 +1,79 @@
+"""The supervisor taken down by a signal at any moment (issue 15, item 2): during start-up, while
+running, and with a second signal during its shutdown; every node of its graph is gone after."""
+
+from __future__ import annotations
+
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+
+from graph_helpers import ROOT, next_domain_id
+from voxpose_common.dds import ros_env
+
+
+def _graph_pids(marker: str) -> list[int]:
+    """Processes whose command line names the test's own parameters file (every node's does)."""
+    out = []
+    for d in Path("/proc").iterdir():
+        if not d.name.isdigit() or int(d.name) == os.getpid():
+            continue
+        try:
+            cmd = (d / "cmdline").read_bytes().decode(errors="replace")
+        except OSError:
+            continue
+        if marker in cmd and "supervisor" not in cmd:
+            out.append(int(d.name))
+    return out
+
+
+def _start(tmp_path: Path) -> tuple[subprocess.Popen, str]:
+    params = tmp_path / "params.yaml"
+    params.write_text("/**:\n  ros__parameters:\n    training_frames: 20\n")
+    sup = [sys.executable, "-m", "voxpose_tools.supervisor", "--rig", str(ROOT / "bags" / "slow" / "rig.yaml"),
+           "--params", str(params), "--log-dir", str(tmp_path / "logs")]
+    p = subprocess.Popen(sup, env=ros_env(next_domain_id()), stdout=subprocess.PIPE, stderr=subprocess.STDOUT,
+                         text=True)
+    return p, str(params)
+
+
+def _gone(marker: str, timeout: float = 40.0) -> bool:
+    end = time.monotonic() + timeout
+    while time.monotonic() < end:
+        if not _graph_pids(marker):
+            return True
+        time.sleep(0.2)
+    return False
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize(("moment", "sig"), [("start-up", signal.SIGINT), ("running", signal.SIGTERM),
+                                             ("running", signal.SIGHUP), ("shutdown", signal.SIGINT)])
+def test_no_node_outlives_the_supervisor(tmp_path, moment: str, sig: int) -> None:
+    p, marker = _start(tmp_path)
+    try:
+        if moment == "start-up":
+            end = time.monotonic() + 20
+            while not _graph_pids(marker) and time.monotonic() < end:  # the first nodes are starting
+                time.sleep(0.05)
+            assert _graph_pids(marker)
+        else:
+            line = p.stdout.readline()
+            while line and "graph up" not in line:
+                line = p.stdout.readline()
+            assert "graph up" in line
+        p.send_signal(sig)
+        if moment == "shutdown":
+            time.sleep(0.3)
+            p.send_signal(signal.SIGINT)  # a second Ctrl-C while it takes the graph down
+        out, _ = p.communicate(timeout=90)
+    finally:
+        if p.poll() is None:
+            p.kill()
+    assert "Traceback" not in out, out
+    assert "supervisor: stopped" in out, out
+    assert _gone(marker), f"left running: {_graph_pids(marker)}"
