@@ -69,7 +69,7 @@ def test_a_recording_with_foreign_poses_is_refused(tmp_path) -> None:
     poses(tmp_path / "good", ours)
     check_recording(BAG, tmp_path / "good")  # the bag's own stamps: accepted
     poses(tmp_path / "foreign", ours[:10] + [start + 4_000_000_000 + 7])
-    with pytest.raises(ProcessError, match="another graph shares this ROS domain"):
+    with pytest.raises(ProcessError, match="on /voxpose/body_pose .* another graph shares this ROS domain"):
         check_recording(BAG, tmp_path / "foreign")
 
 

@@ -200,6 +200,10 @@ def main_demo(args) -> int:
         return 130
     wall = time.monotonic() - t0
     result = evaluate(report / "outputs", bag)
+    if not result["frames"] or not np.isfinite(result["mpjpe_swap_tolerant_mm"]):
+        print(f"voxpose demo: error: no metrics: {result['frames']} frames with a person, "
+              f"{result['pose_messages']} poses recorded (logs: {report / 'logs'})", file=sys.stderr)
+        return 2
     (report / "eval.json").write_text(json.dumps(result, indent=1, default=float))
     plot_errors(result, report / "error_over_time.png")
     silhouette_figure(report / "outputs", bag, report / "silhouettes.png")

@@ -203,16 +203,17 @@ def check_recording(bag: Path, out: Path) -> None:
 
     try:
         played = stamps(bag, lambda t: t.endswith(("/image_raw", "/silhouette")))
-        poses = stamps(out, lambda t: t == "/voxpose/body_pose").get("/voxpose/body_pose", [])
+        recorded = stamps(out, lambda t: t == "/voxpose/body_pose" or t.endswith("/silhouette"))
     except Exception as exc:  # noqa: BLE001 - an unreadable recording is the error to report
         raise ProcessError(f"cannot read back the recording {out}: {exc}") from exc
     known = set().union(*played.values()) if played else set()
-    foreign = [t for t in poses if t not in known]
     sets = max((len(v) for v in played.values()), default=0)
-    if foreign or len(poses) > sets:
-        raise ProcessError(f"the recording holds {len(poses)} poses for {sets} frame sets played, {len(foreign)} "
-                           f"with stamps the input does not have: another graph shares this ROS domain "
-                           f"(run without ROS_DOMAIN_ID or --domain-id to get a graph of its own)")
+    for topic, got in sorted(recorded.items()):
+        foreign = [t for t in got if t not in known]
+        if foreign or len(got) > sets:
+            raise ProcessError(f"the recording holds {len(got)} messages on {topic} for {sets} frame sets played, "
+                               f"{len(foreign)} with stamps the input does not have: another graph shares this ROS "
+                               f"domain (run without ROS_DOMAIN_ID or --domain-id to get a graph of its own)")
 
 
 def main_process(args) -> int:
