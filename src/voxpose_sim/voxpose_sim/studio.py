@@ -177,16 +177,26 @@ def shadow_mask(view: CameraView, caps: list[Capsule]) -> np.ndarray:
     return out
 
 
+def _cast_person(view: CameraView, caps: list[Capsule]):
+    """The pixel-centre ray cast of the person inside its bounding box: (box, ray directions,
+    capsule index or -1, surface normal) per pixel of the box, or None when nothing is in view."""
+    box = _person_box(view, caps) if caps else None
+    if box is None:
+        return None
+    u0, v0, u1, v1 = box
+    d = view.rays[v0: v1 + 1, u0: u1 + 1].reshape(-1, 3)
+    idx, _, nrm = ray_cast_capsules(view.model.spec.centre, d, caps)
+    return box, d, idx, nrm
+
+
 def person_silhouette(view: CameraView, caps: list[Capsule]) -> np.ndarray:
     """The exact ground-truth silhouette (uint8, 255 = person) of the capsules, without rendering
-    the image: the same pixel-centre ray cast as `render`."""
+    the image: the same ray cast as `render`."""
     h, w = view.background.shape[:2]
     person = np.zeros((h, w), np.uint8)
-    box = _person_box(view, caps) if caps else None
-    if box is not None:
-        u0, v0, u1, v1 = box
-        d = view.rays[v0: v1 + 1, u0: u1 + 1].reshape(-1, 3)
-        idx, _, _ = ray_cast_capsules(view.model.spec.centre, d, caps)
+    cast = _cast_person(view, caps)
+    if cast is not None:
+        (u0, v0, u1, v1), _, idx, _ = cast
         person[v0: v1 + 1, u0: u1 + 1] = (idx >= 0).reshape(v1 - v0 + 1, u1 - u0 + 1) * np.uint8(255)
     return person
 
@@ -203,11 +213,9 @@ def render(view: CameraView, caps: list[Capsule], gain: float = 1.0, noise: np.n
     img[shadow] *= 1.0 - shadow_strength
     # the person: ray cast, so the silhouette is exact (pixel-centre sampling) and occlusion right
     person = np.zeros((h, w), np.uint8)
-    box = _person_box(view, caps) if caps else None
-    if box is not None:
-        u0, v0, u1, v1 = box
-        d = view.rays[v0: v1 + 1, u0: u1 + 1].reshape(-1, 3)
-        idx, _, nrm = ray_cast_capsules(view.model.spec.centre, d, caps)
+    cast = _cast_person(view, caps)
+    if cast is not None:
+        (u0, v0, u1, v1), d, idx, nrm = cast
         hit = idx >= 0
         if np.any(hit):
             base = np.array([c.colour for c in caps], np.float32)[idx[hit]]
