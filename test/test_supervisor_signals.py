@@ -26,7 +26,7 @@ def _graph_pids(marker: str) -> list[int]:
             cmd = (d / "cmdline").read_bytes().decode(errors="replace")
         except OSError:
             continue
-        if marker in cmd and "supervisor" not in cmd:
+        if marker in cmd and "supervisor" not in cmd and "voxpose_tools.cli" not in cmd:
             out.append(int(d.name))
     return out
 
@@ -77,3 +77,31 @@ def test_no_node_outlives_the_supervisor(tmp_path, moment: str, sig: int) -> Non
     assert "Traceback" not in out, out
     assert "supervisor: stopped" in out, out
     assert _gone(marker), f"left running: {_graph_pids(marker)}"
+
+
+@pytest.mark.slow
+def test_process_stopped_by_sigterm_leaves_no_node(tmp_path) -> None:
+    """`voxpose process` sent SIGTERM while it plays: the graph is taken down, one line, exit 130."""
+    params = tmp_path / "params.yaml"
+    params.write_text("/**:\n  ros__parameters:\n    training_frames: 20\n")
+    bag = ROOT / "bags" / "slow"
+    env = {k: v for k, v in ros_env().items() if k != "ROS_DOMAIN_ID"}
+    env["VOXPOSE_LOCK_DIR"] = str(tmp_path / "locks")
+    p = subprocess.Popen([sys.executable, "-m", "voxpose_tools.cli", "process", "--bag", str(bag), "--rig",
+                          str(bag / "rig.yaml"), "--out", str(tmp_path / "out"), "--params", str(params)],
+                         env=env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+    try:
+        end = time.monotonic() + 60
+        # 4 cameras, carving, tracker and the recorder (every command line names tmp_path)
+        while len(_graph_pids(str(tmp_path))) < 7 and time.monotonic() < end:
+            time.sleep(0.2)
+        assert len(_graph_pids(str(tmp_path))) >= 7
+        time.sleep(2.0)
+        p.send_signal(signal.SIGTERM)
+        out, _ = p.communicate(timeout=90)
+    finally:
+        if p.poll() is None:
+            p.kill()
+    assert p.returncode == 130, out
+    assert "Traceback" not in out and "stopped by SIGTERM" in out, out
+    assert _gone(str(tmp_path)), f"left running: {_graph_pids(str(tmp_path))}"
