@@ -12,7 +12,7 @@
     method: ekf             # ekf (the paper's tracker) | fit (whole-body skeleton fit); read-only
     fit_tracker:            # voxpose_tracker.fit_tracker.FitTrackerParams (method fit)
       headings: 8
-      limb_search: true
+      limb_search: false
     fit:                    # voxpose_tracker.skeleton_fit.FitParams (method fit)
       inside_tol: 0.4
     tracker:                # voxpose_tracker.tracker.TrackerParams (README: tracker parameters)

@@ -70,7 +70,8 @@ class FitTrackerParams:
     check_every: int = 10  # frames between checks of the mirrored / limb-swapped alternatives (0: never)
     switch_margin: float = 0.2  # an alternative is taken when its cost is this much lower (fraction)
     max_dt: float = 0.5  # s; a longer gap re-acquires
-    limb_search: bool = True  # search each limb's configuration before the fit (fast limbs, acquisition)
+    limb_search: bool = False  # search each limb's configuration as well (acquisition, tracking); with the
+    #                            girth fixed it gave the same median at 3x the time and a worse worst case
     max_fit_voxels: int = 400  # the fit uses an even subsample of at most this many occupied voxels
     min_head_score: float = 0.05  # loss also when the crust score at the model's head falls below this
     reacquire_every: int = 30  # frames between fresh whole-body fits compared with the tracked one (0: never)

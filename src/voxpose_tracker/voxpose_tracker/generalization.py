@@ -68,10 +68,10 @@ def _overrides(spec: str, classes: tuple) -> list:
 # Ablation of the whole-body fit: what each of its parts gives (`bench generalization --ablation`).
 ABLATION = {
     "fit": "the whole-body fit at its defaults",
-    "fit+limb_search=false": "no limb search (acquisition and tracking)",
+    "fit+limb_search=true": "with the limb search (acquisition and tracking)",
     "fit+reacquire_every=0": "no periodic fresh whole-body fit",
     "fit+check_every=0": "no mirrored / limb-swapped alternatives",
-    "fit+sigma_girth=0.0001": "girth not estimated (lean-adult radii)",
+    "fit+sigma_girth=0.25": "girth estimated (radii x 1 +- 0.25)",
     "fit+inside_tol=0.7": "a looser hull tolerance (0.7 voxels)",
 }
 

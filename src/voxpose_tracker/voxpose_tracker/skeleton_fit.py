@@ -85,7 +85,8 @@ class FitParams:
     sigma_pixel_cover: float = 0.04  # m, silhouette pixel outside every projected capsule
     pixel_robust: float = 0.08  # m, Cauchy scale of the coverage term
     pixel_stride: int = 4  # px, silhouette pixels sampled on this grid for coverage
-    sigma_girth: float = 0.25  # prior on the torso and limb girth factors (radii over the lean adult's)
+    sigma_girth: float = 1e-4  # prior on the torso and limb girth factors (radii over the lean adult's);
+    #                            estimating them (0.25) was worse: dev median 117 mm against 85 fixed
     iterations: int = 6
     damping: float = 1e-3
 
