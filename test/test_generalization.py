@@ -3,8 +3,8 @@ generalisation suite's tuning half, each of another motion, body and camera layo
 carved in memory from their exact silhouettes. The whole-body fit (`method: fit`) must hold
 thresholds that the default tracker (`method: ekf`) fails, and the test checks that it does.
 
-Measured (swap-tolerant MPJPE, head located): dev05 fit 61 mm / 100 %, ekf 783 mm / 0 %; dev12
-fit 120 / 100, ekf 150 / 100; dev17 fit 102 / 96, ekf 313 / 30.
+Measured (swap-tolerant MPJPE, head located): dev05 fit 61 mm / 100 %, ekf 569 mm / 26 %; dev11
+fit 44 / 100, ekf 134 / 100; dev17 fit 102 / 96, ekf 283 / 28.
 """
 
 from __future__ import annotations
@@ -13,7 +13,7 @@ import pytest
 
 CASES = {  # sequence: (swap-tolerant MPJPE at most, mm; head located at least, %)
     "dev05": (90.0, 95.0),  # walk, reach forward + split stance, 1.52 m, 6 wall cameras, strong distortion
-    "dev12": (140.0, 95.0),  # raise a hand, hands on hips + lifted knee, 1.55 m, 8 cameras in a ring
+    "dev11": (80.0, 95.0),  # raise both hands, guard + lifted knee, 1.56 m, 5 wall cameras, 15 Hz
     "dev17": (130.0, 90.0),  # walk, reach forward + lifted knee, 1.83 m, 4 wall cameras, low
 }
 

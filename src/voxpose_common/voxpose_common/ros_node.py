@@ -130,7 +130,7 @@ def describe_node(node: Node) -> str:
     """What `--help` prints: the node's topics, services and parameters (from the declarations
     the node itself makes, with their defaults and descriptions)."""
     lines = [f"{node.get_fully_qualified_name()}: topics (relative names remap with --ros-args -r; a player's "
-             "come from its bag):"]
+             "and a recorder's are their bag's):"]
     for sub in node.subscriptions:
         lines.append(f"  subscribes {sub.topic_name}  [{sub.msg_type.__module__.split('.')[0]}/{sub.msg_type.__name__}]")
     for pub in node.publishers:
