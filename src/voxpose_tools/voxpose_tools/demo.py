@@ -214,8 +214,10 @@ def main_demo(args) -> int:
         print(f"  {topic:32s} {n:5d}")
     print(f"\nresults ({wall:.1f} s through the DDS graph):")
     print(format_table(result))
-    names = {"0": "no person", "1": "initializing", "2": "tracking", "3": "lost", "missing": "missing"}
+    from voxpose_tracker.tracker import STATE_NAMES
+
     for key, n in sorted(result["states"].items()):
-        print(f"  {'poses ' + names.get(key, key):<26}  {n}")
+        name = STATE_NAMES.get(int(key), key) if key.isdigit() else key
+        print(f"  {'poses ' + name:<26}  {n}")
     print(f"\nreport: {report} (eval.json, error_over_time.png, silhouettes.png, voxels.png, reprojection.png, logs/)")
     return 0

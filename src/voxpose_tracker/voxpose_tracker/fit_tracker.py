@@ -16,7 +16,7 @@ import numpy as np
 
 from voxpose_common.body import FULL_MODEL_PARTS, JOINT_ID, JOINT_NAMES, mirror_name
 from voxpose_common.voxel_conversions import Grid
-from voxpose_tracker.acquisition import AcquisitionParams, acquire, crust_score_at
+from voxpose_tracker.acquisition import AcquisitionParams, _frame, acquire, crust_score_at
 from voxpose_tracker.body_model import N_PARTS, Configuration, R_to_quat
 from voxpose_tracker.labelling import UNLABELLED
 from voxpose_tracker.skeleton_fit import (
@@ -106,15 +106,6 @@ def template(neck: np.ndarray, up: np.ndarray, fwd: np.ndarray, H: float, arm_ab
         for n, p in (("shoulder", sh), ("elbow", el), ("wrist", wr), ("hip", hip), ("knee", kn), ("ankle", an)):
             X[J[f"{n}_{s}"]] = p
     return X
-
-
-def _frame(z: np.ndarray, fwd: np.ndarray) -> np.ndarray:
-    z = z / (np.linalg.norm(z) + 1e-12)
-    x = fwd - (fwd @ z) * z
-    if np.linalg.norm(x) < 1e-6:
-        x = np.cross(z, [0.0, 1.0, 0.0])
-    x /= np.linalg.norm(x)
-    return np.stack([x, np.cross(z, x), z], axis=1)
 
 
 PART_JOINTS = {  # part: (distal end, proximal end) of its z axis; torso from mid-hip to neck
@@ -232,10 +223,11 @@ class FitTracker:
         event = ""
         if self.p.check_every > 0 and self.since_check >= self.p.check_every:
             self.since_check = 0
-            alt = self._alternatives(r, pts, field, vs, cameras, pred, sig)
+            alt = self._alternatives(r, pts, field, vs, cameras)
             if alt is not None:
                 r, event = alt
         head_score = crust_score_at(grid, r.X[J["head"]], self.acq_params)
+        scored = r
         bad = (r.explained < self.p.min_explained or r.outside > self.p.max_outside
                or head_score < self.p.min_head_score)
         self.bad = self.bad + 1 if bad else 0
@@ -254,10 +246,10 @@ class FitTracker:
                 r, event = fresh, "re-acquired: a fresh whole-body fit explains the data better"
                 self.X_prev = r.X
         self.X_prev, self.X, self.H, self.girth = self.X, r.X, r.height, r.girth
-        return self._result(TRACKING, grid, all_pts, r, event)
+        return self._result(TRACKING, grid, all_pts, r, event, head_score if r is scored else None)
 
     # ------------------------------------------------------------------------------------
-    def _alternatives(self, r: FitResult, pts, field, vs, cameras, pred, sig):
+    def _alternatives(self, r: FitResult, pts, field, vs, cameras):
         """The mirrored model (front and back exchanged) and the models with the arms or the legs
         swapped, each fitted briefly; the best is taken when clearly better."""
         best, name = r, ""
@@ -339,7 +331,8 @@ class FitTracker:
         res.reacquired = True
         return res
 
-    def _result(self, state: int, grid: Grid, pts: np.ndarray, r: FitResult, event: str) -> TrackResult:
+    def _result(self, state: int, grid: Grid, pts: np.ndarray, r: FitResult, event: str,
+                head_score: float | None = None) -> TrackResult:
         cfg, cen = configuration_from_joints(r.X, r.height)
         joints = {n: r.X[i].copy() for i, n in enumerate(JOINT_NAMES)}
         caps = capsule_coefficients(body_forward(r.X), r.height, r.girth)
@@ -352,5 +345,5 @@ class FitTracker:
         counts = np.bincount(labels[labels != UNLABELLED], minlength=N_PARTS)
         res.measured = {i: int(counts[i]) for i in range(N_PARTS) if counts[i] >= 3}
         res.unexplained_fraction = float(1.0 - r.explained)
-        res.head_score = crust_score_at(grid, joints["head"], self.acq_params)
+        res.head_score = crust_score_at(grid, joints["head"], self.acq_params) if head_score is None else head_score
         return res
