@@ -3,7 +3,6 @@ through the graph in test_end_to_end.py)."""
 
 from __future__ import annotations
 
-import os
 import shutil
 import subprocess
 
@@ -74,10 +73,47 @@ def test_a_recording_with_foreign_poses_is_refused(tmp_path) -> None:
         check_recording(BAG, tmp_path / "foreign")
 
 
+def test_recorder_status_round_trip() -> None:
+    """The recorder's DiagnosticArray names its bag: another recorder's status is not taken for it."""
+    from diagnostic_msgs.msg import DiagnosticArray
+
+    from voxpose_tools.bag_recorder import recorded_counts, status_message
+
+    arr = DiagnosticArray(status=[status_message("/a", {"/x": 3, "/voxpose/body_pose": 40})])
+    assert recorded_counts(arr, "/a") == {"/x": 3, "/voxpose/body_pose": 40}
+    assert recorded_counts(arr, "/b") is None
+
+
+class _FakeWatcher:
+    """Plays a recorder whose counts follow `script` (one entry per spin)."""
+
+    def __init__(self, recorded: list, script: list) -> None:
+        self.recorded, self.script, self.spins = recorded, list(script), 0
+
+    def spin_for(self, seconds: float) -> None:
+        self.spins += 1
+        if self.script:
+            self.recorded[0] = self.script.pop(0)
+
+
+def test_process_waits_for_the_recorder_to_write_every_pose(monkeypatch) -> None:
+    """The graph is stopped only once the recorder has written every pose seen (the fixed 3 s wait
+    it replaces stopped one of two loaded runs with 18 of 40 poses written), and not forever."""
+    import voxpose_tools.process as proc
+
+    monkeypatch.setattr(proc, "RECORDER_SETTLE_S", 0.3)
+    monkeypatch.setattr(proc, "RECORDER_STALL_S", 1.0)
+    rec: list = [None]
+    w = _FakeWatcher(rec, [None] * 5 + [{"/voxpose/body_pose": n} for n in range(0, 41, 4)])
+    proc.wait_for_recorder(w, rec, 40)
+    assert rec[0] == {"/voxpose/body_pose": 40} and not w.script
+    rec = [None]
+    w = _FakeWatcher(rec, [{"/voxpose/body_pose": 18}])  # stuck: gives up after the stall bound
+    proc.wait_for_recorder(w, rec, 40)
+    assert rec[0] == {"/voxpose/body_pose": 18} and w.spins >= 5
+
+
 @pytest.mark.slow
-@pytest.mark.skipif(os.environ.get("VOXPOSE_LOAD_TESTS") != "1",
-                    reason="load test (VOXPOSE_LOAD_TESTS=1): two graphs on 2 cores lost poses once (18 of 40, "
-                           "issue 15 left open)")
 def test_two_runs_at_once_do_not_mix(tmp_path) -> None:
     """Two `voxpose process` runs at the same time, neither told a domain: each claims its own, and
     each gives what the graph's stages give on its bag alone (the end-to-end tests show those equal

@@ -8,6 +8,7 @@
   <license>Apache-2.0</license>
 
   <exec_depend>rclpy</exec_depend>
+  <exec_depend>diagnostic_msgs</exec_depend>
   <!-- only for launch/voxpose.launch.py (ros2 launch); the supervisor needs neither -->
   <exec_depend>launch</exec_depend>
   <exec_depend>launch_ros</exec_depend>

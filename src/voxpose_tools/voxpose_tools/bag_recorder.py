@@ -3,6 +3,11 @@
 Parameters: output (rosbag2 folder to create), topics (names to record; they are subscribed as
 soon as a publisher appears in the graph, with a QoS compatible with it), storage (mcap|sqlite3).
 Messages are stored as received (serialized CDR), stamped with the receive time.
+
+Status: every 0.5 s a diagnostic_msgs/DiagnosticArray on `diagnostics` (REP 107's topic) whose
+one status, named `bag_recorder: <output>`, holds the count of messages written per topic, so a
+caller (`voxpose process`) can wait until everything it saw published is in the bag before
+stopping the graph.
 """
 
 from __future__ import annotations
@@ -11,12 +16,29 @@ import sys
 from functools import partial
 from pathlib import Path
 
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from rclpy.node import Node
 from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
 
 from voxpose_common.bag_io import BagWriter
 from voxpose_common.ros_node import DropCounter, declare, run_node
 from voxpose_tools.ros_types import message_class
+
+STATUS_PERIOD_S = 0.5
+
+
+def status_message(output: str, counts: dict[str, int]) -> DiagnosticStatus:
+    """The recorder's status: one key per recorded topic, its count of messages written."""
+    return DiagnosticStatus(level=DiagnosticStatus.OK, name=f"bag_recorder: {output}", message="recording",
+                            hardware_id="", values=[KeyValue(key=t, value=str(n)) for t, n in sorted(counts.items())])
+
+
+def recorded_counts(array: DiagnosticArray, output: str) -> dict[str, int] | None:
+    """The counts from a DiagnosticArray if it holds this recorder's status, else None."""
+    for st in array.status:
+        if st.name == f"bag_recorder: {output}":
+            return {kv.key: int(kv.value) for kv in st.values}
+    return None
 
 
 class BagRecorder(Node):
@@ -39,6 +61,8 @@ class BagRecorder(Node):
             return
         self.writer = BagWriter(self.output, storage=self.storage).__enter__()
         self.create_timer(0.1, self._discover)
+        self.status_pub = self.create_publisher(DiagnosticArray, "diagnostics", 10)
+        self.create_timer(STATUS_PERIOD_S, self._publish_status)
         self.get_logger().info(f"recording {self.topics} into {self.output}")
 
     def _discover(self) -> None:
@@ -60,6 +84,12 @@ class BagRecorder(Node):
                 continue
             self.counts[topic] = 0
             self.subs[topic] = self.create_subscription(cls, topic, partial(self._on_msg, topic), qos, raw=True)
+
+    def _publish_status(self) -> None:
+        msg = DiagnosticArray()
+        msg.header.stamp = self.get_clock().now().to_msg()
+        msg.status = [status_message(self.output, self.counts)]
+        self.status_pub.publish(msg)
 
     def _on_msg(self, topic: str, data: bytes) -> None:
         self.writer.write_raw(topic, self.get_clock().now().nanoseconds, data)

@@ -7,6 +7,7 @@ import sys
 import time
 from collections import Counter
 from dataclasses import dataclass
+from functools import partial
 from pathlib import Path
 
 from voxpose_common.bag_io import open_reader
@@ -24,6 +25,12 @@ from voxpose_tools.supervisor import (
 
 OUTPUT_TOPICS = ["/voxpose/voxels", "/voxpose/voxels/points", "/voxpose/body_pose", "/voxpose/body_markers",
                  "/voxpose/labelled_voxels"]
+
+
+# the recorder is done when its counts have not changed for RECORDER_SETTLE_S after it wrote every
+# pose seen; it has fallen behind for good after RECORDER_STALL_S without any progress
+RECORDER_SETTLE_S = 1.0
+RECORDER_STALL_S = 30.0
 
 
 class ProcessError(RuntimeError):
@@ -137,9 +144,13 @@ def run_process(bag: Path, rig_path: Path, out: Path, params: Path | None = None
                                           "-p", f"settle:={2.0 if lossless else 0.0}",
                                           "-p", f"reliable:={str(lossless).lower()}",
                                           "-p", "topics:=[" + ",".join(f"'{t}'" for t in inputs) + "]"])
+        from diagnostic_msgs.msg import DiagnosticArray
+
         from voxpose_msgs.msg import BodyPose
+        from voxpose_tools.bag_recorder import recorded_counts
 
         poses = watcher.count_messages("/voxpose/body_pose", BodyPose)
+        recorded = watcher.latest("/diagnostics", DiagnosticArray, partial(recorded_counts, output=str(out.resolve())))
         graph.start([player])
         progress = Progress()
         t0 = time.monotonic()
@@ -164,10 +175,11 @@ def run_process(bag: Path, rig_path: Path, out: Path, params: Path | None = None
         while len(poses) < expected and time.monotonic() - t_end < 120 and \
                 time.monotonic() - max(t_end, poses[-1] if poses else t_end) < 10.0:
             watcher.spin_for(0.1)
-        # the recorder writes every output and can lag the watcher by a second on a busy machine:
-        # give it time with every node still running (a stopped publisher takes its unacknowledged
-        # messages with it)
-        watcher.spin_for(3.0)
+        # the recorder writes every output and lags the watcher on a busy machine (seen: 18 of 40
+        # poses written when the graph was stopped after a fixed wait): wait, with every node still
+        # running (a stopped publisher takes its unacknowledged messages with it), until its status
+        # says it wrote every pose the watcher saw and its counts have stopped changing
+        wait_for_recorder(watcher, recorded, len(poses))
     finally:
         saved = ignore_signals()  # a second Ctrl-C must not leave the nodes running
         try:
@@ -177,7 +189,33 @@ def run_process(bag: Path, rig_path: Path, out: Path, params: Path | None = None
             restore_signals(saved)
     if not (out / "metadata.yaml").exists():
         raise ProcessError(f"the recorder wrote no bag (exit codes {codes}, logs: {log_dir})")
-    return bag_info(out).counts
+    counts = bag_info(out).counts
+    if len(poses) < expected:
+        print(f"voxpose process: warning: the graph published {len(poses)} poses for {expected} frame sets "
+              f"(after {training_frames if segmentation else 0} training frames); see the carving and tracker logs "
+              f"in {log_dir}", file=sys.stderr)
+    stored = counts.get("/voxpose/body_pose", 0)
+    if stored < len(poses):
+        raise ProcessError(f"the recording holds {stored} of the {len(poses)} poses the graph published "
+                           f"(the recorder fell behind; logs: {log_dir})")
+    return counts
+
+
+def wait_for_recorder(watcher: GraphWatcher, recorded: list, poses: int) -> None:
+    """Spin until the recorder's status (recorded[0]: its counts by topic) holds at least `poses`
+    poses and has not changed for RECORDER_SETTLE_S; give up after RECORDER_STALL_S without
+    progress (what is missing is then reported from the bag itself)."""
+    last: dict[str, int] | None = None
+    changed = time.monotonic()
+    while True:
+        watcher.spin_for(0.1)
+        now = time.monotonic()
+        if recorded[0] != last:
+            last, changed = recorded[0], now
+        if last is not None and last.get("/voxpose/body_pose", 0) >= poses and now - changed >= RECORDER_SETTLE_S:
+            return
+        if now - changed >= RECORDER_STALL_S:
+            return
 
 
 def requested_domain(args) -> int | None:

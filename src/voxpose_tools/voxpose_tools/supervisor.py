@@ -204,6 +204,21 @@ class GraphWatcher:
                                       QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE))
         return arrivals
 
+    def latest(self, topic: str, msg_type, convert) -> list:
+        """Keep convert(newest message on topic) in the returned one-element list, for messages
+        that convert does not map to None (reliable, depth 10)."""
+        from rclpy.qos import QoSProfile, ReliabilityPolicy
+
+        latest: list = [None]
+
+        def keep(msg) -> None:
+            value = convert(msg)
+            if value is not None:
+                latest[0] = value
+
+        self.node.create_subscription(msg_type, topic, keep, QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE))
+        return latest
+
     def spin_for(self, seconds: float) -> None:
         end = time.monotonic() + seconds
         while time.monotonic() < end:
