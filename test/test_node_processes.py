@@ -9,6 +9,7 @@ from graph_helpers import NODE_EXECUTABLES, executable
 # (package, executable) -> (extra arguments, node name expected in the graph)
 EXPECTED = {
     ("voxpose_segmentation", "segmentation_node"): (["--ros-args", "-r", "__ns:=/cam0"], "/cam0/segmentation"),
+    ("voxpose_capture", "capture_node"): (["--ros-args", "-r", "__ns:=/cam0"], "/cam0/capture"),
     ("voxpose_carving", "carving_node"): ([], "/carving"),
     ("voxpose_tracker", "tracker_node"): ([], "/tracker"),
     ("voxpose_tools", "bag_player"): ([], "/bag_player"),

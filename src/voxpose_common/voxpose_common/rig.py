@@ -34,11 +34,13 @@ class CameraSpec:
     image_topic: str = ""
     silhouette_topic: str = ""
     camera_info_topic: str = ""
+    frame_id: str = ""  # the camera's optical frame (REP 103), default <name>_optical_frame
 
     def __post_init__(self) -> None:
         self.image_topic = self.image_topic or f"/{self.name}/image_raw"
         self.silhouette_topic = self.silhouette_topic or f"/{self.name}/silhouette"
         self.camera_info_topic = self.camera_info_topic or f"/{self.name}/camera_info"
+        self.frame_id = self.frame_id or f"{self.name}_optical_frame"
 
     @property
     def centre(self) -> np.ndarray:
@@ -57,7 +59,26 @@ class CameraSpec:
         for key, default in (("image_topic", "image_raw"), ("silhouette_topic", "silhouette")):
             if getattr(self, key) != f"/{self.name}/{default}":
                 d[key] = getattr(self, key)
+        if self.frame_id != f"{self.name}_optical_frame":
+            d["frame_id"] = self.frame_id
         return d
+
+    def camera_info_fields(self) -> dict[str, Any]:
+        """sensor_msgs/CameraInfo fields (width, height, distortion_model, d, k, r, p) of this
+        camera. A Tsai camera is given as its plumb_bob approximation: fx = sx f / dx, fy = f / dy,
+        (cx, cy) = (C_x, C_y), D = [-kappa1 f^2, 0, 0, 0, 0] (first-order inverse of eq. 1)."""
+        if self.model == "tsai":
+            p = self.intrinsics
+            fx, fy = p["sx"] * p["f"] / p["dx"], p["f"] / p["dy"]
+            K = np.array([[fx, 0, p["cx"]], [0, fy, p["cy"]], [0, 0, 1]], float)
+            D = np.array([-p["kappa1"] * p["f"] ** 2, 0, 0, 0, 0], float)
+        else:
+            K = np.asarray(self.intrinsics["K"], float).reshape(3, 3)
+            D = np.asarray(self.intrinsics["D"], float)
+        P = np.hstack([K, np.zeros((3, 1))])
+        return {"width": self.width, "height": self.height,
+                "distortion_model": "plumb_bob" if len(D) <= 5 else "rational_polynomial",
+                "d": D, "k": K.ravel(), "r": np.eye(3).ravel(), "p": P.ravel()}
 
 
 @dataclass
@@ -134,7 +155,7 @@ def parse_camera(d: Any, index: int) -> CameraSpec:
     return CameraSpec(
         name=name, width=width, height=height, model=model, intrinsics=intr, R=R, T=T,
         image_topic=str(d.get("image_topic", "")), silhouette_topic=str(d.get("silhouette_topic", "")),
-        camera_info_topic=str(d.get("camera_info_topic", "")),
+        camera_info_topic=str(d.get("camera_info_topic", "")), frame_id=str(d.get("frame_id", "")),
     )
 
 

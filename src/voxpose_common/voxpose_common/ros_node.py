@@ -19,10 +19,12 @@ from rclpy.node import Node
 from voxpose_common.dds import apply_defaults
 
 
-def declare(node: Node, name: str, default: Any, description: str, read_only: bool = True) -> Any:
+def declare(node: Node, name: str, default: Any, description: str, read_only: bool = True,
+            dynamic_typing: bool = False) -> Any:
     """Declare a parameter with a descriptor and return its value. Parameters are read-only (set
-    at start-up, a later `ros2 param set` is refused) unless a LiveParameters applies them."""
-    desc = ParameterDescriptor(description=description, read_only=read_only)
+    at start-up, a later `ros2 param set` is refused) unless a LiveParameters applies them.
+    dynamic_typing: any type is accepted (`-p source:=0` is an integer on the command line)."""
+    desc = ParameterDescriptor(description=description, read_only=read_only, dynamic_typing=dynamic_typing)
     return node.declare_parameter(name, default, desc).value
 
 

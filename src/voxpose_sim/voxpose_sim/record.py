@@ -78,12 +78,7 @@ def _image(stamp_ns: int, frame: str, arr: np.ndarray, enc: str):
 
 
 def _camera_info(stamp_ns: int, cam, frame: str):
-    p = cam.intrinsics
-    fx, fy = p["sx"] * p["f"] / p["dx"], p["f"] / p["dy"]
-    K = np.array([fx, 0, p["cx"], 0, fy, p["cy"], 0, 0, 1], float)
-    P = np.array([fx, 0, p["cx"], 0, 0, fy, p["cy"], 0, 0, 0, 1, 0], float)
-    msg = make_msg("sensor_msgs/msg/CameraInfo", width=cam.width, height=cam.height, distortion_model="plumb_bob",
-                   d=np.array([-p["kappa1"] * p["f"] ** 2, 0, 0, 0, 0], float), k=K, r=np.eye(3).ravel(), p=P)
+    msg = make_msg("sensor_msgs/msg/CameraInfo", **cam.camera_info_fields())
     msg.header.stamp.sec, msg.header.stamp.nanosec = divmod(stamp_ns, 1_000_000_000)
     msg.header.frame_id = frame
     return msg
@@ -220,7 +215,7 @@ def record(spec: RecordingSpec, out_dir: Path, rig: Rig | None = None, progress:
                 if k >= spec.empty_frames and rng.random() < spec.drop_probability:
                     continue  # a dropped frame: this camera publishes nothing at this instant
                 cam_stamp = stamp + int(rng.uniform(-1, 1) * spec.jitter_ms * 1e6) if spec.jitter_ms else stamp
-                frame = f"{c.name}_optical_frame"
+                frame = c.frame_id
                 w.write(c.image_topic, cam_stamp, _image(cam_stamp, frame, img, "rgb8"))
                 w.write(c.camera_info_topic, cam_stamp, _camera_info(cam_stamp, c, frame))
                 w.write(f"/{c.name}/silhouette_truth", cam_stamp, _image(cam_stamp, frame, sil, "mono8"))

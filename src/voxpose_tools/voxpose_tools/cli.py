@@ -18,6 +18,38 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--rate", type=float, default=1.0, help="playback rate factor (default 1.0: real time)")
     p.add_argument("--domain-id", type=int, help="join this ROS domain (default: ROS_DOMAIN_ID if set, else a free "
                                                  "domain claimed for the run, so that runs never mix)")
+    lv = sub.add_parser("live", help="capture nodes (devices, streams or video files) + the whole graph, until Ctrl-C",
+                        description="One capture node per camera of the rig, in the rig's order, in front of the "
+                                    "whole graph; poses on /voxpose/body_pose (README: Live cameras).")
+    lv.add_argument("--rig", required=True, help="rig calibration file (README: Rig file)")
+    lv.add_argument("--sources", nargs="+", required=True,
+                    help="one per camera: a V4L2 device (0, /dev/video2), a stream URL (rtsp://..., http://...) "
+                         "or a video file")
+    lv.add_argument("--params", help="parameters YAML for the nodes")
+    lv.add_argument("--record", help="also record every output into this rosbag2 folder (must not exist)")
+    lv.add_argument("--rate", type=float, default=1.0, help="video files: playback rate factor")
+    lv.add_argument("--loop", action="store_true", help="video files: play again at the end")
+    lv.add_argument("--lossless", action="store_true",
+                    help="reliable QoS everywhere and no skipped frame: every frame of the files is processed "
+                         "(as `process` does); live cameras should not use it")
+    lv.add_argument("--duration", type=float, default=0.0, help="stop after this many seconds (0: Ctrl-C or the "
+                                                                   "files' end)")
+    lv.add_argument("--width", type=int, default=0, help="devices: width to ask for (0: the device's)")
+    lv.add_argument("--height", type=int, default=0, help="devices: height to ask for")
+    lv.add_argument("--fps", type=float, default=0.0, help="devices: frame rate to ask for")
+    lv.add_argument("--pixel-format", default="", help="devices: FOURCC to ask for, e.g. MJPG or YUYV")
+    lv.add_argument("--compressed", action="store_true", help="capture nodes also publish image_raw/compressed (JPEG)")
+    lv.add_argument("--domain-id", type=int, help="join this ROS domain (default: ROS_DOMAIN_ID if set, else a free "
+                                                  "domain claimed for the run, printed)")
+    bg = sub.add_parser("bag", help="make bags: from-videos (synchronised video files -> a rosbag2 for process)")
+    bg.add_argument("what", choices=["from-videos"])
+    bg.add_argument("videos", nargs="+", help="one video file per camera, in the rig's order")
+    bg.add_argument("--rig", required=True, help="rig calibration file (README: Rig file)")
+    bg.add_argument("--out", required=True, help="rosbag2 folder to write (mcap; must not exist)")
+    bg.add_argument("--rate", type=float, default=0.0, help="frames per second of the stamps (0: the videos' own)")
+    bg.add_argument("--start", type=float, default=0.0, help="seconds into the videos to start at")
+    bg.add_argument("--frames", type=int, default=0, help="frame sets to write (0: to the shortest video's end)")
+    bg.add_argument("--offsets", default="", help="comma-separated stamp offset per camera, s (rigs started by hand)")
     d = sub.add_parser("demo", help="the main job on the bundled default recording, with a report")
     d.add_argument("--bag", help="recording to use (default: bags/slow)")
     d.add_argument("--out", help="report folder (default: out/demo-<time>)")
@@ -156,7 +188,7 @@ def main_sim(args) -> int:
     return 0
 
 
-PATH_OPTIONS = ("bag", "rig", "out", "params", "pred", "truth", "json", "figures")
+PATH_OPTIONS = ("bag", "rig", "out", "params", "pred", "truth", "json", "figures", "record")
 
 
 def callers_paths(args, parser: argparse.ArgumentParser) -> None:
@@ -176,6 +208,42 @@ def callers_paths(args, parser: argparse.ArgumentParser) -> None:
             setattr(args, name, str(Path(cwd) / value))
 
 
+def callers_files(values: list[str]) -> list[str]:
+    """Relative file paths among sources (not devices or URLs) made the caller's."""
+    import os
+    from pathlib import Path
+
+    cwd = os.environ.get("VOXPOSE_CALLER_CWD")
+    out = []
+    for v in values:
+        is_file = not (v.isdigit() or v.startswith("/dev/") or "://" in v)
+        out.append(str(Path(cwd) / v) if cwd and is_file and not Path(v).is_absolute() else v)
+    return out
+
+
+def main_bag(args) -> int:
+    from pathlib import Path
+
+    from voxpose_capture.source import SourceError
+    from voxpose_capture.videos import bag_from_videos
+    from voxpose_common.rig import RigError, load_rig
+
+    try:
+        rig = load_rig(args.rig)
+        if Path(args.out).exists():
+            raise SourceError(f"output {args.out} already exists")
+        offsets = [float(v) for v in args.offsets.split(",")] if args.offsets else None
+        if offsets is not None and len(offsets) != len(rig.cameras):
+            raise SourceError(f"--offsets has {len(offsets)} values for {len(rig.cameras)} cameras")
+        n = bag_from_videos(rig, [Path(v) for v in args.videos], Path(args.out), rate=args.rate, offsets_s=offsets,
+                            start_s=args.start, frames=args.frames, progress=True)
+    except (SourceError, RigError, ValueError) as exc:
+        print(f"voxpose bag: error: {exc}", file=sys.stderr)
+        return 2
+    print(f"wrote {n} frame sets of {len(rig.cameras)} cameras into {args.out}")
+    return 0
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = build_parser()
     args = parser.parse_args(sys.argv[1:] if argv is None else argv)
@@ -192,6 +260,14 @@ def main(argv: list[str] | None = None) -> int:
         return main_eval(args)
     if args.command == "sim":
         return main_sim(args)
+    if args.command == "live":
+        from voxpose_tools.live import main_live
+
+        args.sources = callers_files(args.sources)
+        return main_live(args)
+    if args.command == "bag":
+        args.videos = callers_files(args.videos)
+        return main_bag(args)
     if args.command == "demo":
         from voxpose_tools.demo import main_demo
 

@@ -31,6 +31,11 @@ OUTPUT_TOPICS = ["/voxpose/voxels", "/voxpose/voxels/points", "/voxpose/body_pos
 # pose seen; it has fallen behind for good after RECORDER_STALL_S without any progress
 RECORDER_SETTLE_S = 1.0
 RECORDER_STALL_S = 30.0
+# the graph's nodes must be up and connected within GRAPH_UP_S; after playback, the last poses must
+# come within DRAIN_IDLE_S of each other, all of them within DRAIN_MAX_S
+GRAPH_UP_S = 60.0
+DRAIN_IDLE_S = 10.0
+DRAIN_MAX_S = 120.0
 
 
 class ProcessError(RuntimeError):
@@ -114,26 +119,11 @@ def run_process(bag: Path, rig_path: Path, out: Path, params: Path | None = None
     out.parent.mkdir(parents=True, exist_ok=True)
     log_dir = log_dir or out.parent / f"{out.name}_logs"
     topics = OUTPUT_TOPICS + ([c.silhouette_topic for c in rig.cameras] if segmentation else [])
-    topic_list = "[" + ",".join(f"'{t}'" for t in topics) + "]"
-    recorder = NodeSpec("/bag_recorder", [executable("voxpose_tools", "bag_recorder"), "--ros-args",
-                                          "-p", f"output:={out.resolve()}", "-p", f"topics:={topic_list}"])
     graph = Graph(rig_path, params, log_dir, domain_id=domain_id, segmentation=segmentation, lossless=lossless,
-                  extra=[recorder])
+                  extra=[recorder_spec(out, topics)])
     watcher = GraphWatcher(domain_id)
     try:
-        graph.start()
-        missing = watcher.wait_for_nodes([s.name for s in graph.specs()], 60.0, graph)
-        if missing or graph.dead():
-            raise ProcessError(f"graph did not come up: missing {missing}, exited {graph.dead()} (logs: {log_dir})")
-        # every stage's input and the recorder must be connected before the first frame: a
-        # silhouette published before carving subscribes would be lost (volatile durability)
-        need = {t: 1 for t in topics if t != "/voxpose/voxels/points"}
-        need["/voxpose/voxels"] = 2  # tracker + recorder
-        for c in rig.cameras:
-            need[c.silhouette_topic] = 2 if segmentation else 1  # carving (+ recorder)
-        missing = watcher.wait_for_subscribers(need, 60.0, graph)
-        if missing:
-            raise ProcessError(f"graph not connected: no (or too few) subscribers on {missing} (logs: {log_dir})")
+        start_graph(graph, watcher, rig, topics, segmentation, log_dir)
         inputs = [c.image_topic if segmentation else c.silhouette_topic for c in rig.cameras]
         player = NodeSpec("/bag_player", [executable("voxpose_tools", "bag_player"), "--ros-args",
                                           "-p", f"bag:={bag.resolve()}", "-p", f"rate:={float(rate)}",
@@ -144,13 +134,7 @@ def run_process(bag: Path, rig_path: Path, out: Path, params: Path | None = None
                                           "-p", f"settle:={2.0 if lossless else 0.0}",
                                           "-p", f"reliable:={str(lossless).lower()}",
                                           "-p", "topics:=[" + ",".join(f"'{t}'" for t in inputs) + "]"])
-        from diagnostic_msgs.msg import DiagnosticArray
-
-        from voxpose_msgs.msg import BodyPose
-        from voxpose_tools.bag_recorder import recorded_counts
-
-        poses = watcher.count_messages("/voxpose/body_pose", BodyPose)
-        recorded = watcher.latest("/diagnostics", DiagnosticArray, partial(recorded_counts, output=str(out.resolve())))
+        poses, recorded = watch_outputs(watcher, out)
         graph.start([player])
         progress = Progress()
         t0 = time.monotonic()
@@ -168,13 +152,9 @@ def run_process(bag: Path, rig_path: Path, out: Path, params: Path | None = None
             if progress.tty:
                 sys.stderr.write("\n")
         # drain: every frame set the graph can produce (the frames after segmentation's training)
-        # goes through carving and tracking; give up after 10 s without a pose (at most 120 s)
         inputs_n = min(info.counts.get(t, 0) for t in inputs)
         expected = max(inputs_n - (training_frames if segmentation else 0), 0)
-        t_end = time.monotonic()
-        while len(poses) < expected and time.monotonic() - t_end < 120 and \
-                time.monotonic() - max(t_end, poses[-1] if poses else t_end) < 10.0:
-            watcher.spin_for(0.1)
+        drain(watcher, poses, expected)
         # the recorder writes every output and lags the watcher on a busy machine (seen: 18 of 40
         # poses written when the graph was stopped after a fixed wait): wait, with every node still
         # running (a stopped publisher takes its unacknowledged messages with it), until its status
@@ -187,18 +167,71 @@ def run_process(bag: Path, rig_path: Path, out: Path, params: Path | None = None
             watcher.close()
         finally:
             restore_signals(saved)
+    return finish_recording(out, poses, expected, codes, log_dir, training_frames if segmentation else 0)
+
+
+def recorder_spec(out: Path, topics: list[str]) -> NodeSpec:
+    topic_list = "[" + ",".join(f"'{t}'" for t in topics) + "]"
+    return NodeSpec("/bag_recorder", [executable("voxpose_tools", "bag_recorder"), "--ros-args",
+                                      "-p", f"output:={out.resolve()}", "-p", f"topics:={topic_list}"])
+
+
+def watch_outputs(watcher: GraphWatcher, out: Path | None) -> tuple[list[float], list]:
+    """Start counting poses (their arrival times) and following the recorder's status of `out`."""
+    from diagnostic_msgs.msg import DiagnosticArray
+
+    from voxpose_msgs.msg import BodyPose
+    from voxpose_tools.bag_recorder import recorded_counts
+
+    poses = watcher.count_messages("/voxpose/body_pose", BodyPose)
+    recorded = ([None] if out is None else
+                watcher.latest("/diagnostics", DiagnosticArray, partial(recorded_counts, output=str(out.resolve()))))
+    return poses, recorded
+
+
+def finish_recording(out: Path, poses: list[float], expected: int, codes: dict[str, int], log_dir: Path,
+                     training: int) -> dict[str, int]:
+    """The recording's counts per topic, once the graph is down; ProcessError when it holds fewer
+    poses than were published (a warning when fewer poses than frame sets)."""
     if not (out / "metadata.yaml").exists():
         raise ProcessError(f"the recorder wrote no bag (exit codes {codes}, logs: {log_dir})")
     counts = bag_info(out).counts
     if len(poses) < expected:
-        print(f"voxpose process: warning: the graph published {len(poses)} poses for {expected} frame sets "
-              f"(after {training_frames if segmentation else 0} training frames); see the carving and tracker logs "
-              f"in {log_dir}", file=sys.stderr)
+        print(f"voxpose: warning: the graph published {len(poses)} poses for {expected} frame sets "
+              f"(after {training} training frames); see the carving and tracker logs in {log_dir}", file=sys.stderr)
     stored = counts.get("/voxpose/body_pose", 0)
     if stored < len(poses):
         raise ProcessError(f"the recording holds {stored} of the {len(poses)} poses the graph published "
                            f"(the recorder fell behind; logs: {log_dir})")
     return counts
+
+
+def start_graph(graph: Graph, watcher: GraphWatcher, rig: Rig, topics: list[str], segmentation: bool,
+                log_dir: Path, recording: bool = True) -> None:
+    """Start the graph's nodes and wait until each is up and every stage's input and the
+    recorder (recording `topics`) is connected: a frame published before carving subscribes would
+    be lost (volatile durability). ProcessError when that does not happen in GRAPH_UP_S."""
+    graph.start()
+    missing = watcher.wait_for_nodes([s.name for s in graph.specs()], GRAPH_UP_S, graph)
+    if missing or graph.dead():
+        raise ProcessError(f"graph did not come up: missing {missing}, exited {graph.dead()} (logs: {log_dir})")
+    rec = 1 if recording else 0
+    need = {t: rec for t in topics if t != "/voxpose/voxels/points"}
+    need["/voxpose/voxels"] = 1 + rec  # tracker (+ recorder)
+    for c in rig.cameras:
+        need[c.silhouette_topic] = 1 + (rec if segmentation else 0)  # carving (+ recorder)
+    need = {t: n for t, n in need.items() if n > 0}
+    missing = watcher.wait_for_subscribers(need, GRAPH_UP_S, graph)
+    if missing:
+        raise ProcessError(f"graph not connected: no (or too few) subscribers on {missing} (logs: {log_dir})")
+
+
+def drain(watcher: GraphWatcher, poses: list[float], expected: int) -> None:
+    """Spin until `expected` poses have arrived, DRAIN_IDLE_S passed without one, or DRAIN_MAX_S."""
+    t_end = time.monotonic()
+    while len(poses) < expected and time.monotonic() - t_end < DRAIN_MAX_S and \
+            time.monotonic() - max(t_end, poses[-1] if poses else t_end) < DRAIN_IDLE_S:
+        watcher.spin_for(0.1)
 
 
 def wait_for_recorder(watcher: GraphWatcher, recorded: list, poses: int) -> None:

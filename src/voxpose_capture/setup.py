@@ -1,0 +1,24 @@
+from setuptools import find_packages, setup
+
+package_name = "voxpose_capture"
+
+setup(
+    name=package_name,
+    version="0.1.0",
+    packages=find_packages(exclude=["test"]),
+    data_files=[
+        ("share/ament_index/resource_index/packages", ["resource/" + package_name]),
+        ("share/" + package_name, ["package.xml"]),
+    ],
+    install_requires=["setuptools"],
+    zip_safe=True,
+    maintainer="voxpose developers",
+    maintainer_email="voxpose-dev@example.com",
+    description="Live cameras without a ROS camera driver: V4L2 devices, streams and video files through OpenCV.",
+    license="Apache-2.0",
+    entry_points={
+        "console_scripts": [
+            "capture_node = voxpose_capture.node:main",
+        ],
+    },
+)

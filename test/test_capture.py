@@ -1,0 +1,167 @@
+"""Live cameras without a ROS driver (issue 20): capture nodes reading video files feed the graph
+and give the poses `process` gives on the same frames; bad sources are one line; a stream that
+ends is reported and retried."""
+
+from __future__ import annotations
+
+import functools
+import http.server
+import subprocess
+import threading
+from pathlib import Path
+
+import cv2
+import numpy as np
+import pytest
+
+from graph_helpers import ROOT, executable, next_domain_id
+from voxpose_common.bag_io import open_reader
+from voxpose_common.dds import ros_env
+from voxpose_common.stamps import stamp_to_ns
+
+BAG = ROOT / "bags" / "slow"
+RIG = BAG / "rig.yaml"
+
+
+def studio_videos(out: Path) -> list[Path]:
+    """The committed recording's camera images as four MJPG videos at its 15 Hz (as a real rig's
+    synchronised footage: the empty room first, then the person)."""
+    writers: dict[str, cv2.VideoWriter] = {}
+    with open_reader(BAG) as r:
+        conns = [c for c in r.connections if c.topic.endswith("/image_raw")]
+        for c, _t, raw in r.messages(connections=conns):
+            m = r.deserialize(raw, c.msgtype)
+            cam = c.topic.split("/")[1]
+            img = np.frombuffer(m.data, np.uint8).reshape(m.height, m.width, 3)
+            if cam not in writers:
+                writers[cam] = cv2.VideoWriter(str(out / f"{cam}.avi"), cv2.VideoWriter_fourcc(*"MJPG"), 15.0,
+                                               (m.width, m.height))
+            writers[cam].write(np.ascontiguousarray(img[:, :, ::-1]))
+    for w in writers.values():
+        w.release()
+    return [out / f"{cam}.avi" for cam in sorted(writers)]
+
+
+def poses(bag: Path) -> list[tuple[int, int, np.ndarray]]:
+    out = []
+    with open_reader(bag) as r:
+        conns = [c for c in r.connections if c.topic == "/voxpose/body_pose"]
+        for c, _t, raw in r.messages(connections=conns):
+            m = r.deserialize(raw, c.msgtype)
+            out.append((stamp_to_ns(m.header.stamp), int(m.tracking_state),
+                        np.array([[p.x, p.y, p.z] for p in m.joint_positions])))
+    return sorted(out, key=lambda p: p[0])
+
+
+def _voxpose(*args: str, timeout: float = 300) -> subprocess.CompletedProcess:
+    return subprocess.run([str(ROOT / "ros2_ws" / "voxpose"), *args], capture_output=True, text=True,
+                          env=ros_env(next_domain_id()), timeout=timeout)
+
+
+@pytest.mark.slow
+def test_live_video_files_give_the_poses_process_gives(tmp_path) -> None:
+    """Four capture nodes playing four video files (lossless) through the whole graph, recorded by
+    `voxpose live`, against `voxpose bag from-videos` + `voxpose process` on the same files: the
+    same 40 poses, frame by frame (stamps relative to the first, states, joints)."""
+    videos = studio_videos(tmp_path)
+    r = _voxpose("bag", "from-videos", "--rig", str(RIG), *map(str, videos), "--out", str(tmp_path / "vbag"))
+    assert r.returncode == 0, r.stderr
+    assert "wrote 60 frame sets of 4 cameras" in r.stdout
+    r = _voxpose("process", "--bag", str(tmp_path / "vbag"), "--rig", str(RIG), "--out", str(tmp_path / "offline"),
+                 "--rate", "2")
+    assert r.returncode == 0, r.stderr
+    r = _voxpose("live", "--rig", str(RIG), "--sources", *map(str, videos), "--record", str(tmp_path / "live"),
+                 "--lossless")
+    assert r.returncode == 0, r.stderr
+    assert "voxpose live: graph on ROS domain" in r.stderr
+    offline, live = poses(tmp_path / "offline"), poses(tmp_path / "live")
+    assert len(offline) == len(live) == 40
+    assert [s - offline[0][0] for s, _, _ in offline] == [s - live[0][0] for s, _, _ in live]
+    assert [st for _, st, _ in offline] == [st for _, st, _ in live]
+    assert sum(st == 2 for _, st, _ in live) >= 35  # tracking, not a run of lost frames
+    worst = max(float(np.abs(a - b).max()) for (_, _, a), (_, _, b) in zip(offline, live, strict=True) if a.size)
+    assert worst < 1e-4, worst
+    # every capture node published all 60 frames of its file and skipped none
+    logs = tmp_path / "live_logs"
+    for cam in ("cam0", "cam1", "cam2", "cam3"):
+        assert "final: published 60, skipped 0, reconnects 0, dropped {}" in (logs / f"{cam}_capture.log").read_text()
+
+
+def test_live_bad_sources_are_one_line(tmp_path) -> None:
+    videos = [tmp_path / f"cam{i}.avi" for i in range(4)]
+    for v in videos[:3]:
+        v.write_bytes(b"")
+    r = _voxpose("live", "--rig", str(RIG), "--sources", *map(str, videos), timeout=120)
+    assert r.returncode == 2
+    assert r.stderr.strip().splitlines()[-1] == f"voxpose live: error: source 3 (cam3): file {videos[3]} not found"
+    r = _voxpose("live", "--rig", str(RIG), "--sources", *map(str, videos[:3]), timeout=120)
+    assert r.returncode == 2
+    assert r.stderr.strip().splitlines()[-1] == ("voxpose live: error: the rig has 4 cameras (cam0, cam1, cam2, cam3), "
+                                                 "3 sources given: give one per camera, in the rig's order")
+    r = _voxpose("bag", "from-videos", "--rig", str(RIG), *map(str, videos), "--out", str(tmp_path / "b"), timeout=120)
+    assert r.returncode == 2
+    assert r.stderr.strip().splitlines()[-1].startswith("voxpose bag: error: cam0: cannot read ")
+
+
+def test_bag_from_videos_of_different_lengths_says_which(tmp_path) -> None:
+    from voxpose_capture.source import SourceError
+    from voxpose_capture.videos import bag_from_videos
+    from voxpose_common.rig import load_rig
+
+    paths = []
+    for i, n in enumerate((10, 10, 7, 10)):
+        paths.append(tmp_path / f"cam{i}.avi")
+        w = cv2.VideoWriter(str(paths[-1]), cv2.VideoWriter_fourcc(*"MJPG"), 15.0, (320, 240))
+        for k in range(n):
+            w.write(np.full((240, 320, 3), k, np.uint8))
+        w.release()
+    with pytest.raises(SourceError, match="the videos differ in length: cam0 10 frames, cam1 10 frames, "
+                                          "cam2 7 frames, cam3 10 frames"):
+        bag_from_videos(load_rig(RIG), paths, tmp_path / "b")
+
+
+class _Quiet(http.server.SimpleHTTPRequestHandler):
+    def log_message(self, *args) -> None:
+        pass
+
+
+def test_a_stream_that_ends_is_reported_and_retried(tmp_path, domain_id, probe, start_node) -> None:
+    """A capture node on an HTTP stream (a local server sending a 60-frame video, then closing):
+    it reports the end, reconnects, and delivers the stream again; a source that cannot be opened
+    is a log line and a retry, and the node stays up and exits 0 on Ctrl-C."""
+    from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
+    from sensor_msgs.msg import CameraInfo, Image
+
+    studio_videos(tmp_path)
+    server = http.server.ThreadingHTTPServer(("127.0.0.1", 0), functools.partial(_Quiet, directory=str(tmp_path)))
+    threading.Thread(target=server.serve_forever, daemon=True).start()
+    try:
+        url = f"http://127.0.0.1:{server.server_address[1]}/cam0.avi"
+        images: list[int] = []
+        infos: list[CameraInfo] = []
+        qos = QoSProfile(history=HistoryPolicy.KEEP_ALL, reliability=ReliabilityPolicy.RELIABLE)
+        probe.node.create_subscription(Image, "/cam0/image_raw", lambda m: images.append(stamp_to_ns(m.header.stamp)),
+                                       qos)
+        probe.node.create_subscription(CameraInfo, "/cam0/camera_info", infos.append, qos)
+        node = start_node([executable("voxpose_capture", "capture_node"), "--ros-args", "-r", "__ns:=/cam0",
+                           "-p", f"source:={url}", "-p", f"rig_file:={RIG}", "-p", "lossless:=true"],
+                          domain_id, "capture")
+        assert probe.spin_until(lambda: len(images) > 90, timeout=60), node.output()
+        out = node.output()
+        assert "stopped delivering after 60 frames; reconnecting in 0.5 s" in out, out
+        assert out.count(f"opened stream {url}: 320x240 at 15 fps") >= 2, out
+        assert images == sorted(images)  # capture stamps, increasing across reconnections
+        assert infos[0].header.frame_id == "cam0_optical_frame" and infos[0].width == 320
+        assert infos[0].distortion_model == "plumb_bob" and infos[0].k[0] > 0
+        assert node.interrupt() == 0
+        missing = start_node([executable("voxpose_capture", "capture_node"), "--ros-args", "-r", "__ns:=/cam1",
+                              "-p", f"source:={tmp_path / 'nope.avi'}"], domain_id, "missing")
+        # the first failure shows at once, the next after the 5 s log throttle (attempts go on between)
+        assert probe.spin_until(lambda: missing.output().count("cannot open") >= 2, timeout=30), missing.output()
+        assert missing.proc.poll() is None
+        first = [ln for ln in missing.output().splitlines() if "cannot open" in ln][0]
+        assert first.endswith(f"cannot open file {tmp_path / 'nope.avi'}: no such file; retrying in 0.5 s"), first
+        assert missing.interrupt() == 0
+        assert "Traceback" not in missing.output() + out
+    finally:
+        server.shutdown()
