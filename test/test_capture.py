@@ -130,7 +130,7 @@ def test_a_stream_that_ends_is_reported_and_retried(tmp_path, domain_id, probe, 
     it reports the end, reconnects, and delivers the stream again; a source that cannot be opened
     is a log line and a retry, and the node stays up and exits 0 on Ctrl-C."""
     from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
-    from sensor_msgs.msg import CameraInfo, Image
+    from sensor_msgs.msg import CameraInfo, CompressedImage, Image
 
     studio_videos(tmp_path)
     server = http.server.ThreadingHTTPServer(("127.0.0.1", 0), functools.partial(_Quiet, directory=str(tmp_path)))
@@ -138,15 +138,26 @@ def test_a_stream_that_ends_is_reported_and_retried(tmp_path, domain_id, probe, 
     try:
         url = f"http://127.0.0.1:{server.server_address[1]}/cam0.avi"
         images: list[int] = []
+        raw_means: list[float] = []
         infos: list[CameraInfo] = []
         qos = QoSProfile(history=HistoryPolicy.KEEP_ALL, reliability=ReliabilityPolicy.RELIABLE)
-        probe.node.create_subscription(Image, "/cam0/image_raw", lambda m: images.append(stamp_to_ns(m.header.stamp)),
-                                       qos)
+        def on_image(m: Image) -> None:
+            images.append(stamp_to_ns(m.header.stamp))
+            raw_means.append(float(np.frombuffer(bytes(m.data), np.uint8).mean()))
+
+        probe.node.create_subscription(Image, "/cam0/image_raw", on_image, qos)
         probe.node.create_subscription(CameraInfo, "/cam0/camera_info", infos.append, qos)
+        jpegs: list[CompressedImage] = []
+        probe.node.create_subscription(CompressedImage, "/cam0/image_raw/compressed", jpegs.append, qos)
         node = start_node([executable("voxpose_capture", "capture_node"), "--ros-args", "-r", "__ns:=/cam0",
-                           "-p", f"source:={url}", "-p", f"rig_file:={RIG}", "-p", "lossless:=true"],
-                          domain_id, "capture")
-        assert probe.spin_until(lambda: len(images) > 90, timeout=60), node.output()
+                           "-p", f"source:={url}", "-p", f"rig_file:={RIG}", "-p", "lossless:=true",
+                           "-p", "publish_compressed:=true"], domain_id, "capture")
+        assert probe.spin_until(lambda: len(images) > 90 and len(jpegs) > 90, timeout=60), node.output()
+        # the JPEG decodes to the frame it was made from (same stamp; lossy, so within a few levels)
+        first = cv2.imdecode(np.frombuffer(bytes(jpegs[30].data), np.uint8), cv2.IMREAD_COLOR)
+        assert jpegs[30].format == "bgr8; jpeg compressed bgr8" and first.shape == (240, 320, 3)
+        assert stamp_to_ns(jpegs[30].header.stamp) == images[30]
+        assert abs(float(first.mean()) - float(raw_means[30])) < 2.0
         out = node.output()
         assert "stopped delivering after 60 frames; reconnecting in 0.5 s" in out, out
         assert out.count(f"opened stream {url}: 320x240 at 15 fps") >= 2, out
@@ -165,3 +176,42 @@ def test_a_stream_that_ends_is_reported_and_retried(tmp_path, domain_id, probe, 
         assert "Traceback" not in missing.output() + out
     finally:
         server.shutdown()
+
+
+@pytest.mark.slow
+def test_ctrl_c_on_live_takes_every_node_down(tmp_path) -> None:
+    """`voxpose live` on looping files (it would run for ever): once poses flow, SIGINT ends it
+    with exit 0, the recording closed, and no capture or graph node left running."""
+    import signal
+    import time
+
+    from test_supervisor_signals import _gone, _graph_pids
+
+    videos = studio_videos(tmp_path)
+    params = tmp_path / "params.yaml"
+    marker = str(tmp_path)  # every node's command line names a file under it (parameters, videos, recording)
+    params.write_text("/**:\n  ros__parameters:\n    training_frames: 20\n")
+    p = subprocess.Popen([str(ROOT / "ros2_ws" / "voxpose"), "live", "--rig", str(RIG), "--params", str(params),
+                          "--sources", *map(str, videos), "--loop", "--record", str(tmp_path / "rec")],
+                         env=ros_env(next_domain_id()), stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+    try:
+        seen = ""
+        end = time.monotonic() + 120
+        while time.monotonic() < end and p.poll() is None:
+            line = p.stdout.readline()
+            seen += line
+            if "poses/s" in line and " 0 poses" not in line:
+                break
+        assert "poses/s" in seen, seen
+        assert len(_graph_pids(marker)) == 11, _graph_pids(marker)  # 4 capture, 4 segmentation, carving, tracker, recorder
+        p.send_signal(signal.SIGINT)
+        out, _ = p.communicate(timeout=90)
+    finally:
+        if p.poll() is None:
+            p.kill()
+    out = seen + out
+    assert p.returncode == 0, out
+    assert "Traceback" not in out, out
+    assert "stopped by SIGINT; the graph is down" in out, out
+    assert "recorded into" in out and "/voxpose/body_pose" in out, out
+    assert _gone(marker), f"left running: {_graph_pids(marker)}"

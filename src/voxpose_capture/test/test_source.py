@@ -165,3 +165,20 @@ def test_a_stream_that_fails_and_ends_is_reopened_with_backoff() -> None:
 def test_a_missing_file_is_one_line() -> None:
     with pytest.raises(SourceError, match=r"^no such file$"):
         open_capture(parse_source("/nope/cam0.avi"), CaptureSettings())
+
+
+def test_files_with_a_common_start_time_play_in_step(tmp_path) -> None:
+    """start_time (wall clock) is when frame 0 is due: a source opened 1 s early waits 1 s; one
+    opened 0.35 s late at 10 fps skips the 3 frames already past (a camera started with the
+    others), and its stamps stay those of its file's time line."""
+    video = write_video(tmp_path / "v.avi", frames=8, fps=10.0)
+    start = 5_000_000_000
+    for wall_at_open, first_read, first_index in ((start - 1_000_000_000, 1.0, 0), (start + 350_000_000, 0.0, 3)):
+        clock = [0.0]
+        src = VideoSource(parse_source(str(video)), rate=1.0, start_stamp_ns=start, start_time_ns=start,
+                          wall_ns=lambda w=wall_at_open: w, monotonic=lambda c=clock: c[0],
+                          sleep=lambda s, c=clock: c.__setitem__(0, c[0] + s))
+        frames = [(clock[0], f) for f in src.run() if isinstance(f, Frame)]
+        assert abs(frames[0][0] - first_read) < 1e-9
+        assert frames[0][1].index == first_index
+        assert frames[0][1].stamp_ns == start + first_index * 100_000_000

@@ -38,6 +38,7 @@ class CaptureNode(Node):
 
     def __init__(self) -> None:
         super().__init__("capture")
+        cv2.setNumThreads(1)  # one camera a process, several processes on few cores
         source = str(declare(self, "source", "", "a V4L2 device (index or /dev/videoN), a stream URL or a video file",
                              dynamic_typing=True))
         rig_file = declare(self, "rig_file", "", "rig file: camera_info, frame id and image size of the camera")
@@ -55,6 +56,8 @@ class CaptureNode(Node):
         loop = declare(self, "loop", False, "files: play again at the end (stamps keep increasing)")
         start_stamp = float(declare(self, "start_stamp", 0.0, "files: stamp of the first frame, s since the "
                                     "epoch (0: now); give every camera the same to get synchronised sets"))
+        start_time = float(declare(self, "start_time", 0.0, "files: wall-clock time at which frame 0 is due, s "
+                                   "since the epoch (0: when opened); a common one plays files in step"))
         self.wait_s = float(declare(self, "wait_for_subscribers", 0.0, "files: seconds to wait for a subscriber "
                                     "on image_raw before the first frame"))
         self.settle_s = float(declare(self, "settle", 0.0, "files: seconds to wait after that (discovery)"))
@@ -85,7 +88,8 @@ class CaptureNode(Node):
             self.get_logger().error(f"{exc}: nothing to capture")
             return
         self.source = VideoSource(spec, settings, rate=rate, loop=loop, lossless=lossless,
-                                  start_stamp_ns=int(round(start_stamp * 1e9)) if start_stamp > 0 else None)
+                                  start_stamp_ns=int(round(start_stamp * 1e9)) if start_stamp > 0 else None,
+                                  start_time_ns=int(round(start_time * 1e9)) if start_time > 0 else None)
         self.create_timer(10.0, self.report)
         self._thread = threading.Thread(target=self._capture, daemon=True)
         self._thread.start()
@@ -137,8 +141,10 @@ class CaptureNode(Node):
                 self._wait_for_subscribers()
             for item in self.source.run(lambda: self.stop.is_set() or not rclpy.ok(context=self.context)):
                 if isinstance(item, Frame):
-                    with self.timer.measure():
-                        self.publish(item)
+                    t0 = time.perf_counter()
+                    self.publish(item)
+                    # the capture cost of a frame: reading and decoding, converting, publishing
+                    self.timer.samples.append(item.read_s + time.perf_counter() - t0)
                     continue
                 if item.kind == "skipped":
                     self.counts["skipped"] += item.count
@@ -164,7 +170,9 @@ class CaptureNode(Node):
         msg = Image()
         msg.header.stamp.sec, msg.header.stamp.nanosec = sec, nanosec
         msg.header.frame_id = self.frame_id
-        fill_image(msg, frame.image[:, :, ::-1] if self.encoding == "rgb8" else frame.image, self.encoding)
+        # cvtColor: 0.07 ms at 320x240, against 1.3 ms for a reversed-channel copy
+        fill_image(msg, cv2.cvtColor(frame.image, cv2.COLOR_BGR2RGB) if self.encoding == "rgb8" else frame.image,
+                   self.encoding)
         self.pub.publish(msg)
         if self.info is not None:
             self.info.header.stamp = msg.header.stamp

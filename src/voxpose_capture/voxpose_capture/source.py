@@ -9,7 +9,8 @@ and the capture node publishes the first and logs the rest.
   stops delivering, it is reopened after a back-off (0.5 s doubling to 10 s, reset by a frame).
 - A **file** is played at its own frame rate (times `rate`; 0 = as fast as it decodes), like a
   camera: frame i is stamped start + i / fps, so that files started together give identical
-  stamps (synchronised sets). When decoding falls behind the clock, frames are skipped (counted)
+  stamps (synchronised sets); with a common start time (wall clock) they also play in step, as
+  cameras started together would. When decoding falls behind the clock, frames are skipped (counted)
   rather than delivered late, unless `lossless`. At its end a file loops (stamps keep
   increasing) or the source finishes.
 """
@@ -136,6 +137,7 @@ class Frame:
     image: np.ndarray  # (H, W, 3) uint8, BGR as OpenCV decodes
     index: int  # frames of this source so far (files: position in the file's time line)
     stamp_ns: int
+    read_s: float = 0.0  # time spent reading and decoding it
 
 
 @dataclass
@@ -150,12 +152,15 @@ class VideoSource:
 
     def __init__(self, spec: SourceSpec, settings: CaptureSettings | None = None, rate: float = 1.0,
                  loop: bool = False, lossless: bool = False, start_stamp_ns: int | None = None,
+                 start_time_ns: int | None = None,
                  backoff: Backoff | None = None, opener: Callable = open_capture,
                  wall_ns: Callable[[], int] = time.time_ns, monotonic: Callable[[], float] = time.monotonic,
                  sleep: Callable[[float], None] = time.sleep) -> None:
         self.spec, self.settings = spec, settings or CaptureSettings()
         self.rate, self.loop, self.lossless = float(rate), bool(loop), bool(lossless)
         self.start_stamp_ns = start_stamp_ns
+        self.start_time_ns = start_time_ns  # files: wall-clock time at which frame 0 is due
+        self._t0: float | None = None  # files: monotonic time at which frame 0 is (was) due
         self.backoff = backoff or Backoff()
         self.opener, self.wall_ns, self.monotonic, self.sleep = opener, wall_ns, monotonic, sleep
         self.actual: Actual | None = None
@@ -207,7 +212,10 @@ class VideoSource:
         """Frames of one opened capture; returns the index after the last one."""
         paced = self.spec.kind == "file" and self.rate > 0
         period = 1.0 / (fps * self.rate) if paced else 0.0
-        t0 = self.monotonic() - (index * period)  # a looping file keeps its time line
+        if self._t0 is None:  # a looping file keeps its time line
+            late = (self.wall_ns() - self.start_time_ns) / 1e9 if self.start_time_ns is not None else 0.0
+            self._t0 = self.monotonic() - late
+        t0 = self._t0
         while not stop():
             if paced:
                 due = t0 + index * period
@@ -224,7 +232,9 @@ class VideoSource:
                     if skipped < behind:
                         return index
                     continue
+            t_read = time.perf_counter()
             ok, image = cap.read()
+            t_read = time.perf_counter() - t_read
             if not ok:
                 return index
             stamp = (start_ns + round(index * 1e9 / fps)) if self.spec.kind == "file" else self.wall_ns()
@@ -233,6 +243,6 @@ class VideoSource:
                             f"({None if image is None else (image.shape, image.dtype)})")
                 index += 1
                 continue
-            yield Frame(image, index, stamp)
+            yield Frame(image, index, stamp, t_read)
             index += 1
         return index

@@ -8,7 +8,9 @@ set the percentiles, and played as recorded (no restamping in the player).
 
 Rows: 15 and 30 Hz with each segmentation node learning its background from the first 20 frames
 (the learning, about 0.3 s per camera, delays the first second of poses), and 30 Hz with
-background models learned beforehand and loaded (a deployment's usual start)."""
+background models learned beforehand and loaded (a deployment's usual start); then the same with
+four capture nodes in front instead of the player, each playing its camera's images from an AVI
+file at 30 Hz (lossless PNG, then MJPG), their backgrounds learned from the decoded frames."""
 
 from __future__ import annotations
 
@@ -63,7 +65,48 @@ def saved_backgrounds(bag: Path, out_dir: Path, frames: int = BACKGROUND_FRAMES)
     return params
 
 
-def run_rate(bag: Path, rate: float, domain_id: int, log_dir: Path, params: Path | None = None) -> dict:
+def bench_videos(bag: Path, out_dir: Path, fps: float = 30.0, fourcc: str = "png ") -> list[Path]:
+    """The recording's camera images as one AVI per camera at `fps`, for the capture nodes:
+    `png ` is lossless (2 ms a frame to decode at 320x240), MJPG is what many cameras send
+    (0.6 ms, but up to 31 grey levels off)."""
+    import cv2
+
+    from voxpose_common.bag_io import open_reader
+
+    writers: dict[str, cv2.VideoWriter] = {}
+    with open_reader(bag) as r:
+        conns = [c for c in r.connections if c.topic.endswith("/image_raw")]
+        for c, _t, raw in r.messages(connections=conns):
+            m = r.deserialize(raw, c.msgtype)
+            img = np.frombuffer(m.data, np.uint8).reshape(m.height, m.width, 3)
+            if c.topic not in writers:
+                writers[c.topic] = cv2.VideoWriter(str(out_dir / (c.topic.strip("/").replace("/", "_") + ".avi")),
+                                                   cv2.VideoWriter_fourcc(*fourcc), fps, (m.width, m.height))
+            writers[c.topic].write(np.ascontiguousarray(img[:, :, ::-1]))
+    for w in writers.values():
+        w.release()
+    from voxpose_common.rig import load_rig
+
+    return [out_dir / (c.image_topic.strip("/").replace("/", "_") + ".avi") for c in load_rig(bag / "rig.yaml").cameras]
+
+
+def videos_bag(bag: Path, videos: list[Path], out_dir: Path) -> Path:
+    """The videos' frames as a bag (what the capture nodes publish), with the recording's rig."""
+    import shutil
+
+    from voxpose_capture.videos import bag_from_videos
+    from voxpose_common.rig import load_rig
+
+    out = out_dir / "from-videos"
+    bag_from_videos(load_rig(bag / "rig.yaml"), videos, out)
+    shutil.copy(bag / "rig.yaml", out / "rig.yaml")
+    return out
+
+
+def run_rate(bag: Path, rate: float, domain_id: int, log_dir: Path, params: Path | None = None,
+             videos: list[Path] | None = None) -> dict:
+    """One row: the bag player at 15 Hz x rate, or (videos) capture nodes playing one video file
+    per camera at the videos' own rate (15 Hz x rate as well), in front of the graph."""
     from rclpy.qos import qos_profile_sensor_data
     from sensor_msgs.msg import Image
 
@@ -85,18 +128,26 @@ def run_rate(bag: Path, rate: float, domain_id: int, log_dir: Path, params: Path
         if missing:
             raise RuntimeError(f"graph did not come up: {missing} (logs: {log_dir})")
         topics = "[" + ",".join(f"'{c.image_topic}'" for c in graph.rig.cameras) + "]"
-        player = NodeSpec("/bag_player", [executable("voxpose_tools", "bag_player"), "--ros-args", "-p",
-                                          f"bag:={bag.resolve()}", "-p", f"rate:={rate}",
-                                          "-p", "wait_for_subscribers:=10.0", "-p", "settle:=2.0",
-                                          "-p", "exit_when_done:=true", "-p", f"topics:={topics}"])
+        if videos is None:
+            feeders = [NodeSpec("/bag_player", [executable("voxpose_tools", "bag_player"), "--ros-args", "-p",
+                                                f"bag:={bag.resolve()}", "-p", f"rate:={rate}",
+                                                "-p", "wait_for_subscribers:=10.0", "-p", "settle:=2.0",
+                                                "-p", "exit_when_done:=true", "-p", f"topics:={topics}"])]
+        else:
+            from voxpose_tools.live import CAPTURE_START_S, LiveOptions, capture_specs, check_sources
+
+            opts = LiveOptions(bag / "rig.yaml", [str(v) for v in videos], params=params)
+            feeders = capture_specs(opts, graph.rig, check_sources(graph.rig, opts.sources),
+                                    start_stamp=round(time.time() + CAPTURE_START_S, 3))
         n_sets = len(list(_stamps(bag)))
         duration = n_sets / (15.0 * rate)
         t0 = time.monotonic()
-        graph.start([player])
-        end = t0 + duration + 30.0  # the player starts, waits for its subscribers, settles, plays, exits
-        while graph.procs["/bag_player"].poll() is None and time.monotonic() < end:
+        graph.start(feeders)
+        end = t0 + duration + 30.0  # the feeders start, wait for their subscribers, settle, play, exit
+        while any(graph.procs[f.name].poll() is None for f in feeders) and time.monotonic() < end:
             watcher.spin_for(0.2)
-        graph.stop_node("/bag_player")
+        for f in feeders:
+            graph.stop_node(f.name)
         watcher.spin_for(1.5)  # the last poses
     finally:
         graph.stop()
@@ -128,6 +179,7 @@ def run_rate(bag: Path, rate: float, domain_id: int, log_dir: Path, params: Path
     span = sent_times[-1] - sent_times[0] + 1.0 / (15.0 * rate) if sent_times else 1.0
     return {
         "input_hz": 15.0 * rate, "background": "saved" if params else "learned", "frame_sets_sent": n_sent,
+        "input": "bag player" if videos is None else f"capture nodes ({videos[0].parent.name} files)",
         "poses": n_poses, "poses_after_background": n_poses_after, "frame_sets_in_bag": n_sets,
         "poses_per_s": n_poses_after / span, "sets_per_s": len(sent_times) / span,
         "latency_ms_median": 1000 * float(np.median(lat)) if lat else float("nan"),
@@ -156,17 +208,25 @@ def bench_recording(out: Path = Path("out/bench")) -> Path:
 def run(bag: Path | None = None, domain_id: int = 91) -> list[dict]:
     bag = bag or bench_recording()
     rows = []
-    for rate, saved in ((1.0, False), (2.0, False), (2.0, True)):
+    for rate, saved, capture in ((1.0, False, ""), (2.0, False, ""), (2.0, True, ""), (2.0, True, "png "),
+                                 (2.0, True, "MJPG")):
         with tempfile.TemporaryDirectory() as d:
-            print(f"graph at {15 * rate:.0f} Hz{', saved background models' if saved else ''} ...", flush=True)
-            params = saved_backgrounds(bag, Path(d)) if saved else None
-            rows.append(run_rate(bag, rate, domain_id, Path(d), params))
+            print(f"graph at {15 * rate:.0f} Hz{', saved background models' if saved else ''}"
+                  f"{f', capture nodes playing {capture.strip()} files in front' if capture else ''} ...", flush=True)
+            videos = None
+            if capture:
+                (Path(d) / capture.strip()).mkdir()
+                videos = bench_videos(bag, Path(d) / capture.strip(), 15.0 * rate, capture)
+            # capture nodes deliver the videos' (JPEG-decoded) frames: their background is learned from those
+            seen = videos_bag(bag, videos, Path(d)) if capture else bag
+            params = saved_backgrounds(seen, Path(d)) if saved else None
+            rows.append(run_rate(bag, rate, domain_id, Path(d), params, videos))
     return rows
 
 
 def format_rows(rows: list[dict]) -> str:
-    out = ["| input | background | frame sets seen by the benchmark | poses (of the bag's sets after the 20 background frames) | poses / s | latency median (p95; p95 after the first 2 s), ms | "
-           "per-stage ms / frame, median (p95) |", "|---|---|---|---|---|---|---|"]
+    out = ["| input | fed by | background | frame sets seen by the benchmark | poses (of the bag's sets after the 20 background frames) | poses / s | latency median (p95; p95 after the first 2 s), ms | "
+           "per-stage ms / frame, median (p95) |", "|---|---|---|---|---|---|---|---|"]
     for r in rows:
         st = []
         for stage, vals in sorted(r["stages"].items()):
@@ -175,7 +235,7 @@ def format_rows(rows: list[dict]) -> str:
             p95 = max(v[2] for v in vals)
             st.append(f"{stage} {med:.1f} ({p95:.1f})" + (f" x{len(vals)}" if len(vals) > 1 else "") + f" [{n}]")
         kept = 100.0 * r["poses_after_background"] / max(r["frame_sets_in_bag"] - BACKGROUND_FRAMES, 1)
-        out.append(f"| {r['input_hz']:.0f} Hz x 4 cameras | {r['background']} | {r['frame_sets_sent']} | {r['poses_after_background']} ({kept:.0f} %) | "
+        out.append(f"| {r['input_hz']:.0f} Hz x 4 cameras | {r.get('input', 'bag player')} | {r['background']} | {r['frame_sets_sent']} | {r['poses_after_background']} ({kept:.0f} %) | "
                    f"{r['poses_per_s']:.1f} | "
                    f"{r['latency_ms_median']:.0f} ({r['latency_ms_p95']:.0f}; {r['steady_latency_ms_p95']:.0f}) | "
                    f"{'; '.join(st)} |")

@@ -30,6 +30,9 @@ from voxpose_tools.supervisor import (
     restore_signals,
 )
 
+# video files start playing this long after the capture nodes are started (all at the same moment)
+CAPTURE_START_S = 5.0
+
 
 @dataclass
 class LiveOptions:
@@ -99,7 +102,8 @@ def capture_specs(opts: LiveOptions, rig: Rig, sources: list, start_stamp: float
                "-r", f"camera_info:={cam.camera_info_topic}", "-r", f"image_raw/compressed:={cam.image_topic}/compressed",
                "-p", f"source:={_quoted(str(src.target))}", "-p", f"rig_file:={opts.rig.resolve()}", "-p", f"camera:={cam.name}",
                "-p", f"rate:={float(opts.rate)}", "-p", f"loop:={str(opts.loop).lower()}",
-               "-p", f"start_stamp:={start_stamp:.6f}", "-p", f"exit_when_done:={str(files_end).lower()}",
+               "-p", f"start_stamp:={start_stamp:.6f}", "-p", f"start_time:={start_stamp:.6f}",
+               "-p", f"exit_when_done:={str(files_end).lower()}",
                "-p", f"lossless:={str(opts.lossless).lower()}", "-p", "wait_for_subscribers:=10.0",
                "-p", f"settle:={2.0 if opts.lossless else 0.5}", "-p", f"width:={int(opts.width)}",
                "-p", f"height:={int(opts.height)}", "-p", f"fps:={float(opts.fps)}",
@@ -138,7 +142,8 @@ def run_live(opts: LiveOptions, domain_id: int | None = None) -> dict[str, int]:
     try:
         start_graph(graph, watcher, rig, topics, True, log_dir, recording=opts.record is not None)
         poses, recorded = watch_outputs(watcher, opts.record)
-        captures = capture_specs(opts, rig, sources, start_stamp=round(time.time(), 3))
+        # files play in step from a common start, far enough ahead for every capture node to be up
+        captures = capture_specs(opts, rig, sources, start_stamp=round(time.time() + CAPTURE_START_S, 3))
         graph.start(captures)
         t0 = last_report = time.monotonic()
         reported = 0
