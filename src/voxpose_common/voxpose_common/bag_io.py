@@ -186,3 +186,30 @@ def recompress_mcap(path: str | Path, chunk_size: int = 48 * 2**20) -> None:
         finally:
             mw.zstandard = saved
     tmp.replace(src)
+
+
+def compress_images(src: str | Path, dst: str | Path, codec: str = "jpeg", quality: int = 90,
+                    topics: set[str] | None = None) -> int:
+    """Copy a bag with its camera images (`*/image_raw`, or `topics`) as image_transport records
+    them compressed: sensor_msgs/CompressedImage on `<topic>/compressed`, same header and receive
+    time; every other topic as it is. Returns the images compressed."""
+    from voxpose_common.image_conversions import array_to_compressed, image_to_array
+
+    n = 0
+    with open_reader(src) as r, BagWriter(dst) as w:
+        images = {c.topic for c in r.connections if (c.topic in topics if topics else c.topic.endswith("/image_raw"))}
+        for c in r.connections:
+            reliable = "RELIABLE" in str(getattr(c.ext, "offered_qos_profiles", "")).upper()
+            if c.topic in images:
+                w.add_topic(f"{c.topic}/compressed", "sensor_msgs/msg/CompressedImage", reliable=reliable)
+            elif c.topic not in w._types:  # noqa: SLF001 - the writer's own bookkeeping
+                w.add_topic(c.topic, c.msgtype, reliable=reliable)
+        for c, t, raw in r.messages():
+            if c.topic not in images:
+                w.write_raw(c.topic, t, bytes(raw))
+                continue
+            msg = r.deserialize(raw, c.msgtype)
+            out = make_msg("sensor_msgs/msg/CompressedImage", header=msg.header)
+            w.write(f"{c.topic}/compressed", t, array_to_compressed(out, image_to_array(msg), codec, quality))
+            n += 1
+    return n

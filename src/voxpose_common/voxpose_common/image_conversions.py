@@ -60,3 +60,57 @@ def fill_image(msg: Any, arr: np.ndarray, encoding: str) -> Any:
     msg.step = int(arr.shape[1]) * c
     msg.data = arr.tobytes()
     return msg
+
+
+# sensor_msgs/CompressedImage, as image_transport's compressed plugin writes it: format
+# "<encoding>; <jpeg|png> compressed <encoding of the compressed data>" (older drivers: "jpeg").
+def compressed_format(encoding: str, codec: str) -> str:
+    """The format string for an image of `encoding` compressed with `codec` (jpeg or png)."""
+    inner = "mono8" if encoding == "mono8" else "bgr8"
+    return f"{encoding}; {codec} compressed {inner}"
+
+
+def compressed_to_array(msg: Any) -> np.ndarray:
+    """Decode a CompressedImage (JPEG or PNG) into (H, W, 3) RGB or (H, W) mono uint8, as
+    image_to_array returns; ImageFormatError in one line when it cannot be decoded."""
+    import cv2
+
+    fmt = str(msg.format).lower()
+    if fmt and "jpeg" not in fmt and "jpg" not in fmt and "png" not in fmt:
+        raise ImageFormatError(f"unsupported compressed format '{msg.format}' (accepted: jpeg, png)")
+    data = msg.data
+    buf = np.frombuffer(bytes(data), np.uint8) if not isinstance(data, np.ndarray) else data.view(np.uint8)
+    if buf.size == 0:
+        raise ImageFormatError("empty compressed image")
+    img = cv2.imdecode(buf, cv2.IMREAD_UNCHANGED)
+    if img is None:
+        raise ImageFormatError(f"compressed image ({buf.size} bytes, '{msg.format}') does not decode")
+    if img.dtype != np.uint8:
+        raise ImageFormatError(f"compressed image decodes to {img.dtype}, not 8 bits")
+    if img.ndim == 3 and img.shape[2] == 1:
+        img = img[:, :, 0]
+    if img.ndim == 3:
+        if img.shape[2] == 4:
+            img = img[:, :, :3]
+        # the compressed data is bgr8 (OpenCV's order) unless the format says rgb8 inside
+        inner_rgb = fmt.endswith("compressed rgb8")
+        img = img if inner_rgb else cv2.cvtColor(img, cv2.COLOR_BGR2RGB)
+    return img
+
+
+def array_to_compressed(msg: Any, arr: np.ndarray, codec: str = "jpeg", quality: int = 90) -> Any:
+    """Fill a CompressedImage from (H, W, 3) RGB or (H, W) mono uint8; returns msg."""
+    import cv2
+
+    if codec not in ("jpeg", "png"):
+        raise ImageFormatError(f"codec must be jpeg or png, not {codec!r}")
+    arr = np.ascontiguousarray(arr, dtype=np.uint8)
+    encoding = "mono8" if arr.ndim == 2 else "rgb8"
+    data = arr if arr.ndim == 2 else cv2.cvtColor(arr, cv2.COLOR_RGB2BGR)
+    params = [cv2.IMWRITE_JPEG_QUALITY, int(quality)] if codec == "jpeg" else [cv2.IMWRITE_PNG_COMPRESSION, 1]
+    ok, enc = cv2.imencode(".jpg" if codec == "jpeg" else ".png", data, params)
+    if not ok:
+        raise ImageFormatError(f"cannot encode a {arr.shape} image as {codec}")
+    msg.format = compressed_format(encoding, codec)
+    msg.data = enc.reshape(-1) if isinstance(getattr(msg, "data", None), np.ndarray) else enc.tobytes()
+    return msg

@@ -45,6 +45,11 @@ class HorprasertParams:
     sigma_floor: float = 1.0  # grey levels
     dark_level: float = 45.0  # sum of channel means below which chromaticity is not used
     update_rate: float = 0.0  # slow update of mu, sigma on background pixels (0: off)
+    # floors on the per-pixel RMS of the training distortions (a_i of alpha - 1, b_i of CD, the
+    # latter in units of sigma): pixels that barely varied in training (compressed images, whose
+    # codec removed the sensor noise) would otherwise flag any small change as foreground
+    a_floor: float = 1e-3
+    b_floor: float = 1e-3
 
 
 class HorprasertModel:
@@ -80,12 +85,12 @@ class HorprasertModel:
         for k in range(n):
             alpha[k], cd2[k] = self._frame_distortions(raw[k])
         np.maximum(cd2, 0, out=cd2)  # >= 0 despite rounding
-        self.a = np.maximum(np.sqrt(np.mean(np.square(alpha - 1), axis=0)), 1e-3)
+        self.a = np.maximum(np.sqrt(np.mean(np.square(alpha - 1), axis=0)), self.p.a_floor)
         alpha_hat = (alpha - 1) / self.a
         lo_q, hi_q = (1 - self.p.detection_rate) / 2, 1 - (1 - self.p.detection_rate) / 2
         self.tau_alpha2, self.tau_alpha1 = (float(v) for v in np.quantile(alpha_hat, [lo_q, hi_q]))
         if self.channels == 3:
-            self.b = np.maximum(np.sqrt(np.mean(cd2, axis=0)), 1e-3)
+            self.b = np.maximum(np.sqrt(np.mean(cd2, axis=0)), self.p.b_floor)
             self.tau_cd = float(np.quantile(np.sqrt(cd2) / self.b, self.p.detection_rate))
             # normalised colour distance: |(I - E) / sigma|^2 = CD^2 + (alpha - 1)^2 (m . m)
             dist = np.sqrt(cd2 + np.square(alpha - 1) * self.mm)

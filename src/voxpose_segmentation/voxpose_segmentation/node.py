@@ -20,10 +20,10 @@ from pathlib import Path
 
 import numpy as np
 from rclpy.node import Node
-from sensor_msgs.msg import Image
+from sensor_msgs.msg import CompressedImage, Image
 from std_srvs.srv import Trigger
 
-from voxpose_common.image_conversions import ImageFormatError, fill_image, image_to_array
+from voxpose_common.image_conversions import ImageFormatError, compressed_to_array, fill_image, image_to_array
 from voxpose_common.qos import LOSSLESS_QOS, SENSOR_QOS, stage_qos
 from voxpose_common.ros_node import DropCounter, LiveParameters, StageTimer, declare, run_node
 from voxpose_segmentation.horprasert import (
@@ -52,6 +52,10 @@ class SegmentationNode(Node):
             sigma_floor=declare(self, "sigma_floor", 1.0, "lowest per-channel standard deviation, grey levels"),
             dark_level=declare(self, "dark_level", 45.0, "background darker than this (sum of means): intensity only"),
             update_rate=declare(self, "update_rate", 0.0, "slow update of the model on background pixels (0: off)"),
+            a_floor=declare(self, "a_floor", 1e-3, "lowest per-pixel RMS brightness distortion of the training "
+                            "(compressed input: 0.02)"),
+            b_floor=declare(self, "b_floor", 1e-3, "lowest per-pixel RMS chromaticity distortion of the training, "
+                            "in sigmas (compressed input: 1.0)"),
         )
         d = CleanupParams()
         self.cleanup = CleanupParams()
@@ -91,7 +95,17 @@ class SegmentationNode(Node):
                 self.get_logger().info(f"background model loaded from {self.model_file}")
             except (OSError, KeyError, ValueError) as exc:
                 self.get_logger().error(f"cannot load {self.model_file}: {exc}; learning from the stream")
-        self.sub = self.create_subscription(Image, "image_raw", self.on_image, self.input_qos)
+        self.transport = declare(self, "image_transport", "raw", "raw: sensor_msgs/Image on image_raw; compressed: "
+                                 "sensor_msgs/CompressedImage (JPEG or PNG) on image_raw/compressed")
+        if self.transport not in ("raw", "compressed"):
+            self.get_logger().error(f"unknown image_transport '{self.transport}', using raw")
+            self.transport = "raw"
+        self.decode_timer = StageTimer(f"decode {self.get_namespace().strip('/')}".strip())
+        if self.transport == "compressed":
+            self.sub = self.create_subscription(CompressedImage, "image_raw/compressed", self.on_compressed,
+                                                self.input_qos)
+        else:
+            self.sub = self.create_subscription(Image, "image_raw", self.on_image, self.input_qos)
         self.live.activate()  # the clean-up applies live; the rest is read at start-up
         self.get_logger().info(f"segmentation ({self.method}) on '{self.sub.topic_name}' -> '{self.pub.topic_name}'")
 
@@ -104,12 +118,22 @@ class SegmentationNode(Node):
         self.get_logger().info(response.message)
         return response
 
-    def on_image(self, msg: Image) -> None:
+    def on_compressed(self, msg: CompressedImage) -> None:
         try:
-            img = image_to_array(msg)
+            with self.decode_timer.measure():
+                img = compressed_to_array(msg)
         except ImageFormatError as exc:
-            self.drops.drop("bad_image", str(exc))
+            self.drops.drop("bad_compressed_image", str(exc))
             return
+        self.on_image(msg, img)
+
+    def on_image(self, msg: Image | CompressedImage, img: np.ndarray | None = None) -> None:
+        if img is None:
+            try:
+                img = image_to_array(msg)
+            except ImageFormatError as exc:
+                self.drops.drop("bad_image", str(exc))
+                return
         if self._training is not None:  # learning in the worker: keep the frame for later
             if len(self.backlog) == self.backlog.maxlen:
                 self.drops.drop("training_backlog_full", "background still being learned: oldest waiting frame dropped")
@@ -205,6 +229,8 @@ class SegmentationNode(Node):
     def destroy_node(self) -> None:
         self._worker.shutdown(wait=True, cancel_futures=True)
         self.timer.print_summary()
+        if self.transport == "compressed":
+            self.decode_timer.print_summary()
         super().destroy_node()
 
 

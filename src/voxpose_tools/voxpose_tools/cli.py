@@ -41,10 +41,14 @@ def build_parser() -> argparse.ArgumentParser:
     lv.add_argument("--compressed", action="store_true", help="capture nodes also publish image_raw/compressed (JPEG)")
     lv.add_argument("--domain-id", type=int, help="join this ROS domain (default: ROS_DOMAIN_ID if set, else a free "
                                                   "domain claimed for the run, printed)")
-    bg = sub.add_parser("bag", help="make bags: from-videos (synchronised video files -> a rosbag2 for process)")
-    bg.add_argument("what", choices=["from-videos"])
-    bg.add_argument("videos", nargs="+", help="one video file per camera, in the rig's order")
-    bg.add_argument("--rig", required=True, help="rig calibration file (README: Rig file)")
+    bg = sub.add_parser("bag", help="make bags: from-videos (synchronised video files -> a rosbag2 for process); "
+                                    "compress (camera images -> image_raw/compressed, JPEG or PNG)")
+    bg.add_argument("what", choices=["from-videos", "compress"])
+    bg.add_argument("videos", nargs="*", help="from-videos: one video file per camera, in the rig's order")
+    bg.add_argument("--rig", help="from-videos: rig calibration file (README: Rig file)")
+    bg.add_argument("--bag", help="compress: the bag to read")
+    bg.add_argument("--codec", choices=["jpeg", "png"], default="jpeg", help="compress: codec")
+    bg.add_argument("--quality", type=int, default=90, help="compress: JPEG quality, 1-100")
     bg.add_argument("--out", required=True, help="rosbag2 folder to write (mcap; must not exist)")
     bg.add_argument("--rate", type=float, default=0.0, help="frames per second of the stamps (0: the videos' own)")
     bg.add_argument("--start", type=float, default=0.0, help="seconds into the videos to start at")
@@ -228,10 +232,28 @@ def main_bag(args) -> int:
     from voxpose_capture.videos import bag_from_videos
     from voxpose_common.rig import RigError, load_rig
 
+    if Path(args.out).exists():
+        print(f"voxpose bag: error: output {args.out} already exists", file=sys.stderr)
+        return 2
+    if args.what == "compress":
+        from voxpose_common.bag_io import compress_images
+
+        if not args.bag or not Path(args.bag).exists():
+            print(f"voxpose bag: error: compress needs --bag, an existing rosbag2 folder (got {args.bag})",
+                  file=sys.stderr)
+            return 2
+        n = compress_images(args.bag, args.out, args.codec, args.quality)
+        if (Path(args.bag) / "rig.yaml").exists():
+            import shutil
+
+            shutil.copy(Path(args.bag) / "rig.yaml", Path(args.out) / "rig.yaml")
+        print(f"compressed {n} images ({args.codec}) into {args.out}")
+        return 0
+    if not args.rig or not args.videos:
+        print("voxpose bag: error: from-videos needs --rig and one video per camera", file=sys.stderr)
+        return 2
     try:
         rig = load_rig(args.rig)
-        if Path(args.out).exists():
-            raise SourceError(f"output {args.out} already exists")
         offsets = [float(v) for v in args.offsets.split(",")] if args.offsets else None
         if offsets is not None and len(offsets) != len(rig.cameras):
             raise SourceError(f"--offsets has {len(offsets)} values for {len(rig.cameras)} cameras")

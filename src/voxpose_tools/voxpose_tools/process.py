@@ -63,17 +63,23 @@ def bag_info(path: Path) -> BagInfo:
         raise ProcessError(f"cannot read bag {path}: {exc}") from exc
 
 
-def check_topics(rig: Rig, info: BagInfo) -> bool:
-    """True when segmentation runs (image topics), False when the bag holds silhouettes only."""
+def check_topics(rig: Rig, info: BagInfo) -> str:
+    """What the graph starts from: "raw" (image topics), "compressed" (`<image topic>/compressed`,
+    sensor_msgs/CompressedImage, as image_transport records them) or "silhouettes" (the bag holds
+    silhouettes only: no segmentation)."""
     images = [c.image_topic for c in rig.cameras]
+    compressed = [f"{t}/compressed" for t in images]
     sils = [c.silhouette_topic for c in rig.cameras]
     have = set(info.topics)
     if all(t in have for t in images):
-        return True
-    if all(t in have for t in sils) and not any(t in have for t in images):
-        return False
+        return "raw"
+    if all(t in have for t in compressed):
+        return "compressed"
+    if all(t in have for t in sils) and not any(t in have for t in images + compressed):
+        return "silhouettes"
     missing = [t for t in images if t not in have]
-    raise ProcessError(f"bag topics do not match the rig: missing {', '.join(missing)} (and no complete silhouette set)")
+    raise ProcessError(f"bag topics do not match the rig: missing {', '.join(missing)} (and no complete compressed "
+                       f"or silhouette set)")
 
 
 class Progress:
@@ -111,7 +117,8 @@ def run_process(bag: Path, rig_path: Path, out: Path, params: Path | None = None
         rig = load_rig(rig_path)
     except RigError as exc:
         raise ProcessError(str(exc)) from exc
-    segmentation = check_topics(rig, info)
+    source = check_topics(rig, info)
+    segmentation = source != "silhouettes"
     if out.exists():
         raise ProcessError(f"output {out} already exists")
     if params is not None and not params.is_file():
@@ -120,11 +127,12 @@ def run_process(bag: Path, rig_path: Path, out: Path, params: Path | None = None
     log_dir = log_dir or out.parent / f"{out.name}_logs"
     topics = OUTPUT_TOPICS + ([c.silhouette_topic for c in rig.cameras] if segmentation else [])
     graph = Graph(rig_path, params, log_dir, domain_id=domain_id, segmentation=segmentation, lossless=lossless,
-                  extra=[recorder_spec(out, topics)])
+                  extra=[recorder_spec(out, topics)], image_transport="compressed" if source == "compressed" else "raw")
     watcher = GraphWatcher(domain_id)
     try:
         start_graph(graph, watcher, rig, topics, segmentation, log_dir)
-        inputs = [c.image_topic if segmentation else c.silhouette_topic for c in rig.cameras]
+        inputs = [{"raw": c.image_topic, "compressed": f"{c.image_topic}/compressed",
+                   "silhouettes": c.silhouette_topic}[source] for c in rig.cameras]
         player = NodeSpec("/bag_player", [executable("voxpose_tools", "bag_player"), "--ros-args",
                                           "-p", f"bag:={bag.resolve()}", "-p", f"rate:={float(rate)}",
                                           "-p", "exit_when_done:=true", "-p", "wait_for_subscribers:=10.0",

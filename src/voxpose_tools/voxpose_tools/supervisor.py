@@ -83,6 +83,7 @@ class Graph:
     domain_id: int | None = None
     segmentation: bool = True
     lossless: bool = False  # every stage reliable KEEP_ALL in and out (offline processing)
+    image_transport: str = "raw"  # or "compressed": segmentation reads <image_topic>/compressed
     extra: list[NodeSpec] = field(default_factory=list)
     procs: dict[str, subprocess.Popen] = field(default_factory=dict)
 
@@ -104,7 +105,10 @@ class Graph:
                 nodes.append(NodeSpec(f"/{cam.name}/segmentation", [
                     executable("voxpose_segmentation", "segmentation_node"),
                     *self._ros_args("-r", f"__ns:=/{cam.name}", "-r", f"image_raw:={cam.image_topic}",
-                                    "-r", f"silhouette:={cam.silhouette_topic}"),
+                                    "-r", f"image_raw/compressed:={cam.image_topic}/compressed",
+                                    "-r", f"silhouette:={cam.silhouette_topic}",
+                                    *(["-p", "image_transport:=compressed"] if self.image_transport == "compressed"
+                                      else [])),
                 ]))
         nodes.append(NodeSpec("/carving", [executable("voxpose_carving", "carving_node"),
                                            *self._ros_args("-p", f"rig_file:={Path(self.rig_path).resolve()}")]))

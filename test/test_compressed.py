@@ -1,0 +1,116 @@
+"""Compressed camera images (issue 17, item 1): sensor_msgs/CompressedImage as image_transport's
+compressed plugin records it, decoded by the segmentation node; `process` takes a bag that holds
+only `<camera>/image_raw/compressed`."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from graph_helpers import ROOT, executable, next_domain_id
+from voxpose_common.image_conversions import (
+    ImageFormatError,
+    array_to_compressed,
+    compressed_to_array,
+)
+
+BAG = ROOT / "bags" / "slow"
+
+
+class _Msg:
+    format = ""
+    data = b""
+
+
+def test_png_round_trips_exactly_and_jpeg_closely() -> None:
+    rng = np.random.default_rng(1)
+    rgb = rng.integers(0, 256, (24, 32, 3), dtype=np.uint8)
+    rgb[:, :16] = (200, 30, 10)  # a flat red half: JPEG keeps its colour (channel order checked)
+    m = array_to_compressed(_Msg(), rgb, "png")
+    assert m.format == "rgb8; png compressed bgr8"
+    assert np.array_equal(compressed_to_array(m), rgb)
+    m = array_to_compressed(_Msg(), rgb, "jpeg", 95)
+    back = compressed_to_array(m)
+    assert back.shape == rgb.shape and np.abs(back[4:20, 2:12].astype(int) - (200, 30, 10)).max() < 12
+    mono = rng.integers(0, 256, (8, 8), dtype=np.uint8)
+    m = array_to_compressed(_Msg(), mono, "png")
+    assert m.format == "mono8; png compressed mono8" and np.array_equal(compressed_to_array(m), mono)
+
+
+def test_undecodable_compressed_images_are_one_line() -> None:
+    m = _Msg()
+    m.format, m.data = "rgb8; jpeg compressed bgr8", b"\xff\xd8 not a jpeg"
+    with pytest.raises(ImageFormatError, match=r"does not decode"):
+        compressed_to_array(m)
+    m.format = "theora"
+    with pytest.raises(ImageFormatError, match=r"unsupported compressed format 'theora'"):
+        compressed_to_array(m)
+    m.format, m.data = "jpeg", b""
+    with pytest.raises(ImageFormatError, match="empty"):
+        compressed_to_array(m)
+
+
+def test_segmentation_node_on_compressed_input(domain_id, probe, start_node) -> None:
+    """image_transport:=compressed: a frame that does not decode is dropped, counted and logged;
+    PNG frames give the silhouettes raw frames give."""
+    from rclpy.qos import QoSProfile, ReliabilityPolicy
+    from sensor_msgs.msg import CompressedImage, Image
+
+    node = start_node([executable("voxpose_segmentation", "segmentation_node"), "--ros-args", "-r", "__ns:=/cam0",
+                       "-p", "lossless:=true", "-p", "image_transport:=compressed"], domain_id, "seg")
+    got: list = []
+    qos = QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE)
+    probe.node.create_subscription(Image, "/cam0/silhouette", got.append, qos)
+    pub = probe.node.create_publisher(CompressedImage, "/cam0/image_raw/compressed", qos)
+    assert probe.spin_until(lambda: pub.get_subscription_count() > 0, 20), node.output()
+    rng = np.random.default_rng(0)
+
+    def frame(person: bool) -> np.ndarray:
+        img = np.clip(np.round(np.array([120, 100, 80]) + rng.normal(0, 2, (48, 64, 3))), 0, 255).astype(np.uint8)
+        if person:
+            img[10:40, 20:36] = (30, 160, 40)
+        return img
+
+    bad = CompressedImage(format="rgb8; jpeg compressed bgr8", data=b"\x00\x01\x02")
+    pub.publish(bad)
+    for k in range(25):
+        m = array_to_compressed(CompressedImage(), frame(k >= 20), "png")
+        m.header.stamp.sec = k
+        pub.publish(m)
+        probe.spin_until(lambda: False, 0.02)
+    assert probe.spin_until(lambda: len(got) >= 5, 15), node.output()
+    assert [m.header.stamp.sec for m in got] == [20, 21, 22, 23, 24]
+    sil = np.frombuffer(bytes(got[-1].data), np.uint8).reshape(48, 64)
+    assert sil[25, 28] == 255 and sil[2, 2] == 0
+    assert "bad_compressed_image, 1 so far" in node.output() and "does not decode" in node.output()
+    assert node.proc.poll() is None
+
+
+@pytest.mark.slow
+def test_process_on_a_png_compressed_bag_gives_the_raw_bags_poses(tmp_path) -> None:
+    """`voxpose bag compress --codec png` then `process`: segmentation decodes what was recorded,
+    so the poses are the raw bag's (lossless), through the whole graph."""
+    import subprocess
+
+    from voxpose_common.bag_io import open_reader
+    from voxpose_common.dds import ros_env
+    from voxpose_sim.evaluate import evaluate
+    from voxpose_tracker.benchmark import carved_frames, tracking_stats
+
+    env = ros_env(next_domain_id())
+    wrapper = str(ROOT / "ros2_ws" / "voxpose")
+    r = subprocess.run([wrapper, "bag", "compress", "--bag", str(BAG), "--codec", "png", "--out", str(tmp_path / "png")],
+                       capture_output=True, text=True, env=env, timeout=300)
+    assert r.returncode == 0, r.stderr
+    with open_reader(tmp_path / "png") as reader:
+        topics = {c.topic for c in reader.connections}
+    assert "/cam0/image_raw/compressed" in topics and "/cam0/image_raw" not in topics
+    r = subprocess.run([wrapper, "process", "--bag", str(tmp_path / "png"), "--rig", str(tmp_path / "png" / "rig.yaml"),
+                        "--out", str(tmp_path / "out"), "--rate", "2"], capture_output=True, text=True, env=env,
+                       timeout=300)
+    assert r.returncode == 0, r.stderr
+    got = evaluate(tmp_path / "out", tmp_path / "png")
+    assert got["pose_messages"] == 40
+    alone = tracking_stats(carved_frames(BAG, silhouettes="computed"))
+    assert abs(alone["mpjpe_mm"] - got["mpjpe_mm"]) < 0.5, (alone["mpjpe_mm"], got["mpjpe_mm"])
+    assert "[decode cam0] timing: 60 frames" in (tmp_path / "out_logs" / "cam0_segmentation.log").read_text()
