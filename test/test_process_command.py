@@ -161,3 +161,19 @@ def test_run_of_an_unknown_package_is_one_line() -> None:
     lines = [ln for ln in r.stderr.splitlines() if ln.strip() and "setup" not in ln and "colcon" not in ln.lower()
              and "Summary" not in ln and "packages" not in ln]
     assert lines == ["[voxpose] error: package 'voxpose_nope' not found in the ament index"], r.stderr
+
+
+@pytest.mark.slow
+def test_process_prints_the_volume_and_warns_of_a_cut_off_person(tmp_path) -> None:
+    """A rig whose volume stops at 1.2 m: process says which volume it carves and warns, with the
+    frame count, that the person's voxels touch its top (issue 17, item 4)."""
+    bag = tmp_path / "low"
+    shutil.copytree(BAG, bag)
+    rig = yaml.safe_load((bag / "rig.yaml").read_text())
+    rig["volume"] = {"min": [-1.75, -1.75, 0.0], "max": [1.75, 1.75, 1.2]}
+    (bag / "rig.yaml").write_text(yaml.safe_dump(rig))
+    r = _cli("--bag", str(bag), "--rig", str(bag / "rig.yaml"), "--out", str(tmp_path / "o"), "--rate", "2")
+    assert r.returncode == 0, r.stderr
+    assert "voxpose process: volume of interest [-1.75, -1.75, 0.0] to [1.75, 1.75, 1.2] m (the rig's volume)" in r.stderr
+    warn = [ln for ln in r.stderr.splitlines() if "touch the volume's faces" in ln]
+    assert len(warn) == 1 and "(z+) in 40 of 40 frames" in warn[0], r.stderr

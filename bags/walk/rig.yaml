@@ -1,4 +1,5 @@
 frame_id: world
+volume: {min: [-1.75, -1.75, 0.0], max: [1.75, 1.75, 2.2]}
 recording: {name: walk, motion: 'bvh:131_02.bvh@4.0', frames: 40, empty_frames: 20,
   rate_hz: 15.0, cameras: 4, width: 320, height: 240, height_m: 1.85, seed: 2, noise_sigma: 1.5,
   flicker: 0.01, noise_pool: 4, drop_probability: 0.0, jitter_ms: 0.0, subject_seed: 1,

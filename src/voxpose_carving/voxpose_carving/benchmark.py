@@ -9,8 +9,9 @@ import numpy as np
 
 from voxpose_carving.camera_models import make_camera
 from voxpose_carving.carve import VoxelCarver, brute_force_carve
+from voxpose_common.rig import STUDIO_VOLUME
 
-ROOM = ([-1.75, -1.75, 0.0], [1.75, 1.75, 2.2])
+ROOM = tuple(list(c) for c in STUDIO_VOLUME)
 
 
 def _median_rate(fn, min_time: float = 1.0, min_runs: int = 5) -> tuple[float, float]:

@@ -22,6 +22,7 @@ from sensor_msgs.msg import CameraInfo, Image, PointCloud2, PointField
 from voxpose_carving.camera_models import make_camera
 from voxpose_carving.carve import VoxelCarver
 from voxpose_carving.sync import ApproximateTimeSync
+from voxpose_carving.volume import capture_volume
 from voxpose_common.image_conversions import ImageFormatError, image_to_array
 from voxpose_common.qos import STAGE_INPUT_QOS, stage_qos
 from voxpose_common.rig import RigError, load_rig
@@ -46,8 +47,9 @@ class CarvingNode(Node):
         super().__init__("carving")
         rig_file = declare(self, "rig_file", "", "rig calibration file (contract section 2)")
         voxel_size = declare(self, "voxel_size", 0.05, "voxel edge length, metres")
-        room_min = declare(self, "room_min", [-1.75, -1.75, 0.0], "volume of interest, min corner (m)")
-        room_max = declare(self, "room_max", [1.75, 1.75, 2.2], "volume of interest, max corner (m)")
+        room_min = declare(self, "room_min", [0.0, 0.0, 0.0], "volume of interest, min corner (m); both corners "
+                           "[0, 0, 0]: the rig's volume, else where every camera sees, above the floor")
+        room_max = declare(self, "room_max", [0.0, 0.0, 0.0], "volume of interest, max corner (m)")
         slop = declare(self, "slop", 0.02, "seconds within which silhouettes belong to one set")
         queue_size = declare(self, "queue_size", 30, "silhouettes kept per camera while waiting for a set")
         self.min_cameras = declare(self, "min_cameras", 0, "cameras needed for a set (0: all of the rig)")
@@ -67,7 +69,11 @@ class CarvingNode(Node):
             return
         try:
             self.rig = load_rig(rig_file)
-            self.carver = VoxelCarver([make_camera(c) for c in self.rig.cameras], room_min, room_max, voxel_size)
+            cameras = [make_camera(c) for c in self.rig.cameras]
+            room_min, room_max, source = capture_volume(self.rig, cameras, room_min, room_max)
+            self.carver = VoxelCarver(cameras, room_min, room_max, voxel_size)
+            self.get_logger().info(f"volume of interest {np.round(room_min, 3).tolist()} to "
+                                   f"{np.round(room_max, 3).tolist()} m ({source})")
         except (RigError, ValueError) as exc:
             self.get_logger().error(f"cannot carve: {exc}; carving is idle")
             return

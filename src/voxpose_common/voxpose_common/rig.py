@@ -15,6 +15,9 @@ import yaml
 
 TSAI_KEYS = ("f", "kappa1", "cx", "cy", "sx", "dx", "dy")
 
+# The studio's capture volume (min, max corners, m): the committed recordings' and the benchmarks'.
+STUDIO_VOLUME = ((-1.75, -1.75, 0.0), (1.75, 1.75, 2.2))
+
 
 class RigError(ValueError):
     """A rig file that cannot be used; the message says which camera and which field."""
@@ -88,6 +91,8 @@ class Rig:
     frame_id: str
     cameras: list[CameraSpec] = field(default_factory=list)
     extra: dict[str, Any] = field(default_factory=dict)  # other top-level keys, kept on write
+    # the capture volume (min corner, max corner), metres, world frame; None: not in the file
+    volume: tuple[np.ndarray, np.ndarray] | None = None
 
     def camera(self, name: str) -> CameraSpec:
         for c in self.cameras:
@@ -100,7 +105,10 @@ class Rig:
         return [c.name for c in self.cameras]
 
     def to_dict(self) -> dict[str, Any]:
-        return {"frame_id": self.frame_id, **self.extra, "cameras": [c.to_dict() for c in self.cameras]}
+        d: dict[str, Any] = {"frame_id": self.frame_id, **self.extra}
+        if self.volume is not None:
+            d["volume"] = {"min": [float(v) for v in self.volume[0]], "max": [float(v) for v in self.volume[1]]}
+        return {**d, "cameras": [c.to_dict() for c in self.cameras]}
 
 
 def _floats(value: Any, n: int, where: str) -> np.ndarray:
@@ -170,8 +178,19 @@ def parse_rig(data: Any) -> Rig:
     names = [c.name for c in cameras]
     if len(set(names)) != len(names):
         raise RigError(f"camera names must be unique, got {names}")
-    extra = {k: v for k, v in data.items() if k not in ("frame_id", "cameras")}
-    return Rig(frame_id=str(data.get("frame_id", "world")), cameras=cameras, extra=extra)
+    extra = {k: v for k, v in data.items() if k not in ("frame_id", "cameras", "volume")}
+    return Rig(frame_id=str(data.get("frame_id", "world")), cameras=cameras, extra=extra,
+               volume=parse_volume(data["volume"]) if "volume" in data else None)
+
+
+def parse_volume(d: Any) -> tuple[np.ndarray, np.ndarray]:
+    """The rig's optional `volume: {min: [x, y, z], max: [x, y, z]}` (metres, world frame)."""
+    if not isinstance(d, dict) or "min" not in d or "max" not in d:
+        raise RigError("volume: expected a mapping with 'min' and 'max' (3 numbers each, metres)")
+    lo, hi = _floats(d["min"], 3, "volume: min"), _floats(d["max"], 3, "volume: max")
+    if np.any(hi <= lo):
+        raise RigError(f"volume: max {hi.tolist()} must exceed min {lo.tolist()} on every axis")
+    return lo, hi
 
 
 def load_rig(path: str | Path) -> Rig:

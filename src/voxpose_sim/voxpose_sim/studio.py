@@ -14,7 +14,7 @@ import cv2
 import numpy as np
 
 from voxpose_carving.camera_models import TsaiCamera
-from voxpose_common.rig import CameraSpec, Rig
+from voxpose_common.rig import STUDIO_VOLUME, CameraSpec, Rig
 from voxpose_sim.body import Capsule
 
 ROOM_HALF = 2.6  # walls at x, y = +-2.6 m; capture area about 3.5 m x 3.5 m
@@ -45,7 +45,7 @@ def default_rig(n_cameras: int = 4, width: int = 320, height: int = 240, height_
         intr = {"f": 0.0030, "kappa1": 2500.0, "cx": width / 2 + 1.37 * (-1) ** i, "cy": height / 2 - 0.83,
                 "sx": 1.0, "dx": 1.6e-5 / scale, "dy": 1.6e-5 / scale}
         cams.append(CameraSpec(f"cam{i}", width, height, "tsai", intr, R, T))
-    return Rig("world", cams)
+    return Rig("world", cams, volume=tuple(np.array(c) for c in STUDIO_VOLUME))
 
 
 def _texture(p: np.ndarray, normal_axis: int) -> np.ndarray:

@@ -14,13 +14,12 @@ from functools import lru_cache
 
 import numpy as np
 
-from voxpose_common.rig import CameraSpec, Rig
+from voxpose_common.rig import STUDIO_VOLUME, CameraSpec, Rig
 from voxpose_sim.body import Capsule, Subject, capsules
 from voxpose_sim.studio import look_at
 
-# The capture volume the carving benchmarks use (voxpose_carving.benchmark.ROOM).
-VOLUME_MIN = np.array([-1.75, -1.75, 0.0])
-VOLUME_MAX = np.array([1.75, 1.75, 2.2])
+# The capture volume the carving benchmarks use.
+VOLUME_MIN, VOLUME_MAX = (np.array(c) for c in STUDIO_VOLUME)
 
 # Clips per half: each half has walking, turning, running, waving and raising hands, in styles
 # and by actors of its own (Bandai-Namco Research Motion Dataset 2; CMU subject 131).
@@ -120,7 +119,7 @@ def layout_rig(lay: LayoutSpec, width: int = 320, height: int = 240) -> Rig:
                 "cx": width / 2 + rng.uniform(-3, 3), "cy": height / 2 + rng.uniform(-3, 3),
                 "sx": 1.0, "dx": 1.6e-5 / scale, "dy": 1.6e-5 / scale}
         cams.append(CameraSpec(f"cam{i}", width, height, "tsai", intr, R, T))
-    return Rig("world", cams)
+    return Rig("world", cams, volume=(VOLUME_MIN.copy(), VOLUME_MAX.copy()))
 
 
 def random_subject(rng: np.random.Generator) -> Subject:

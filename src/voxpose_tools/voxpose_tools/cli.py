@@ -54,6 +54,16 @@ def build_parser() -> argparse.ArgumentParser:
     bg.add_argument("--start", type=float, default=0.0, help="seconds into the videos to start at")
     bg.add_argument("--frames", type=int, default=0, help="frame sets to write (0: to the shortest video's end)")
     bg.add_argument("--offsets", default="", help="comma-separated stamp offset per camera, s (rigs started by hand)")
+    rg = sub.add_parser("rig", help="rig files: import (OpenCV, ROS camera_info, Pose2Sim/anipose TOML, Kalibr "
+                                    "camchain -> the rig file)")
+    rg.add_argument("what", choices=["import"])
+    rg.add_argument("files", nargs="+", help="calibration files (opencv and camera_info: one per camera)")
+    rg.add_argument("--format", required=True, choices=["opencv", "camera_info", "toml", "kalibr"])
+    rg.add_argument("--extrinsics", help="camera_info: YAML mapping each camera name to R and T (or rvec and tvec)")
+    rg.add_argument("--up", default="z", help="the calibration's world axis that points up (x, y, z, -x, -y, -z); "
+                                               "it becomes +z (REP 103)")
+    rg.add_argument("--frame-id", default="world", help="the rig's frame_id")
+    rg.add_argument("--out", required=True, help="rig file to write")
     d = sub.add_parser("demo", help="the main job on the bundled default recording, with a report")
     d.add_argument("--bag", help="recording to use (default: bags/slow)")
     d.add_argument("--out", help="report folder (default: out/demo-<time>)")
@@ -192,7 +202,7 @@ def main_sim(args) -> int:
     return 0
 
 
-PATH_OPTIONS = ("bag", "rig", "out", "params", "pred", "truth", "json", "figures", "record")
+PATH_OPTIONS = ("bag", "rig", "out", "params", "pred", "truth", "json", "figures", "record", "extrinsics")
 
 
 def callers_paths(args, parser: argparse.ArgumentParser) -> None:
@@ -266,6 +276,26 @@ def main_bag(args) -> int:
     return 0
 
 
+def main_rig(args) -> int:
+    from pathlib import Path
+
+    from voxpose_common.calibration_import import import_rig
+    from voxpose_common.rig import RigError, save_rig
+
+    try:
+        rig = import_rig(args.format, [Path(f) for f in args.files], Path(args.extrinsics) if args.extrinsics else None,
+                         up=args.up, frame_id=args.frame_id)
+    except RigError as exc:
+        print(f"voxpose rig: error: {exc}", file=sys.stderr)
+        return 2
+    save_rig(rig, args.out)
+    print(f"wrote {args.out}: {len(rig.cameras)} cameras ({', '.join(rig.names)})")
+    for c in rig.cameras:
+        x, y, z = c.centre
+        print(f"  {c.name}: {c.width}x{c.height}, centre ({x:.3f}, {y:.3f}, {z:.3f}) m")
+    return 0
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = build_parser()
     args = parser.parse_args(sys.argv[1:] if argv is None else argv)
@@ -290,6 +320,9 @@ def main(argv: list[str] | None = None) -> int:
     if args.command == "bag":
         args.videos = callers_files(args.videos)
         return main_bag(args)
+    if args.command == "rig":
+        args.files = callers_files(args.files)
+        return main_rig(args)
     if args.command == "demo":
         from voxpose_tools.demo import main_demo
 

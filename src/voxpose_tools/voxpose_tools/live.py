@@ -12,6 +12,8 @@ from voxpose_common.rig import Rig, RigError, load_rig
 from voxpose_tools.process import (
     OUTPUT_TOPICS,
     ProcessError,
+    check_volume_faces,
+    describe_volume,
     drain,
     finish_recording,
     recorder_spec,
@@ -194,15 +196,20 @@ def main_live(args) -> int:
     try:
         with claim_domain(requested_domain(args)) as lease:
             print(f"voxpose live: graph on ROS domain {lease.domain_id}", file=sys.stderr)
+            if opts.rig.is_file():
+                print(f"voxpose live: {describe_volume(opts.rig, opts.params)}", file=sys.stderr)
             try:
                 counts = run_live(opts, domain_id=lease.domain_id)
+                warning = check_volume_faces(opts.record) if opts.record is not None else None
+                if warning:
+                    print(f"voxpose live: warning: {warning}", file=sys.stderr)
             except (Stop, KeyboardInterrupt) as exc:
                 print(f"voxpose live: stopped by {exc or 'SIGINT'}; the graph is down", file=sys.stderr)
                 if opts.record is not None and (opts.record / "metadata.yaml").exists():
                     from voxpose_tools.process import bag_info
 
                     counts = bag_info(opts.record).counts
-    except (ProcessError, RuntimeError) as exc:
+    except (ProcessError, RigError, RuntimeError) as exc:
         print(f"voxpose live: error: {exc}", file=sys.stderr)
         return 2
     if opts.record is not None:

@@ -295,6 +295,50 @@ def check_recording(bag: Path, out: Path) -> None:
                                f"domain (run without ROS_DOMAIN_ID or --domain-id to get a graph of its own)")
 
 
+def describe_volume(rig_path: Path, params: Path | None) -> str:
+    """Where carving will carve (as the carving node decides it), for the user to see."""
+    import numpy as np
+
+    from voxpose_carving.camera_models import make_camera
+    from voxpose_carving.volume import capture_volume
+
+    rig = load_rig(rig_path)
+    room_min = room_max = [0.0, 0.0, 0.0]
+    if params is not None:
+        import yaml
+
+        for section in (yaml.safe_load(params.read_text()) or {}).values():
+            p = (section or {}).get("ros__parameters", {}) if isinstance(section, dict) else {}
+            room_min, room_max = p.get("room_min", room_min), p.get("room_max", room_max)
+    try:
+        lo, hi, source = capture_volume(rig, [make_camera(c) for c in rig.cameras], room_min, room_max)
+    except ValueError as exc:
+        raise ProcessError(str(exc)) from exc
+    return f"volume of interest {np.round(lo, 2).tolist()} to {np.round(hi, 2).tolist()} m ({source})"
+
+
+def check_volume_faces(out: Path) -> str | None:
+    """A warning when the recorded voxels touch the volume's sides or top (a limb cut off), with
+    the frame count; None when they never do."""
+    from voxpose_carving.volume import touches_faces
+    from voxpose_common.voxel_conversions import msg_to_grid
+
+    touched, frames, faces = 0, 0, set()
+    with open_reader(out) as r:
+        conns = [c for c in r.connections if c.topic == "/voxpose/voxels"]
+        for c, _, raw in r.messages(connections=conns):
+            grid = msg_to_grid(r.deserialize(raw, c.msgtype))
+            frames += 1
+            hit = touches_faces(grid.occupancy)
+            if hit:
+                touched += 1
+                faces.update(hit)
+    if not touched:
+        return None
+    return (f"the person's voxels touch the volume's faces ({', '.join(sorted(faces))}) in {touched} of {frames} "
+            f"frames: a limb may be cut off; give the rig a larger `volume`")
+
+
 def main_process(args) -> int:
     from voxpose_common.dds import claim_domain
 
@@ -302,11 +346,17 @@ def main_process(args) -> int:
     try:
         with claim_domain(requested_domain(args)) as lease:
             print(f"voxpose process: graph on ROS domain {lease.domain_id}", file=sys.stderr)
+            if Path(args.rig).is_file():
+                print(f"voxpose process: {describe_volume(Path(args.rig), Path(args.params) if args.params else None)}",
+                      file=sys.stderr)
             counts = run_process(Path(args.bag), Path(args.rig), Path(args.out),
                                  Path(args.params) if args.params else None, rate=args.rate,
                                  domain_id=lease.domain_id)
             check_recording(Path(args.bag), Path(args.out))
-    except (ProcessError, RuntimeError) as exc:
+            warning = check_volume_faces(Path(args.out))
+            if warning:
+                print(f"voxpose process: warning: {warning}", file=sys.stderr)
+    except (ProcessError, RigError, RuntimeError) as exc:
         print(f"voxpose process: error: {exc}", file=sys.stderr)
         return 2
     except (Stop, KeyboardInterrupt) as exc:
