@@ -66,9 +66,10 @@ def test_rig_volume_round_trip_and_errors() -> None:
 
 
 def test_touches_faces_ignores_the_floor() -> None:
-    occ = np.zeros((5, 6, 7), bool)
-    occ[2, 3, 0] = True  # a foot on the floor
-    assert touches_faces(occ) == []
-    occ[4, 3, 3] = True
-    occ[1, 2, 6] = True
-    assert touches_faces(occ) == ["x+", "z+"]
+    lo, hi, vs = [-1, -1, 0], [1, 1, 2], 0.05
+    foot = np.array([[0.0, 0.1, 0.025]])  # a foot on the floor
+    assert touches_faces(foot, lo, hi, vs) == []
+    assert touches_faces(np.empty((0, 3)), lo, hi, vs) == []
+    arm = np.array([[0.975, 0.0, 1.2], [0.0, 0.2, 1.975]])  # in the last voxel layer at x+ and at the top
+    assert touches_faces(np.vstack([foot, arm]), lo, hi, vs) == ["x+", "z+"]
+    assert touches_faces(np.array([[0.9, 0.0, 1.2]]), lo, hi, vs) == []  # two voxels in from x+

@@ -167,3 +167,15 @@ def test_a_missing_field_names_the_field_and_the_camera(tmp_path) -> None:
         import_rig("camera_info", files)
     with pytest.raises(RigError, match="--up must be one of"):
         import_rig("opencv", write_opencv(known_rig(), tmp_path), up="w")
+
+
+def test_import_writes_a_rig_file_that_loads(tmp_path) -> None:
+    """What `voxpose rig import` does: import, save, load back, same projections."""
+    from voxpose_common.rig import load_rig, save_rig
+
+    rig = four_coefficients(known_rig())
+    got = import_rig("toml", write_toml(rig, tmp_path))
+    save_rig(got, tmp_path / "rig.yaml")
+    back = load_rig(tmp_path / "rig.yaml")
+    for want, have in zip(rig.cameras, back.cameras, strict=True):
+        assert np.abs(pixels(want, POINTS) - pixels(have, POINTS)).max() < 0.01

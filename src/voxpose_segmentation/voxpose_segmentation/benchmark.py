@@ -19,6 +19,10 @@ from voxpose_segmentation.horprasert import (
 
 
 def make_segmenter(method: str, params: HorprasertParams | None = None):
+    if method == "learned":
+        from voxpose_segmentation.learned import LearnedSegmenter
+
+        return LearnedSegmenter()
     return HorprasertModel(params) if method == "horprasert" else Mog2Segmenter()
 
 
@@ -57,14 +61,18 @@ def read_camera_streams(bag: Path) -> dict[str, dict[str, list[np.ndarray]]]:
     return out
 
 
-def accuracy(bag: Path, method: str, training_frames: int = 20, cleanup: CleanupParams | None = None) -> dict:
-    """Pixel counts over every camera and person frame: F1 and the shadow-as-foreground rate."""
+def accuracy(bag: Path, method: str, training_frames: int = 20, cleanup: CleanupParams | None = None,
+             params: HorprasertParams | None = None, transform=None, streams: dict | None = None) -> dict:
+    """Pixel counts over every camera and person frame: F1 and the shadow-as-foreground rate.
+    transform: applied to every image first (a codec's round trip, say); streams: the bag's
+    read_camera_streams, when already read."""
     cleanup = cleanup or CleanupParams()
     tp = fp = fn = shadow_px = shadow_fg = 0
-    for cam in read_camera_streams(bag).values():
-        seg = make_segmenter(method)
-        seg.train(np.stack(cam["image"][:training_frames]))
-        for img, truth, shadow in zip(cam["image"][training_frames:], cam["truth"][training_frames:],
+    for cam in (streams or read_camera_streams(bag)).values():
+        seg = make_segmenter(method, params)
+        images = [transform(im) for im in cam["image"]] if transform else cam["image"]
+        seg.train(np.stack(images[:training_frames]))
+        for img, truth, shadow in zip(images[training_frames:], cam["truth"][training_frames:],
                                       cam["shadow"][training_frames:], strict=True):
             sil = clean_silhouette(seg.foreground(img), cleanup) > 0
             t = truth > 0
@@ -106,13 +114,75 @@ def run(bags_dir: str = "bags") -> str:
     tmp = Path(tempfile.mkdtemp(prefix="voxpose_seg_bench_"))
     fresh = [record(replace(COMMITTED[n], name=f"{n}_fresh_noise", noise_pool=0, noise_sigma=2.0), tmp, progress=False)
              for n in ("slow", "hard")]
-    rows = ["| recording | Horprasert F1 | shadow as fg | MOG2 F1 | shadow as fg |", "|---|---|---|---|---|"]
+    rows = ["| recording | Horprasert F1 | shadow as fg | MOG2 F1 | shadow as fg | learned F1 | shadow as fg |",
+            "|---|---|---|---|---|---|---|"]
     bags = sorted(p for p in Path(bags_dir).iterdir() if (p / "metadata.yaml").exists()) + fresh
     for bag in bags:
-        h, m = accuracy(bag, "horprasert"), accuracy(bag, "opencv_mog2")
+        h, m, le = accuracy(bag, "horprasert"), accuracy(bag, "opencv_mog2"), accuracy(bag, "learned")
         rows.append(f"| {bag.name} | {h['f1']:.3f} | {h['shadow_as_fg_percent']:.1f} % | {m['f1']:.3f} | "
-                    f"{m['shadow_as_fg_percent']:.1f} % |")
+                    f"{m['shadow_as_fg_percent']:.1f} % | {le['f1']:.3f} | {le['shadow_as_fg_percent']:.1f} % |")
     rows += ["", "| method | 320x240 frames/s | 640x480 frames/s |", "|---|---|---|"]
-    for method in ("horprasert", "opencv_mog2"):
+    for method in ("horprasert", "opencv_mog2", "learned"):
         rows.append(f"| {method} | {speed(method, 320, 240):.0f} | {speed(method, 640, 480):.0f} |")
+    rows += ["", compressed_table([b for b in bags if b.name in ("slow", "hard", "slow_fresh_noise", "hard_fresh_noise")])]
+    return "\n".join(rows)
+
+
+# Horprasert parameters for compressed input: floors on sigma and on the training distortions,
+# so that a codec's changes near the person (which it never showed in training) are not foreground
+COMPRESSED_PARAMS = HorprasertParams(sigma_floor=3.0, a_floor=0.02, b_floor=1.0)
+
+
+def codec_round_trip(codec: str, quality: int = 90):
+    """image -> CompressedImage -> image, as a camera's compressed stream reaches segmentation."""
+    from voxpose_common.image_conversions import array_to_compressed, compressed_to_array
+
+    class _Msg:
+        format = ""
+        data = b""
+
+    return lambda img: compressed_to_array(array_to_compressed(_Msg(), img, codec, quality))
+
+
+def decode_ms(codec: str, width: int, height: int, quality: int = 90, repeats: int = 50) -> float:
+    """Median ms to decode one studio-like frame (a smooth scene with noise) of that size."""
+    from voxpose_common.image_conversions import array_to_compressed, compressed_to_array
+
+    rng = np.random.default_rng(0)
+    yy, xx = np.mgrid[0:height, 0:width]
+    img = np.stack([90 + 60 * np.sin(xx / 40.0), 110 + 40 * np.cos(yy / 30.0), 100 + 0 * xx], axis=-1)
+    img = np.clip(img + rng.normal(0, 2, img.shape), 0, 255).astype(np.uint8)
+
+    class _Msg:
+        format = ""
+        data = b""
+
+    msg = array_to_compressed(_Msg(), img, codec, quality)
+    times = []
+    for _ in range(repeats):
+        t0 = time.perf_counter()
+        compressed_to_array(msg)
+        times.append(time.perf_counter() - t0)
+    return 1000.0 * float(np.median(times))
+
+
+def compressed_table(bags: list[Path]) -> str:
+    """Silhouette F1 when the cameras' images arrive compressed (issue 17): PNG (lossless) and
+    JPEG at two qualities, with the default parameters and with COMPRESSED_PARAMS; decode cost."""
+    cases = [("raw", None), ("png", codec_round_trip("png")), ("jpeg q95", codec_round_trip("jpeg", 95)),
+             ("jpeg q80", codec_round_trip("jpeg", 80))]
+    rows = ["| recording | " + " | ".join(f"{name} F1 (compressed params)" for name, _ in cases) + " |",
+            "|---|" + "---|" * len(cases)]
+    for bag in bags:
+        streams = read_camera_streams(bag)
+        cells = []
+        for _, tf in cases:
+            a = accuracy(bag, "horprasert", transform=tf, streams=streams)["f1"]
+            b = accuracy(bag, "horprasert", transform=tf, streams=streams, params=COMPRESSED_PARAMS)["f1"]
+            cells.append(f"{a:.3f} ({b:.3f})")
+        rows.append(f"| {bag.name} | " + " | ".join(cells) + " |")
+    rows += ["", "| decode, ms / frame (median) | 320x240 | 640x480 |", "|---|---|---|"]
+    for codec, q in (("jpeg", 90), ("png", 0)):
+        rows.append(f"| {codec}{f' q{q}' if q else ''} | {decode_ms(codec, 320, 240, q or 90):.2f} | "
+                    f"{decode_ms(codec, 640, 480, q or 90):.2f} |")
     return "\n".join(rows)

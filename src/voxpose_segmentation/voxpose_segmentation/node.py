@@ -18,6 +18,7 @@ from collections import deque
 from concurrent.futures import Future, ThreadPoolExecutor
 from pathlib import Path
 
+import cv2
 import numpy as np
 from rclpy.node import Node
 from sensor_msgs.msg import CompressedImage, Image
@@ -34,8 +35,9 @@ from voxpose_segmentation.horprasert import (
     Mog2Segmenter,
     clean_silhouette,
 )
+from voxpose_segmentation.learned import LearnedSegmenter
 
-METHODS = ("horprasert", "opencv_mog2")
+METHODS = ("horprasert", "opencv_mog2", "learned")
 
 
 class SegmentationNode(Node):
@@ -43,7 +45,8 @@ class SegmentationNode(Node):
 
     def __init__(self) -> None:
         super().__init__("segmentation")
-        self.method = declare(self, "method", "horprasert", "horprasert or opencv_mog2")
+        self.method = declare(self, "method", "horprasert", "horprasert (background model), opencv_mog2, or learned "
+                              "(MediaPipe's selfie segmentation: no empty frames needed)")
         self.training_frames = max(2, declare(self, "training_frames", 20, "frames of the empty scene to learn from"))
         self.params = HorprasertParams(
             detection_rate=declare(self, "detection_rate", 0.999, "background samples that must stay background"),
@@ -79,10 +82,19 @@ class SegmentationNode(Node):
         self._generation = 0  # a retrain discards a training already running
         self.drops = DropCounter(self)
         self.timer = StageTimer(f"segmentation {self.get_namespace().strip('/') or ''}".strip())
+        self.learned_model = declare(self, "learned_model", "", "learned: the .tflite model (default: the one setup "
+                                     "installs)")
+        self.learned_threshold = declare(self, "learned_threshold", 0.5, "learned: person probability threshold")
         if self.method not in METHODS:
             self.get_logger().error(f"unknown method '{self.method}', using horprasert")
             self.method = "horprasert"
         self.segmenter = None
+        if self.method == "learned":
+            try:
+                self.segmenter = LearnedSegmenter(self.learned_model or None, self.learned_threshold)
+            except (FileNotFoundError, cv2.error) as exc:
+                self.get_logger().error(f"learned segmentation unavailable ({exc}): using horprasert")
+                self.method = "horprasert"
         self.training: list[np.ndarray] = []
         self.layout: tuple | None = None  # (shape, encoding) the model was learned on
         self.frames = 0
@@ -110,6 +122,9 @@ class SegmentationNode(Node):
         self.get_logger().info(f"segmentation ({self.method}) on '{self.sub.topic_name}' -> '{self.pub.topic_name}'")
 
     def on_retrain(self, request, response):
+        if self.method == "learned":
+            response.success, response.message = True, "learned segmentation: nothing to learn"
+            return response
         self.segmenter, self.training, self.layout = None, [], None
         self._generation += 1
         self.backlog.clear()
@@ -166,7 +181,7 @@ class SegmentationNode(Node):
 
     def _segment(self, msg: Image, img) -> None:
         try:
-            if self.pub_classes is not None:
+            if self.pub_classes is not None and hasattr(self.segmenter, "classify"):
                 classes = self.segmenter.classify(img)
                 fg = classes == 3
                 dbg = Image(header=msg.header)

@@ -18,6 +18,7 @@ from voxpose_tools.process import (
     finish_recording,
     recorder_spec,
     start_graph,
+    volume_of,
     wait_for_recorder,
     watch_outputs,
 )
@@ -196,11 +197,12 @@ def main_live(args) -> int:
     try:
         with claim_domain(requested_domain(args)) as lease:
             print(f"voxpose live: graph on ROS domain {lease.domain_id}", file=sys.stderr)
-            if opts.rig.is_file():
-                print(f"voxpose live: {describe_volume(opts.rig, opts.params)}", file=sys.stderr)
+            volume = volume_of(opts.rig, opts.params) if opts.rig.is_file() else None
+            if volume is not None:
+                print(f"voxpose live: {describe_volume(volume)}", file=sys.stderr)
             try:
                 counts = run_live(opts, domain_id=lease.domain_id)
-                warning = check_volume_faces(opts.record) if opts.record is not None else None
+                warning = check_volume_faces(opts.record, volume) if opts.record and volume else None
                 if warning:
                     print(f"voxpose live: warning: {warning}", file=sys.stderr)
             except (Stop, KeyboardInterrupt) as exc:

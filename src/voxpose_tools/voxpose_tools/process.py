@@ -295,10 +295,8 @@ def check_recording(bag: Path, out: Path) -> None:
                                f"domain (run without ROS_DOMAIN_ID or --domain-id to get a graph of its own)")
 
 
-def describe_volume(rig_path: Path, params: Path | None) -> str:
-    """Where carving will carve (as the carving node decides it), for the user to see."""
-    import numpy as np
-
+def volume_of(rig_path: Path, params: Path | None) -> tuple:
+    """(min, max, where it comes from) of the volume carving will carve, as the carving node decides it."""
     from voxpose_carving.camera_models import make_camera
     from voxpose_carving.volume import capture_volume
 
@@ -311,13 +309,19 @@ def describe_volume(rig_path: Path, params: Path | None) -> str:
             p = (section or {}).get("ros__parameters", {}) if isinstance(section, dict) else {}
             room_min, room_max = p.get("room_min", room_min), p.get("room_max", room_max)
     try:
-        lo, hi, source = capture_volume(rig, [make_camera(c) for c in rig.cameras], room_min, room_max)
+        return capture_volume(rig, [make_camera(c) for c in rig.cameras], room_min, room_max)
     except ValueError as exc:
         raise ProcessError(str(exc)) from exc
+
+
+def describe_volume(volume: tuple) -> str:
+    import numpy as np
+
+    lo, hi, source = volume
     return f"volume of interest {np.round(lo, 2).tolist()} to {np.round(hi, 2).tolist()} m ({source})"
 
 
-def check_volume_faces(out: Path) -> str | None:
+def check_volume_faces(out: Path, volume: tuple) -> str | None:
     """A warning when the recorded voxels touch the volume's sides or top (a limb cut off), with
     the frame count; None when they never do."""
     from voxpose_carving.volume import touches_faces
@@ -329,7 +333,7 @@ def check_volume_faces(out: Path) -> str | None:
         for c, _, raw in r.messages(connections=conns):
             grid = msg_to_grid(r.deserialize(raw, c.msgtype))
             frames += 1
-            hit = touches_faces(grid.occupancy)
+            hit = touches_faces(grid.centres(), volume[0], volume[1], grid.voxel_size)
             if hit:
                 touched += 1
                 faces.update(hit)
@@ -346,14 +350,15 @@ def main_process(args) -> int:
     try:
         with claim_domain(requested_domain(args)) as lease:
             print(f"voxpose process: graph on ROS domain {lease.domain_id}", file=sys.stderr)
-            if Path(args.rig).is_file():
-                print(f"voxpose process: {describe_volume(Path(args.rig), Path(args.params) if args.params else None)}",
-                      file=sys.stderr)
+            volume = volume_of(Path(args.rig), Path(args.params) if args.params else None) \
+                if Path(args.rig).is_file() else None
+            if volume is not None:
+                print(f"voxpose process: {describe_volume(volume)}", file=sys.stderr)
             counts = run_process(Path(args.bag), Path(args.rig), Path(args.out),
                                  Path(args.params) if args.params else None, rate=args.rate,
                                  domain_id=lease.domain_id)
             check_recording(Path(args.bag), Path(args.out))
-            warning = check_volume_faces(Path(args.out))
+            warning = check_volume_faces(Path(args.out), volume) if volume is not None else None
             if warning:
                 print(f"voxpose process: warning: {warning}", file=sys.stderr)
     except (ProcessError, RigError, RuntimeError) as exc:

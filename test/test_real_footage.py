@@ -114,3 +114,24 @@ def test_process_on_a_png_compressed_bag_gives_the_raw_bags_poses(tmp_path) -> N
     alone = tracking_stats(carved_frames(BAG, silhouettes="computed"))
     assert abs(alone["mpjpe_mm"] - got["mpjpe_mm"]) < 0.5, (alone["mpjpe_mm"], got["mpjpe_mm"])
     assert "[decode cam0] timing: 60 frames" in (tmp_path / "out_logs" / "cam0_segmentation.log").read_text()
+
+
+@pytest.mark.slow
+def test_process_with_the_learned_segmentation(tmp_path) -> None:
+    """`method: learned` for every segmentation node (no empty frames used): the graph tracks the
+    committed `slow` recording, less well than with the background model (measured: 125 mm
+    against 36, head located 100 %, silhouette F1 0.74-0.85, shadows partly taken for the person)."""
+    import subprocess
+
+    from voxpose_common.dds import ros_env
+    from voxpose_sim.evaluate import evaluate
+
+    params = tmp_path / "learned.yaml"
+    params.write_text("/**/segmentation:\n  ros__parameters:\n    method: learned\n")
+    r = subprocess.run([str(ROOT / "ros2_ws" / "voxpose"), "process", "--bag", str(BAG), "--rig", str(BAG / "rig.yaml"),
+                        "--out", str(tmp_path / "out"), "--rate", "1", "--params", str(params)],
+                       capture_output=True, text=True, env=ros_env(next_domain_id()), timeout=300)
+    assert r.returncode == 0, r.stderr
+    got = evaluate(tmp_path / "out", BAG)
+    assert got["mpjpe_mm"] < 180 and got["head_located_percent"] >= 90, got
+    assert all(got["silhouettes"][f"cam{k}"]["f1"] > 0.65 for k in range(4)), got["silhouettes"]
