@@ -182,6 +182,8 @@ def test_a_stream_that_ends_is_reported_and_retried(tmp_path, domain_id, probe, 
 def test_ctrl_c_on_live_takes_every_node_down(tmp_path) -> None:
     """`voxpose live` on looping files (it would run for ever): once poses flow, SIGINT ends it
     with exit 0, the recording closed, and no capture or graph node left running."""
+    import contextlib
+    import os
     import signal
     import time
 
@@ -207,11 +209,20 @@ def test_ctrl_c_on_live_takes_every_node_down(tmp_path) -> None:
         p.send_signal(signal.SIGINT)
         out, _ = p.communicate(timeout=90)
     finally:
-        if p.poll() is None:
-            p.kill()
+        if p.poll() is None:  # a failed assertion: Ctrl-C, so that live takes its nodes down (a kill would orphan them)
+            p.send_signal(signal.SIGINT)
+            try:
+                p.wait(60)
+            except subprocess.TimeoutExpired:
+                p.kill()
     out = seen + out
-    assert p.returncode == 0, out
-    assert "Traceback" not in out, out
-    assert "stopped by SIGINT; the graph is down" in out, out
-    assert "recorded into" in out and "/voxpose/body_pose" in out, out
-    assert _gone(marker), f"left running: {_graph_pids(marker)}"
+    try:
+        assert p.returncode == 0, out
+        assert "Traceback" not in out, out
+        assert "stopped by SIGINT; the graph is down" in out, out
+        assert "recorded into" in out and "/voxpose/body_pose" in out, out
+        assert _gone(marker), f"left running: {_graph_pids(marker)}"
+    finally:  # whatever failed, nothing of this graph outlives the test
+        for pid in _graph_pids(marker):
+            with contextlib.suppress(ProcessLookupError):
+                os.kill(pid, signal.SIGKILL)

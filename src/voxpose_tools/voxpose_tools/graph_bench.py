@@ -3,18 +3,21 @@ bag player at 15 and 30 Hz: per-stage ms per frame, poses per second, and latenc
 a frame set's images are published to the moment its pose arrives.
 
 The input is a 12 s studio recording (the `slow` motion, 180 frames with the person), rendered
-once into out/bench/graph-recording-v2: long enough that the one acquisition at its start does not
+once into out/bench/graph-recording-v3: long enough that the one acquisition at its start does not
 set the percentiles, and played as recorded (no restamping in the player).
 
 Rows: 15 and 30 Hz with each segmentation node learning its background from the first 20 frames
 (the learning, about 0.3 s per camera, delays the first second of poses), and 30 Hz with
 background models learned beforehand and loaded (a deployment's usual start); then the same with
 four capture nodes in front instead of the player, each playing its camera's images from an AVI
-file at 30 Hz (lossless PNG, then MJPG), their backgrounds learned from the decoded frames."""
+file at 30 Hz (lossless PNG, then MJPG), their backgrounds learned from the decoded frames; then
+the player replaying the recording as image_transport's compressed topics (PNG, then JPEG q90 with
+the segmentation's parameters for compressed input)."""
 
 from __future__ import annotations
 
 import re
+import shutil
 import tempfile
 import time
 from pathlib import Path
@@ -39,12 +42,12 @@ def _stamps(bag: Path):
     from voxpose_common.bag_io import open_reader
 
     with open_reader(bag) as r:
-        conns = [c for c in r.connections if c.topic == "/cam0/image_raw"]
+        conns = [c for c in r.connections if c.topic in ("/cam0/image_raw", "/cam0/image_raw/compressed")][:1]
         for _c, t, _raw in r.messages(connections=conns):
             yield t
 
 
-def saved_backgrounds(bag: Path, out_dir: Path, frames: int = BACKGROUND_FRAMES) -> Path:
+def saved_backgrounds(bag: Path, out_dir: Path, frames: int = BACKGROUND_FRAMES, compressed: bool = False) -> Path:
     """Learn every camera's background from the bag's first frames, save the models (.npz) and
     return a parameters file that makes each segmentation node load its own (a deployment learns
     once, with `save_background_model`, and loads it at every start)."""
@@ -53,8 +56,21 @@ def saved_backgrounds(bag: Path, out_dir: Path, frames: int = BACKGROUND_FRAMES)
     from voxpose_sim.evaluate import read_topics
 
     rig = load_rig(bag / "rig.yaml")
-    topics = read_topics(bag, lambda t: t in {c.image_topic for c in rig.cameras})
-    models = learned_backgrounds({c.name: topics[c.image_topic] for c in rig.cameras}, frames)
+    if compressed:  # the compressed frames, decoded, with the parameters for compressed input
+        from voxpose_common.image_conversions import compressed_to_array
+        from voxpose_segmentation.benchmark import COMPRESSED_PARAMS
+        from voxpose_segmentation.horprasert import HorprasertModel
+
+        topics = read_topics(bag, lambda t: t in {c.image_topic + "/compressed" for c in rig.cameras})
+        models = {}
+        for c in rig.cameras:
+            msgs = topics[c.image_topic + "/compressed"]
+            model = HorprasertModel(COMPRESSED_PARAMS)
+            model.train(np.stack([compressed_to_array(msgs[t]) for t in sorted(msgs)[:frames]]))
+            models[c.name] = (model, None)
+    else:
+        topics = read_topics(bag, lambda t: t in {c.image_topic for c in rig.cameras})
+        models = learned_backgrounds({c.name: topics[c.image_topic] for c in rig.cameras}, frames)
     lines = []
     for cam in rig.cameras:
         path = out_dir / f"{cam.name}_background.npz"
@@ -104,7 +120,7 @@ def videos_bag(bag: Path, videos: list[Path], out_dir: Path) -> Path:
 
 
 def run_rate(bag: Path, rate: float, domain_id: int, log_dir: Path, params: Path | None = None,
-             videos: list[Path] | None = None) -> dict:
+             videos: list[Path] | None = None, compressed: bool = False) -> dict:
     """One row: the bag player at 15 Hz x rate, or (videos) capture nodes playing one video file
     per camera at the videos' own rate (15 Hz x rate as well), in front of the graph."""
     from rclpy.qos import qos_profile_sensor_data
@@ -113,21 +129,28 @@ def run_rate(bag: Path, rate: float, domain_id: int, log_dir: Path, params: Path
     from voxpose_common.qos import RESULT_QOS
     from voxpose_msgs.msg import BodyPose
 
-    graph = Graph(bag / "rig.yaml", params, log_dir, domain_id=domain_id)
+    graph = Graph(bag / "rig.yaml", params, log_dir, domain_id=domain_id,
+                  image_transport="compressed" if compressed else "raw")
     watcher = GraphWatcher(domain_id)
     images: dict[int, list[float]] = {}
     poses: dict[int, list[float]] = {}
     last_cam = graph.rig.cameras[-1]
-    _subscribe(watcher, last_cam.image_topic, Image, qos_profile_sensor_data, images)
+    if compressed:
+        from sensor_msgs.msg import CompressedImage
+
+        _subscribe(watcher, f"{last_cam.image_topic}/compressed", CompressedImage, qos_profile_sensor_data, images)
+    else:
+        _subscribe(watcher, last_cam.image_topic, Image, qos_profile_sensor_data, images)
     _subscribe(watcher, "/voxpose/body_pose", BodyPose, RESULT_QOS, poses)
     try:
         graph.start()
         missing = watcher.wait_for_nodes([s.name for s in graph.specs()], 60.0, graph)
-        missing += watcher.wait_for_subscribers([c.image_topic for c in graph.rig.cameras] + ["/voxpose/voxels"], 60.0,
-                                                graph)
+        missing += watcher.wait_for_subscribers([c.image_topic + ("/compressed" if compressed else "")
+                                                 for c in graph.rig.cameras] + ["/voxpose/voxels"], 60.0, graph)
         if missing:
             raise RuntimeError(f"graph did not come up: {missing} (logs: {log_dir})")
-        topics = "[" + ",".join(f"'{c.image_topic}'" for c in graph.rig.cameras) + "]"
+        suffix = "/compressed" if compressed else ""
+        topics = "[" + ",".join(f"'{c.image_topic}{suffix}'" for c in graph.rig.cameras) + "]"
         if videos is None:
             feeders = [NodeSpec("/bag_player", [executable("voxpose_tools", "bag_player"), "--ros-args", "-p",
                                                 f"bag:={bag.resolve()}", "-p", f"rate:={rate}",
@@ -179,7 +202,8 @@ def run_rate(bag: Path, rate: float, domain_id: int, log_dir: Path, params: Path
     span = sent_times[-1] - sent_times[0] + 1.0 / (15.0 * rate) if sent_times else 1.0
     return {
         "input_hz": 15.0 * rate, "background": "saved" if params else "learned", "frame_sets_sent": n_sent,
-        "input": "bag player" if videos is None else f"capture nodes ({videos[0].parent.name} files)",
+        "input": ("bag player" + (f" ({bag.name})" if compressed else "")) if videos is None
+        else f"capture nodes ({videos[0].parent.name} files)",
         "poses": n_poses, "poses_after_background": n_poses_after, "frame_sets_in_bag": n_sets,
         "poses_per_s": n_poses_after / span, "sets_per_s": len(sent_times) / span,
         "latency_ms_median": 1000 * float(np.median(lat)) if lat else float("nan"),
@@ -196,7 +220,7 @@ def bench_recording(out: Path = Path("out/bench")) -> Path:
     """The benchmark's input recording, rendered once (about 20 s) and reused."""
     from voxpose_sim.record import RecordingSpec, record
 
-    spec = RecordingSpec("graph-recording-v2", motion="slow", frames=180, seed=11, noise_sigma=1.5, noise_pool=4)
+    spec = RecordingSpec("graph-recording-v3", motion="slow", frames=180, seed=11, noise_sigma=1.5, noise_pool=4)
     bag = out / spec.name
     if not (bag / "rig.yaml").exists():
         print(f"rendering {bag} ...", flush=True)
@@ -209,11 +233,21 @@ def run(bag: Path | None = None, domain_id: int = 91) -> list[dict]:
     bag = bag or bench_recording()
     rows = []
     for rate, saved, capture in ((1.0, False, ""), (2.0, False, ""), (2.0, True, ""), (2.0, True, "png "),
-                                 (2.0, True, "MJPG")):
+                                 (2.0, True, "MJPG"), (2.0, True, "bag:png"), (2.0, True, "bag:jpeg")):
         with tempfile.TemporaryDirectory() as d:
             print(f"graph at {15 * rate:.0f} Hz{', saved background models' if saved else ''}"
                   f"{f', capture nodes playing {capture.strip()} files in front' if capture else ''} ...", flush=True)
             videos = None
+            if capture.startswith("bag:"):  # the player replays image_raw/compressed
+                from voxpose_common.bag_io import compress_images
+
+                codec = capture[4:]
+                cbag = Path(d) / f"{codec} compressed"
+                compress_images(bag, cbag, codec, 90)
+                shutil.copy(bag / "rig.yaml", cbag / "rig.yaml")
+                params = saved_backgrounds(cbag, Path(d), compressed=True) if saved else None
+                rows.append(run_rate(cbag, rate, domain_id, Path(d), params, compressed=True))
+                continue
             if capture:
                 (Path(d) / capture.strip()).mkdir()
                 videos = bench_videos(bag, Path(d) / capture.strip(), 15.0 * rate, capture)
