@@ -43,17 +43,20 @@ def build_parser() -> argparse.ArgumentParser:
                                                   "domain claimed for the run, printed)")
     bg = sub.add_parser("bag", help="make bags: from-videos (synchronised video files -> a rosbag2 for process); "
                                     "compress (camera images -> image_raw/compressed, JPEG or PNG)")
-    bg.add_argument("what", choices=["from-videos", "compress"])
-    bg.add_argument("videos", nargs="*", help="from-videos: one video file per camera, in the rig's order")
-    bg.add_argument("--rig", help="from-videos: rig calibration file (README: Rig file)")
-    bg.add_argument("--bag", help="compress: the bag to read")
-    bg.add_argument("--codec", choices=["jpeg", "png"], default="jpeg", help="compress: codec")
-    bg.add_argument("--quality", type=int, default=90, help="compress: JPEG quality, 1-100")
-    bg.add_argument("--out", required=True, help="rosbag2 folder to write (mcap; must not exist)")
-    bg.add_argument("--rate", type=float, default=0.0, help="frames per second of the stamps (0: the videos' own)")
-    bg.add_argument("--start", type=float, default=0.0, help="seconds into the videos to start at")
-    bg.add_argument("--frames", type=int, default=0, help="frame sets to write (0: to the shortest video's end)")
-    bg.add_argument("--offsets", default="", help="comma-separated stamp offset per camera, s (rigs started by hand)")
+    bgs = bg.add_subparsers(dest="what", required=True)
+    fv = bgs.add_parser("from-videos", help="one video file per camera -> a rosbag2 with image_raw and camera_info")
+    fv.add_argument("videos", nargs="+", help="one video file per camera, in the rig's order")
+    fv.add_argument("--rig", required=True, help="rig calibration file (README: Rig file)")
+    fv.add_argument("--out", required=True, help="rosbag2 folder to write (mcap; must not exist)")
+    fv.add_argument("--rate", type=float, default=0.0, help="frames per second of the stamps (0: the videos' own)")
+    fv.add_argument("--start", type=float, default=0.0, help="seconds into the videos to start at")
+    fv.add_argument("--frames", type=int, default=0, help="frame sets to write (0: to the shortest video's end)")
+    fv.add_argument("--offsets", default="", help="comma-separated stamp offset per camera, s (rigs started by hand)")
+    cp = bgs.add_parser("compress", help="a bag's camera images as image_raw/compressed (as image_transport records)")
+    cp.add_argument("--bag", required=True, help="the bag to read")
+    cp.add_argument("--out", required=True, help="rosbag2 folder to write (mcap; must not exist)")
+    cp.add_argument("--codec", choices=["jpeg", "png"], default="jpeg", help="codec")
+    cp.add_argument("--quality", type=int, default=90, help="JPEG quality, 1-100")
     rg = sub.add_parser("rig", help="rig files: import (OpenCV, ROS camera_info, Pose2Sim/anipose TOML, Kalibr "
                                     "camchain -> the rig file)")
     rg.add_argument("what", choices=["import"])
@@ -248,9 +251,8 @@ def main_bag(args) -> int:
     if args.what == "compress":
         from voxpose_common.bag_io import compress_images
 
-        if not args.bag or not Path(args.bag).exists():
-            print(f"voxpose bag: error: compress needs --bag, an existing rosbag2 folder (got {args.bag})",
-                  file=sys.stderr)
+        if not Path(args.bag).exists():
+            print(f"voxpose bag: error: bag {args.bag} does not exist", file=sys.stderr)
             return 2
         n = compress_images(args.bag, args.out, args.codec, args.quality)
         if (Path(args.bag) / "rig.yaml").exists():
@@ -259,9 +261,6 @@ def main_bag(args) -> int:
             shutil.copy(Path(args.bag) / "rig.yaml", Path(args.out) / "rig.yaml")
         print(f"compressed {n} images ({args.codec}) into {args.out}")
         return 0
-    if not args.rig or not args.videos:
-        print("voxpose bag: error: from-videos needs --rig and one video per camera", file=sys.stderr)
-        return 2
     try:
         rig = load_rig(args.rig)
         offsets = [float(v) for v in args.offsets.split(",")] if args.offsets else None
@@ -318,7 +317,8 @@ def main(argv: list[str] | None = None) -> int:
         args.sources = callers_files(args.sources)
         return main_live(args)
     if args.command == "bag":
-        args.videos = callers_files(args.videos)
+        if args.what == "from-videos":
+            args.videos = callers_files(args.videos)
         return main_bag(args)
     if args.command == "rig":
         args.files = callers_files(args.files)

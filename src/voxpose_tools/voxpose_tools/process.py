@@ -302,10 +302,14 @@ def volume_of(rig_path: Path, params: Path | None) -> tuple:
 
     rig = load_rig(rig_path)
     room_min = room_max = [0.0, 0.0, 0.0]
-    if params is not None:
+    if params is not None and params.is_file():  # a missing or bad file is reported by the run itself
         import yaml
 
-        for section in (yaml.safe_load(params.read_text()) or {}).values():
+        try:
+            sections = (yaml.safe_load(params.read_text()) or {}).values()
+        except (yaml.YAMLError, AttributeError):
+            sections = []
+        for section in sections:
             p = (section or {}).get("ros__parameters", {}) if isinstance(section, dict) else {}
             room_min, room_max = p.get("room_min", room_min), p.get("room_max", room_max)
     try:
