@@ -55,6 +55,27 @@ def test_each_class_on_synthetic_pixels(alpha, cd, expected) -> None:
     assert np.array_equal(m.foreground(img), classes == FOREGROUND)
 
 
+def test_shadow_cd_factor_loosens_the_chromaticity_test_for_darker_pixels_only() -> None:
+    """A shadow whose chromaticity a codec moved by a little (1.5 x the threshold): foreground for
+    Horprasert's test, shadow with shadow_cd_factor 2; the same move on a pixel brighter than the
+    background, and a large one on a darker pixel, stay foreground."""
+    m = _model()
+    tau = m.tau_cd * float(np.median(m.b))  # the chromaticity threshold in sigmas
+    loose = _model()
+    loose.p = HorprasertParams(sigma_floor=0.5, shadow_cd_factor=2.0)
+    loose._thresholds()
+
+    def share_fg(model, alpha, cd):
+        img = np.tile(_pixel(alpha, np.array([0.0, 1.0, 0.0]), cd), (16, 16, 1)).astype(np.uint8)
+        assert np.array_equal(model.foreground(img), model.classify(img) == FOREGROUND)
+        return float(np.mean(model.foreground(img)))
+
+    assert share_fg(m, 0.6, 1.5 * tau) > 0.9
+    assert share_fg(loose, 0.6, 1.5 * tau) < 0.1
+    assert share_fg(loose, 1.15, 1.5 * tau) > 0.9
+    assert share_fg(loose, 0.6, 3.0 * tau) > 0.9
+
+
 def test_distortions_against_the_definitions() -> None:
     m = _model()
     img = np.random.default_rng(1).integers(0, 255, (16, 16, 3)).astype(np.float32)

@@ -130,7 +130,7 @@ def run(bags_dir: str = "bags") -> str:
 
 # Horprasert parameters for compressed input: floors on sigma and on the training distortions,
 # so that a codec's changes near the person (which it never showed in training) are not foreground
-COMPRESSED_PARAMS = HorprasertParams(sigma_floor=3.0, a_floor=0.02, b_floor=1.0)
+COMPRESSED_PARAMS = HorprasertParams(sigma_floor=3.0, a_floor=0.02, b_floor=1.0, shadow_cd_factor=2.0)
 
 
 def codec_round_trip(codec: str, quality: int = 90):

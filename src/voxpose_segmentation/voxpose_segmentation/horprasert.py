@@ -50,6 +50,9 @@ class HorprasertParams:
     # codec removed the sensor noise) would otherwise flag any small change as foreground
     a_floor: float = 1e-3
     b_floor: float = 1e-3
+    # a darker pixel (a shadow candidate, alpha < 1) is foreground only beyond this many times the
+    # chromaticity threshold: a codec changes a shadow's chromaticity a little (1: Horprasert's test)
+    shadow_cd_factor: float = 1.0
 
 
 class HorprasertModel:
@@ -114,6 +117,7 @@ class HorprasertModel:
         self.alpha_lo = (1 + self.tau_alpha2 * self.a).astype(np.float32)
         if self.channels == 3:
             self.cd2_max = ((self.tau_cd * self.b) ** 2).astype(np.float32)
+            self.cd2_max_dark = (self.cd2_max * self.p.shadow_cd_factor ** 2).astype(np.float32)
 
     # -- classification ---------------------------------------------------------------------
     def _frame_distortions(self, image: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -145,7 +149,7 @@ class HorprasertModel:
         alpha, cd2 = self._frame_distortions(img)
         fg = alpha < self.p.alpha_min
         if self.channels == 3:
-            fg |= cd2 > self.cd2_max
+            fg |= self._chroma_foreground(alpha, cd2)
             if self.dark.any():
                 self._judge_dark(img, fg)
         else:
@@ -154,6 +158,12 @@ class HorprasertModel:
             self.update(img.astype(np.float32) if img.ndim == 3 else img.astype(np.float32)[..., None],
                         ~fg & (alpha > self.alpha_lo) & (alpha < self.alpha_hi))
         return fg
+
+    def _chroma_foreground(self, alpha: np.ndarray, cd2: np.ndarray) -> np.ndarray:
+        """CD^2 beyond the pixel's threshold (eq. of the chromaticity test), looser where darker."""
+        if self.p.shadow_cd_factor == 1.0:
+            return cd2 > self.cd2_max
+        return cd2 > np.where(alpha < 1, self.cd2_max_dark, self.cd2_max)
 
     def _judge_dark(self, img: np.ndarray, fg: np.ndarray) -> None:
         d = np.sqrt(np.sum(((img[self.dark].astype(np.float32) - self.mu[self.dark]) * self.inv_sigma[self.dark]) ** 2, axis=-1))
@@ -165,7 +175,7 @@ class HorprasertModel:
         alpha, cd2 = self._frame_distortions(img)
         f = img.astype(np.float32) if img.ndim == 3 else img.astype(np.float32)[..., None]
         if self.channels == 3:
-            fg = (cd2 > self.cd2_max) | (alpha < self.p.alpha_min)
+            fg = self._chroma_foreground(alpha, cd2) | (alpha < self.p.alpha_min)
             if self.dark.any():
                 self._judge_dark(img, fg)
         else:

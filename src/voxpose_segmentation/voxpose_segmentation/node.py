@@ -59,6 +59,8 @@ class SegmentationNode(Node):
                             "(compressed input: 0.02)"),
             b_floor=declare(self, "b_floor", 1e-3, "lowest per-pixel RMS chromaticity distortion of the training, "
                             "in sigmas (compressed input: 1.0)"),
+            shadow_cd_factor=declare(self, "shadow_cd_factor", 1.0, "a darker pixel is foreground only beyond this "
+                                     "many times the chromaticity threshold (compressed input: 2.0)"),
         )
         d = CleanupParams()
         self.cleanup = CleanupParams()

@@ -76,6 +76,8 @@ def saved_backgrounds(bag: Path, out_dir: Path, frames: int = BACKGROUND_FRAMES,
         path = out_dir / f"{cam.name}_background.npz"
         models[cam.name][0].save(path)
         lines += [f"/{cam.name}/segmentation:", "  ros__parameters:", f"    background_model: '{path.resolve()}'"]
+        if compressed:  # the classification's part of the parameters for compressed input
+            lines += ["    shadow_cd_factor: 2.0"]
     params = out_dir / "saved_backgrounds.yaml"
     params.write_text("\n".join(lines) + "\n")
     return params
