@@ -125,6 +125,7 @@ class _Quiet(http.server.SimpleHTTPRequestHandler):
         pass
 
 
+@pytest.mark.slow
 def test_a_stream_that_ends_is_reported_and_retried(tmp_path, domain_id, probe, start_node) -> None:
     """A capture node on an HTTP stream (a local server sending a 60-frame video, then closing):
     it reports the end, reconnects, and delivers the stream again; a source that cannot be opened

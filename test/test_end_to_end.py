@@ -24,6 +24,7 @@ THRESHOLDS = {  # recording: (swap-tolerant MPJPE below, mm; swap-tolerant PCP a
 }
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("name", sorted(COMMITTED))
 def test_recording_through_the_graph(name, tmp_path) -> None:
     bag = ROOT / "bags" / name

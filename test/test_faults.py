@@ -8,6 +8,7 @@ import signal
 import time
 
 import numpy as np
+import pytest
 import yaml
 
 from graph_helpers import ROOT, Probe, next_domain_id
@@ -24,6 +25,7 @@ def _player(rate: float = 1.0) -> NodeSpec:
                                     f"topics:={topics}"])
 
 
+@pytest.mark.slow
 def test_segmentation_node_killed_and_restarted(tmp_path) -> None:
     """min_cameras = 3: with one segmentation node killed the poses keep coming from 3 cameras;
     restarted (loading the background it saved), carving is back to 4 cameras."""
@@ -82,6 +84,7 @@ def test_segmentation_node_killed_and_restarted(tmp_path) -> None:
     assert all(c in (0, -signal.SIGINT) for n, c in codes.items() if n not in ("/bag_player",)), codes
 
 
+@pytest.mark.slow
 def test_corrupt_and_wrong_messages_are_dropped_and_counted(tmp_path) -> None:
     """Carving and tracker: silhouettes of the wrong encoding or size, a truncated silhouette, a
     voxel grid whose data does not match its size, stamps that go backwards: each dropped with a
@@ -167,6 +170,7 @@ def test_corrupt_and_wrong_messages_are_dropped_and_counted(tmp_path) -> None:
     assert "dropped input (bad_grid" in tracker and "stale_stamp" in tracker
 
 
+@pytest.mark.slow
 def test_recording_in_which_a_camera_stops(tmp_path) -> None:
     """cam2 stops half-way through the person's frames: with min_cameras = 3 every later frame
     set still gives a pose (from three cameras), and carving reports the missing camera."""

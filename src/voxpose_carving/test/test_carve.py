@@ -61,7 +61,7 @@ def test_lookup_table_matches_the_distortion_model(scene) -> None:
     assert np.abs(u - uv[inside, 0]).max() < 0.01 and np.abs(v - uv[inside, 1]).max() < 0.01
 
 
-@pytest.mark.parametrize("voxel", [0.05, 0.02])
+@pytest.mark.parametrize("voxel", [0.05, pytest.param(0.02, marks=pytest.mark.slow)])
 def test_carving_equals_brute_force_except_ties(scene, voxel) -> None:
     _, cams, _, sils = scene
     carver = VoxelCarver(cams, *ROOM, voxel_size=voxel)
