@@ -25,21 +25,10 @@ RIG = BAG / "rig.yaml"
 
 def studio_videos(out: Path) -> list[Path]:
     """The committed recording's camera images as four MJPG videos at its 15 Hz (as a real rig's
-    synchronised footage: the empty room first, then the person)."""
-    writers: dict[str, cv2.VideoWriter] = {}
-    with open_reader(BAG) as r:
-        conns = [c for c in r.connections if c.topic.endswith("/image_raw")]
-        for c, _t, raw in r.messages(connections=conns):
-            m = r.deserialize(raw, c.msgtype)
-            cam = c.topic.split("/")[1]
-            img = np.frombuffer(m.data, np.uint8).reshape(m.height, m.width, 3)
-            if cam not in writers:
-                writers[cam] = cv2.VideoWriter(str(out / f"{cam}.avi"), cv2.VideoWriter_fourcc(*"MJPG"), 15.0,
-                                               (m.width, m.height))
-            writers[cam].write(np.ascontiguousarray(img[:, :, ::-1]))
-    for w in writers.values():
-        w.release()
-    return [out / f"{cam}.avi" for cam in sorted(writers)]
+    synchronised footage: the empty room first, then the person), in the rig's order."""
+    from voxpose_tools.graph_bench import bench_videos
+
+    return bench_videos(BAG, out, 15.0, "MJPG")
 
 
 def poses(bag: Path) -> list[tuple[int, int, np.ndarray]]:
@@ -133,11 +122,11 @@ def test_a_stream_that_ends_is_reported_and_retried(tmp_path, domain_id, probe, 
     from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
     from sensor_msgs.msg import CameraInfo, CompressedImage, Image
 
-    studio_videos(tmp_path)
+    videos = studio_videos(tmp_path)
     server = http.server.ThreadingHTTPServer(("127.0.0.1", 0), functools.partial(_Quiet, directory=str(tmp_path)))
     threading.Thread(target=server.serve_forever, daemon=True).start()
     try:
-        url = f"http://127.0.0.1:{server.server_address[1]}/cam0.avi"
+        url = f"http://127.0.0.1:{server.server_address[1]}/{videos[0].name}"
         images: list[int] = []
         raw_means: list[float] = []
         infos: list[CameraInfo] = []

@@ -6,6 +6,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from test_segmentation_node import _frame
 
 from graph_helpers import ROOT, executable, next_domain_id
 from voxpose_common.image_conversions import (
@@ -65,16 +66,10 @@ def test_segmentation_node_on_compressed_input(domain_id, probe, start_node) -> 
     assert probe.spin_until(lambda: pub.get_subscription_count() > 0, 20), node.output()
     rng = np.random.default_rng(0)
 
-    def frame(person: bool) -> np.ndarray:
-        img = np.clip(np.round(np.array([120, 100, 80]) + rng.normal(0, 2, (48, 64, 3))), 0, 255).astype(np.uint8)
-        if person:
-            img[10:40, 20:36] = (30, 160, 40)
-        return img
-
     bad = CompressedImage(format="rgb8; jpeg compressed bgr8", data=b"\x00\x01\x02")
     pub.publish(bad)
     for k in range(25):
-        m = array_to_compressed(CompressedImage(), frame(k >= 20), "png")
+        m = array_to_compressed(CompressedImage(), _frame(rng, k >= 20), "png")
         m.header.stamp.sec = k
         pub.publish(m)
         probe.spin_until(lambda: False, 0.02)

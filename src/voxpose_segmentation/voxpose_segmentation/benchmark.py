@@ -27,18 +27,21 @@ def make_segmenter(method: str, params: HorprasertParams | None = None):
 
 
 def learned_backgrounds(images: dict[str, dict[int, object]], training_frames: int = 20,
-                        params: HorprasertParams | None = None) -> dict[str, tuple[HorprasertModel, dict[int, np.ndarray]]]:
+                        params: HorprasertParams | None = None, decode=None
+                        ) -> dict[str, tuple[HorprasertModel, dict[int, np.ndarray]]]:
     """camera -> (its Horprasert model learned, as the segmentation node does, from its first
     `training_frames` images, {stamp: image} of the later ones), from each camera's Image
-    messages by stamp."""
+    messages by stamp (decode: message -> array, default image_to_array; compressed_to_array
+    for CompressedImage)."""
     from voxpose_common.image_conversions import image_to_array
 
+    decode = decode or image_to_array
     out = {}
     for cam, msgs in images.items():
         stamps = sorted(msgs)
         model = HorprasertModel(params)
-        model.train(np.stack([image_to_array(msgs[t]) for t in stamps[:training_frames]]))
-        out[cam] = (model, {t: image_to_array(msgs[t]) for t in stamps[training_frames:]})
+        model.train(np.stack([decode(msgs[t]) for t in stamps[:training_frames]]))
+        out[cam] = (model, {t: decode(msgs[t]) for t in stamps[training_frames:]})
     return out
 
 
@@ -133,15 +136,18 @@ def run(bags_dir: str = "bags") -> str:
 COMPRESSED_PARAMS = HorprasertParams(sigma_floor=3.0, a_floor=0.02, b_floor=1.0, shadow_cd_factor=2.0)
 
 
+class _CompressedMsg:
+    """The two fields of a sensor_msgs/CompressedImage the codec helpers use."""
+
+    format = ""
+    data = b""
+
+
 def codec_round_trip(codec: str, quality: int = 90):
     """image -> CompressedImage -> image, as a camera's compressed stream reaches segmentation."""
     from voxpose_common.image_conversions import array_to_compressed, compressed_to_array
 
-    class _Msg:
-        format = ""
-        data = b""
-
-    return lambda img: compressed_to_array(array_to_compressed(_Msg(), img, codec, quality))
+    return lambda img: compressed_to_array(array_to_compressed(_CompressedMsg(), img, codec, quality))
 
 
 def decode_ms(codec: str, width: int, height: int, quality: int = 90, repeats: int = 50) -> float:
@@ -152,12 +158,7 @@ def decode_ms(codec: str, width: int, height: int, quality: int = 90, repeats: i
     yy, xx = np.mgrid[0:height, 0:width]
     img = np.stack([90 + 60 * np.sin(xx / 40.0), 110 + 40 * np.cos(yy / 30.0), 100 + 0 * xx], axis=-1)
     img = np.clip(img + rng.normal(0, 2, img.shape), 0, 255).astype(np.uint8)
-
-    class _Msg:
-        format = ""
-        data = b""
-
-    msg = array_to_compressed(_Msg(), img, codec, quality)
+    msg = array_to_compressed(_CompressedMsg(), img, codec, quality)
     times = []
     for _ in range(repeats):
         t0 = time.perf_counter()

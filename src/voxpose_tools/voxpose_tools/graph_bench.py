@@ -56,21 +56,16 @@ def saved_backgrounds(bag: Path, out_dir: Path, frames: int = BACKGROUND_FRAMES,
     from voxpose_sim.evaluate import read_topics
 
     rig = load_rig(bag / "rig.yaml")
+    suffix = "/compressed" if compressed else ""
+    topics = read_topics(bag, lambda t: t in {c.image_topic + suffix for c in rig.cameras})
+    images = {c.name: topics[c.image_topic + suffix] for c in rig.cameras}
     if compressed:  # the compressed frames, decoded, with the parameters for compressed input
         from voxpose_common.image_conversions import compressed_to_array
         from voxpose_segmentation.benchmark import COMPRESSED_PARAMS
-        from voxpose_segmentation.horprasert import HorprasertModel
 
-        topics = read_topics(bag, lambda t: t in {c.image_topic + "/compressed" for c in rig.cameras})
-        models = {}
-        for c in rig.cameras:
-            msgs = topics[c.image_topic + "/compressed"]
-            model = HorprasertModel(COMPRESSED_PARAMS)
-            model.train(np.stack([compressed_to_array(msgs[t]) for t in sorted(msgs)[:frames]]))
-            models[c.name] = (model, None)
+        models = learned_backgrounds(images, frames, COMPRESSED_PARAMS, decode=compressed_to_array)
     else:
-        topics = read_topics(bag, lambda t: t in {c.image_topic for c in rig.cameras})
-        models = learned_backgrounds({c.name: topics[c.image_topic] for c in rig.cameras}, frames)
+        models = learned_backgrounds(images, frames)
     lines = []
     for cam in rig.cameras:
         path = out_dir / f"{cam.name}_background.npz"

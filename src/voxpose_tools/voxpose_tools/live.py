@@ -5,7 +5,7 @@ from __future__ import annotations
 
 import sys
 import time
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from pathlib import Path
 
 from voxpose_common.rig import Rig, RigError, load_rig
@@ -55,7 +55,6 @@ class LiveOptions:
     compressed: bool = False
     training_frames: int = 20
     quiet: bool = False
-    extra_params: list[str] = field(default_factory=list)  # more `-p name:=value` for every capture node
 
 
 def check_sources(rig: Rig, sources: list[str]) -> list:
@@ -79,14 +78,17 @@ def check_sources(rig: Rig, sources: list[str]) -> list:
 
 def file_frames(specs: list) -> int:
     """Frames of the shortest file source (0 when a source is live)."""
-    import cv2
+    from voxpose_capture.source import CaptureSettings, SourceError, actual_settings, open_capture
 
     counts = []
     for spec in specs:
         if spec.live:
             return 0
-        cap = cv2.VideoCapture(str(spec.target))
-        counts.append(int(cap.get(cv2.CAP_PROP_FRAME_COUNT) or 0))
+        try:
+            cap = open_capture(spec, CaptureSettings())
+        except SourceError:
+            return 0  # the capture node reports it
+        counts.append(actual_settings(cap, spec).frames)
         cap.release()
     return min(counts) if counts else 0
 
@@ -112,8 +114,6 @@ def capture_specs(opts: LiveOptions, rig: Rig, sources: list, start_stamp: float
                "-p", f"height:={int(opts.height)}", "-p", f"fps:={float(opts.fps)}",
                "-p", f"pixel_format:={_quoted(opts.pixel_format)}",
                "-p", f"publish_compressed:={str(opts.compressed).lower()}"]
-        for p in opts.extra_params:
-            cmd += ["-p", p]
         if opts.params is not None:
             cmd += ["--params-file", str(opts.params)]
         nodes.append(NodeSpec(f"/{cam.name}/capture", cmd))
