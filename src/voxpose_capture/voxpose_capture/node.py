@@ -144,7 +144,7 @@ class CaptureNode(Node):
                     t0 = time.perf_counter()
                     self.publish(item)
                     # the capture cost of a frame: reading and decoding, converting, publishing
-                    self.timer.samples.append(item.read_s + time.perf_counter() - t0)
+                    self.timer.add(item.read_s + time.perf_counter() - t0)
                     continue
                 if item.kind == "skipped":
                     self.counts["skipped"] += item.count

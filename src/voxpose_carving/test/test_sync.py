@@ -127,3 +127,33 @@ def test_ordered_k_of_n_releases_what_waited_for_a_stream_that_stopped() -> None
     assert [s.stamp_ns for s in out] == sorted(s.stamp_ns for s in out)
     assert len(out) >= 19 and all(set(s.messages) == {"a", "b"} for s in out[5:])
     assert not sync.ready or len(sync.ready) <= 1
+
+
+@pytest.mark.parametrize("ordered", [False, True])
+def test_clock_jump_back_resets_and_sets_complete_at_once(ordered) -> None:
+    """Every camera's stamps jump back 30 s (a host's clock corrected): the synchroniser resets and
+    the very next frame set completes; with the jump taken for lateness (clock_jump longer than
+    it) every later message would be stale."""
+    period = 67
+    before = [(n, 100_000 + i * period) for i in range(10) for n in "abc"]
+    after = [(n, 70_000 + i * period) for i in range(10) for n in "abc"]
+    for clock_jump_ms, expect in ((1000, 10), (60_000, 0)):
+        sync = ApproximateTimeSync(["a", "b", "c"], slop_ns=20 * MS, ordered=ordered, clock_jump_ns=clock_jump_ms * MS)
+        first = feed(sync, before)
+        later = feed(sync, after)
+        assert len(first) >= 9
+        assert len(later) >= expect - (1 if ordered else 0) and (len(later) > 0) == (expect > 0)
+        assert sync.counts["clock_jumps"] == (1 if expect else 0)
+        if expect:
+            assert sync.last_jump_ns == (100_000 + 9 * period - 70_000) * MS
+            assert [s.stamps["a"] for s in later][:2] == [70_000 * MS, (70_000 + period) * MS]
+        else:
+            assert sync.counts["stale"] == 30
+
+
+def test_a_small_step_back_is_stale_not_a_reset() -> None:
+    sync = ApproximateTimeSync(["a", "b"], slop_ns=10 * MS, clock_jump_ns=1000 * MS)
+    feed(sync, [("a", 5000), ("b", 5000)])
+    assert feed(sync, [("a", 4900), ("b", 4900)]) == []
+    assert sync.counts["stale"] == 2 and sync.counts["clock_jumps"] == 0
+    assert len(feed(sync, [("a", 5067), ("b", 5067)])) == 1

@@ -54,6 +54,8 @@ class CarvingNode(Node):
         queue_size = declare(self, "queue_size", 30, "silhouettes kept per camera while waiting for a set")
         self.min_cameras = declare(self, "min_cameras", 0, "cameras needed for a set (0: all of the rig)")
         timeout = declare(self, "camera_timeout", 0.5, "seconds without a silhouette after which a camera is left out")
+        clock_jump = declare(self, "clock_jump", 1.0, "seconds a camera's stamps may step back before the "
+                             "synchroniser resets (a corrected clock); less is an out-of-order (stale) silhouette")
         self.coarse_to_fine = declare(self, "coarse_to_fine", True, "decide whole blocks first (same result, faster)")
         use_info = declare(self, "use_camera_info", False, "replace a camera's intrinsics by its CameraInfo (plumb_bob)")
         self.publish_points = declare(self, "publish_points", True, "also publish voxpose/voxels/points")
@@ -85,7 +87,8 @@ class CarvingNode(Node):
         if ordered:
             queue_size = max(queue_size, 300)
         self.sync = ApproximateTimeSync(self.rig.names, queue_size=queue_size, slop_ns=int(slop * 1e9),
-                                        min_streams=k, stall_timeout_ns=int(timeout * 1e9), ordered=ordered)
+                                        min_streams=k, stall_timeout_ns=int(timeout * 1e9), ordered=ordered,
+                                        clock_jump_ns=int(clock_jump * 1e9))
         self.frame_id = self.rig.frame_id
         self.subs = []
         for c in self.rig.cameras:
@@ -110,10 +113,13 @@ class CarvingNode(Node):
         if sil.shape != (cam.height, cam.width):
             self.drops.drop("wrong_size", f"{camera}: {sil.shape[1]}x{sil.shape[0]}, rig says {cam.width}x{cam.height}")
             return
-        before = self.sync.counts["stale"]
+        before, jumps = self.sync.counts["stale"], self.sync.counts["clock_jumps"]
         done = self.sync.add(camera, stamp_to_ns(msg.header.stamp), sil, self.get_clock().now().nanoseconds)
         if self.sync.counts["stale"] > before:
             self.drops.drop("stale_stamp", f"{camera}: stamp older than the last carved set")
+        if self.sync.counts["clock_jumps"] > jumps:
+            self.get_logger().warn(f"{camera}: stamps jumped back by {self.sync.last_jump_ns / 1e9:.3f} s (clock "
+                                   f"reset?): synchroniser reset ({self.sync.counts['clock_jumps']} so far)")
         if done is not None:
             with self.timer.measure():
                 self.carve_and_publish(done)
@@ -167,7 +173,7 @@ class CarvingNode(Node):
         if self.carver is not None:
             c = self.sync.counts  # printed: the context may already be shut down (Ctrl-C)
             print(f"[carving] final: sets {c['sets']} (partial {c['partial_sets']}), unused silhouettes "
-                  f"{c['dropped']}, stale {c['stale']}, held {len(self.sync.ready)}, dropped input {dict(self.drops.counts)}",
+                  f"{c['dropped']}, stale {c['stale']}, clock jumps {c['clock_jumps']}, held {len(self.sync.ready)}, dropped input {dict(self.drops.counts)}",
                   file=sys.stderr, flush=True)
         super().destroy_node()
 

@@ -9,7 +9,12 @@ than `slop` is emitted and removed from the queues. Added here:
 - k-of-N: a stream from which nothing has arrived for `stall_timeout` (arrival time) is stalled;
   while at least `min_streams` are live, sets over the live streams alone are emitted (and say
   so). A stalled stream is live again as soon as a message arrives. A stream that is merely late
-  (its stamps behind the others', still arriving) is not stalled: its sets still complete.
+  (its stamps behind the others', still arriving) is not stalled: its sets still complete;
+- a clock jump: a stream whose stamp goes back by more than `clock_jump` from its own newest (a
+  camera host's clock corrected, a recording restarted) resets the synchroniser (queues, held
+  sets, the last emitted stamp), counted as `clock_jumps`, so that sets complete again at once
+  instead of every message being stale until the stamps catch up. A smaller step back is an
+  out-of-order message: stale as before.
 Stamps and arrival times are integer nanoseconds; arrival defaults to the stamp (for tests).
 
 ordered=True (offline processing): sets are released in stamp order. A completed set is held
@@ -47,6 +52,7 @@ class ApproximateTimeSync:
     min_streams: int | None = None
     stall_timeout_ns: int = 500_000_000
     ordered: bool = False
+    clock_jump_ns: int = 1_000_000_000
     counts: Counter = field(default_factory=Counter)
 
     def __post_init__(self) -> None:
@@ -56,6 +62,7 @@ class ApproximateTimeSync:
         self.latest_stamp: dict[str, int] = {}
         self.ready: dict[int, SyncedSet] = {}
         self.last_emitted: int | None = None
+        self.last_jump_ns = 0  # how far back the last clock jump went
         if self.min_streams is None:
             self.min_streams = len(self.names)
         if not 1 <= self.min_streams <= len(self.names):
@@ -71,11 +78,26 @@ class ApproximateTimeSync:
                 if (now_ns - self.latest[n] <= self.stall_timeout_ns if n in self.latest
                     else now_ns - first <= self.stall_timeout_ns)]
 
+    def reset(self) -> None:
+        """Forget every queued message, held set and stamp (arrival times, i.e. which streams are
+        live, are kept)."""
+        for q in self.queues.values():
+            self.counts["dropped"] += len(q)
+            q.clear()
+        self.ready.clear()
+        self.latest_stamp.clear()
+        self.last_emitted = None
+
     def add(self, name: str, stamp_ns: int, msg: Any, now_ns: int | None = None) -> SyncedSet | None:
         """Add one message (arrival time now_ns, default its stamp); returns the set it completes."""
         if name not in self.queues:
             raise KeyError(name)
         now = stamp_ns if now_ns is None else now_ns
+        newest = self.latest_stamp.get(name)
+        if newest is not None and stamp_ns < newest - self.clock_jump_ns:
+            self.counts["clock_jumps"] += 1
+            self.last_jump_ns = newest - stamp_ns
+            self.reset()
         # even a stale message shows that its stream is alive
         self.latest[name] = max(now, self.latest.get(name, now))
         self.first.setdefault(name, now)

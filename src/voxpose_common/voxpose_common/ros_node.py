@@ -6,7 +6,7 @@ import signal
 import sys
 import threading
 import time
-from collections import Counter, deque
+from collections import Counter
 from collections.abc import Callable, Iterator
 from contextlib import contextmanager
 from typing import Any
@@ -102,11 +102,35 @@ class DropCounter:
 
 class StageTimer:
     """Processing time of a node's per-frame work; `summary()` is printed at shutdown (and read
-    by `voxpose bench graph`)."""
+    by `voxpose bench graph`).
 
-    def __init__(self, name: str, maxlen: int = 100_000) -> None:
+    Bounded (issue 19): the newest `capacity` samples live in a preallocated ring (80 kB at the
+    default 10 000, 11 minutes at 15 Hz), so a node's memory does not grow with its uptime; the
+    median and p95 are over those, the frame count and the maximum over every sample."""
+
+    def __init__(self, name: str, capacity: int = 10_000) -> None:
+        import numpy as np
+
         self.name = name
-        self.samples: deque[float] = deque(maxlen=maxlen)
+        self._ring = np.zeros(max(1, int(capacity)))
+        self.count = 0  # samples ever added
+        self.max_s = 0.0
+
+    def add(self, seconds: float) -> None:
+        self._ring[self.count % len(self._ring)] = seconds
+        self.count += 1
+        self.max_s = max(self.max_s, seconds)
+
+    @property
+    def samples(self):
+        """The samples kept (the newest `capacity`), oldest first."""
+        import numpy as np
+
+        n = len(self._ring)
+        if self.count <= n:
+            return self._ring[: self.count].copy()
+        i = self.count % n
+        return np.concatenate([self._ring[i:], self._ring[:i]])
 
     @contextmanager
     def measure(self) -> Iterator[None]:
@@ -114,15 +138,16 @@ class StageTimer:
         try:
             yield
         finally:
-            self.samples.append(time.perf_counter() - t0)
+            self.add(time.perf_counter() - t0)
 
     def summary(self) -> str:
-        if not self.samples:
+        if not self.count:
             return f"[{self.name}] timing: 0 frames"
-        ms = [1000.0 * v for v in sorted(self.samples)]
+        ms = sorted(1000.0 * self.samples)
         p95 = ms[min(len(ms) - 1, int(0.95 * len(ms)))]
-        return (f"[{self.name}] timing: {len(ms)} frames, median {ms[len(ms) // 2]:.2f} ms, p95 {p95:.2f} ms, "
-                f"max {ms[-1]:.2f} ms")
+        kept = "" if self.count <= len(ms) else f" (median and p95 of the last {len(ms)})"
+        return (f"[{self.name}] timing: {self.count} frames, median {ms[len(ms) // 2]:.2f} ms, p95 {p95:.2f} ms, "
+                f"max {1000.0 * self.max_s:.2f} ms{kept}")
 
     def print_summary(self) -> None:
         print(self.summary(), file=sys.stderr, flush=True)  # printed: the context may be shut down

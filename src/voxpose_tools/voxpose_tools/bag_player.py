@@ -47,6 +47,7 @@ class BagPlayer(Node):
         self.loop_index = 0
         self.drops = DropCounter(self)
         self.published = 0
+        self._pubs: dict = {}  # topic -> publisher
         self.done = threading.Event()
         self.clock_pub = self.create_publisher(Clock, "/clock", 10) if self.publish_clock else None
         if not self.bag:
@@ -76,7 +77,7 @@ class BagPlayer(Node):
             missing = set(self.topics) - {c.topic for c in conns}
             if missing:
                 self.get_logger().warn(f"topics not in the bag: {sorted(missing)}")
-            pubs = {}
+            pubs = self._pubs  # made on the first pass, reused by every loop (never one per pass)
             for c in conns:
                 if c.topic not in pubs:
                     try:

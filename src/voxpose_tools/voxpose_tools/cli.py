@@ -73,7 +73,7 @@ def build_parser() -> argparse.ArgumentParser:
     d.add_argument("--rate", type=float, default=1.0, help="playback rate factor")
     d.add_argument("--domain-id", type=int, help="join this ROS domain (default: as for process)")
     b = sub.add_parser("bench", help="benchmarks (median timings; results table to stdout and --out)")
-    b.add_argument("what", choices=["carving", "segmentation", "tracker", "graph", "generalization"],
+    b.add_argument("what", choices=["carving", "segmentation", "tracker", "graph", "generalization", "soak"],
                    help="which benchmark")
     b.add_argument("--out", help="markdown file to write the table to")
     b.add_argument("--figures", help="tracker, generalization: folder for the PNGs (default: beside --out)")
@@ -90,6 +90,11 @@ def build_parser() -> argparse.ArgumentParser:
                    help="generalization: the whole-body fit with each of its parts switched off (tuning half, "
                         "true silhouettes unless --half / --silhouettes say otherwise)")
     b.add_argument("--workers", type=int, default=2, help="generalization: processes")
+    b.add_argument("--minutes", type=float, default=30.0, help="soak: how long the graph runs")
+    b.add_argument("--rate", type=float, default=15.0, help="soak: frame sets per second (the recording is 15 Hz)")
+    b.add_argument("--warmup", type=float, default=5.0, help="soak: minutes left out of the growth per hour")
+    b.add_argument("--sample", type=float, default=30.0, help="soak: seconds between memory samples")
+    b.add_argument("--bag", default="bags/slow", help="soak: the recording to loop")
     e = sub.add_parser("eval", help="accuracy of a prediction bag against a studio recording's ground truth")
     e.add_argument("--pred", required=True, help="output bag of voxpose process")
     e.add_argument("--truth", required=True, help="the studio recording it was computed from")
@@ -143,6 +148,8 @@ def main_bench(args) -> int:
         table = format_tracker(run_tracker("bags", figures)) + f"\n\nFigures: {figures}"
     elif args.what == "generalization":
         table = bench_generalization(args)
+    elif args.what == "soak":
+        table = bench_soak(args)
     header = (f"voxpose bench {args.what}: {platform.processor() or platform.machine()}, {os.cpu_count()} cores, "
               f"Python {platform.python_version()}, {time.strftime('%Y-%m-%d')}")
     print(header)
@@ -150,6 +157,27 @@ def main_bench(args) -> int:
     if args.out:
         Path(args.out).write_text(header + "\n\n" + table + "\n")
     return 0
+
+
+def bench_soak(args) -> str:
+    """The soak: a line a minute, then the growth table; JSON and PNG beside --out (or in out/soak)."""
+    import tempfile
+    from pathlib import Path
+
+    from voxpose_common.dds import claim_domain
+    from voxpose_tools import soak
+
+    out = Path(args.out).parent if args.out else Path("out/soak")
+    out.mkdir(parents=True, exist_ok=True)
+    with claim_domain(None) as lease, tempfile.TemporaryDirectory() as logs:
+        print(f"soak: {args.minutes:g} min at {args.rate:g} Hz on {args.bag} (ROS domain {lease.domain_id}); "
+              f"a line a minute", flush=True)
+        result = soak.run_soak(Path(args.bag), args.minutes, args.rate, lease.domain_id, Path(logs),
+                               warmup_s=60.0 * args.warmup, sample_s=args.sample,
+                               report=lambda line: print(line, flush=True))
+    soak.save(result, out / "soak.json")
+    png = soak.figure(result, out / "soak.png")
+    return soak.format_result(result) + f"\n\nFigure: {png}; samples: {out / 'soak.json'}"
 
 
 def bench_generalization(args) -> str:

@@ -165,3 +165,28 @@ def test_no_person_then_loss_and_reacquisition(slow_frames) -> None:
     assert np.mean(errors[2:]) < 0.09
     for v in r.covariance.values():
         assert np.all(np.isfinite(v)) and np.all(v >= 0)
+
+
+def test_clock_jump_back_resets_instead_of_skipping_for_ever(slow_frames) -> None:
+    """Stamps that jump back by more than clock_jump (a corrected clock): the tracker resets and
+    acquires at once, and then tracks at the new stamps; with the jump taken for an out-of-order
+    frame (clock_jump larger than the jump) every later frame would be skipped as stale."""
+    persons = [f for f in slow_frames if f["person"]]
+    for clock_jump, expect_poses in ((1.0, True), (100.0, False)):
+        tr = Tracker(TrackerParams(clock_jump=clock_jump))
+        t = 50.0
+        for f in persons[:6]:
+            tr.process(f["grid"], t)
+            t += 1 / 15
+        t -= 30.0  # the clock goes back 30 s
+        first = tr.process(persons[6]["grid"], t)
+        later = [tr.process(f["grid"], t + (i + 1) / 15) for i, f in enumerate(persons[7:12])]
+        if expect_poses:
+            assert first.state == INITIALIZING and "jumped back by 29.9" in first.event
+            assert tr.counters["clock_jumps"] == 1
+            assert all(r.state == TRACKING for r in later)
+            errors = [np.mean([np.linalg.norm(r.joints[n] - f["joints"][n]) for n in JOINT_NAMES])
+                      for r, f in zip(later, persons[7:12], strict=True)]
+            assert np.mean(errors) < 0.09
+        else:
+            assert first.stale and all(r.stale for r in later) and tr.counters["clock_jumps"] == 0

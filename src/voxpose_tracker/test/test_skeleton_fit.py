@@ -193,3 +193,7 @@ def test_fit_tracker_states_on_bad_input() -> None:
     assert r.labels is not None and len(r.labels) == int(occ.sum())
     stale = tr.process(grid, 3.05)
     assert stale.state == LOST and stale.stale
+    # a clock that jumps back (more than clock_jump): a reset and a fresh acquisition, then tracking
+    jumped = tr.process(grid, 1.0)
+    assert jumped.state == INITIALIZING and "jumped back by 2.100 s" in jumped.event
+    assert tr.counters["clock_jumps"] == 1 and tr.process(grid, 1.1).state == TRACKING

@@ -70,6 +70,7 @@ class FitTrackerParams:
     check_every: int = 10  # frames between checks of the mirrored / limb-swapped alternatives (0: never)
     switch_margin: float = 0.2  # an alternative is taken when its cost is this much lower (fraction)
     max_dt: float = 0.5  # s; a longer gap re-acquires
+    clock_jump: float = 1.0  # s; a stamp this far before the previous frame's resets the tracker (less: stale)
     limb_search: bool = False  # search each limb's configuration as well (acquisition, tracking); with the
     #                            girth fixed it gave the same median at 3x the time and a worse worst case
     max_fit_voxels: int = 400  # the fit uses an even subsample of at most this many occupied voxels
@@ -159,7 +160,7 @@ class FitTracker:
         self.bad = 0
         self.since_check = 0
         self.since_acquire = 0
-        self.counters = {"frames": 0, "acquisitions": 0, "acquisition_failures": 0, "losses": 0, "switches": 0,
+        self.counters = {"frames": 0, "clock_jumps": 0, "acquisitions": 0, "acquisition_failures": 0, "losses": 0, "switches": 0,
                          "reacquisitions": 0}
 
     def reset(self) -> None:
@@ -179,6 +180,12 @@ class FitTracker:
             self.reset()
             return TrackResult(NO_PERSON, event="no person in view")
         dt = None if self.last_stamp is None else stamp - self.last_stamp
+        jump = ""
+        if dt is not None and dt < -self.p.clock_jump:  # a clock corrected, a recording restarted
+            self.counters["clock_jumps"] += 1
+            jump = f"stamps jumped back by {-dt:.3f} s (clock reset?): tracker reset"
+            self.reset()
+            dt = None
         if dt is not None and dt <= 0:
             return TrackResult(LOST, stale=True, event=f"stamp not after the previous one (dt {dt:.3f} s): frame skipped")
         self.last_stamp = stamp
@@ -190,7 +197,7 @@ class FitTracker:
             cameras.prepare(self.fitter.p.pixel_stride)
         vs = grid.voxel_size
         if self.X is None or dt is None or dt > self.p.max_dt:
-            return self._acquire(grid, pts, field, vs, cameras, "first frame" if self.X is None else f"gap of {dt:.2f} s",
+            return self._acquire(grid, pts, field, vs, cameras, (jump or "first frame") if self.X is None else f"gap of {dt:.2f} s",
                                  all_pts=all_pts)
         # -- tracking: fit from the prediction ------------------------------------------------
         scale = float(np.clip(dt * 15.0, 0.5, 3.0))

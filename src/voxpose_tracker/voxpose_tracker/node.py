@@ -202,6 +202,7 @@ class TrackerNode(Node):
             self.drops.drop("bad_grid", str(exc))
             return
         stamp = stamp_to_ns(msg.header.stamp) * 1e-9
+        jumps = self.tracker.counters["clock_jumps"]
         try:
             res = self.tracker.process(grid, stamp)
         except Exception as exc:  # noqa: BLE001 - a bad frame must not take the node down
@@ -210,6 +211,8 @@ class TrackerNode(Node):
             res = TrackResult(LOST, event="internal error: frame skipped")
         if res.stale:
             self.drops.drop("stale_stamp", res.event)
+        if self.tracker.counters["clock_jumps"] > jumps:
+            self.get_logger().warn(f"{res.event} ({self.tracker.counters['clock_jumps']} so far)")
         self.states[STATE_NAMES[res.state]] += 1
         if res.state != self.state or (res.reacquired and res.state != TRACKING):
             self.get_logger().info(f"{STATE_NAMES[res.state]}: {res.event}" if res.event else STATE_NAMES[res.state])

@@ -79,6 +79,7 @@ class TrackerParams:
     loss_frames: int = 2  # ... for this many frames in a row
     innovation_gate: float = 25.0  # NIS per degree of freedom above which an update is rejected
     max_dt: float = 0.5  # s; a longer gap re-acquires
+    clock_jump: float = 1.0  # s; a stamp this far before the previous frame's resets the tracker (less: stale)
     verify_nis: float = 0.12  # NIS per degree of freedom above which acquisition checks the torso (0: never)
     verify_angle_deg: float = 30.0  # ... and re-initialises when its lateral axis is this far from the model's
     verify_cooldown: int = 5  # frames between two such checks (each costs an acquisition, ~40 ms)
@@ -147,7 +148,7 @@ class Tracker:
         self.height: float | None = None  # body height from the first acquisition, m
         self._since_verify = 10**6
         self._pending: dict[str, tuple[int, int]] = {}  # region -> (evidence level, frames seen)
-        self.counters = {"frames": 0, "acquisitions": 0, "acquisition_failures": 0, "losses": 0,
+        self.counters = {"frames": 0, "clock_jumps": 0, "acquisitions": 0, "acquisition_failures": 0, "losses": 0,
                          "rejected_updates": 0, "mirrored_reacquisitions": 0,
                          "verifications": 0, "corrections": 0}
 
@@ -167,6 +168,12 @@ class Tracker:
             return TrackResult(NO_PERSON, event="no person in view")
         points = grid.centres(idx)
         dt = None if self.last_stamp is None else stamp - self.last_stamp
+        jump = ""
+        if dt is not None and dt < -self.p.clock_jump:  # a clock corrected, a recording restarted
+            self.counters["clock_jumps"] += 1
+            jump = f"stamps jumped back by {-dt:.3f} s (clock reset?): tracker reset"
+            self.reset()
+            dt = None
         if dt is not None and dt <= 0:
             return TrackResult(LOST, stale=True, event=f"stamp not after the previous one (dt {dt:.3f} s): frame skipped")
         self.last_stamp = stamp
@@ -181,7 +188,7 @@ class Tracker:
             event = res.event
             previous = res.config
         else:
-            event = "first frame" if not self.tracking else f"gap of {dt:.2f} s"
+            event = (jump or "first frame") if not self.tracking else f"gap of {dt:.2f} s"
         res = self._initialize(grid, points, previous)
         res.event = f"{event}; {res.event}" if event else res.event
         return res

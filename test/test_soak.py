@@ -1,0 +1,78 @@
+"""Long runs (issue 19), short enough for CI: the live graph on the looping recording for a
+minute with flat memory, and a clock that jumps back without stopping the poses."""
+
+from __future__ import annotations
+
+import time
+
+import pytest
+
+from graph_helpers import ROOT, next_domain_id
+from voxpose_tools.supervisor import Graph, GraphWatcher, NodeSpec, executable
+
+BAG = ROOT / "bags" / "slow"
+STAGES = [f"/cam{k}/segmentation" for k in range(4)] + ["/carving", "/tracker"]
+# A steady leak raises RSS at nearly every 5 s sample (the issue's nodes grew 40-60 MB / h, the timing
+# history before it was bounded 2-3); the first 45 s (imports, caches, allocator arenas) are left out.
+MAX_STEP_MB_PER_H = 2.0
+
+
+@pytest.mark.slow
+def test_a_minute_of_live_graph_keeps_memory_flat(tmp_path) -> None:
+    from voxpose_tools import soak
+
+    res = soak.run_soak(BAG, minutes=1.5, rate_hz=15.0, domain_id=next_domain_id(), log_dir=tmp_path,
+                        warmup_s=45.0, sample_s=5.0, report=lambda _line: None)
+    assert sorted(res.nodes()) == sorted(STAGES)
+    steps = {n: res.step_kb_per_hour(n) / 1024 for n in STAGES}
+    assert all(v <= MAX_STEP_MB_PER_H for v in steps.values()), (steps, soak.format_result(res))
+    poses = sum(iv.poses for iv in res.intervals)
+    assert poses >= 0.6 * 15 * 60, soak.format_result(res)  # the graph kept up (loaded CI machines: 60 %)
+    assert res.minute_p95(1) < 1000.0
+
+
+@pytest.mark.slow
+def test_clock_jump_back_resets_and_poses_keep_coming(tmp_path) -> None:
+    """The player loops the recording without restamping: at every pass the stamps jump back 4 s.
+    Carving and tracker reset and log it, and every pass gets its poses (before: only the first)."""
+    from voxpose_common.qos import RESULT_QOS
+    from voxpose_common.stamps import stamp_to_ns
+    from voxpose_msgs.msg import BodyPose
+
+    domain = next_domain_id()
+    graph = Graph(BAG / "rig.yaml", None, tmp_path / "logs", domain_id=domain)
+    watcher = GraphWatcher(domain)
+    poses: list[tuple[int, int]] = []
+    watcher.node.create_subscription(BodyPose, "/voxpose/body_pose",
+                                     lambda m: poses.append((stamp_to_ns(m.header.stamp), m.tracking_state)),
+                                     RESULT_QOS)
+    topics = "[" + ",".join(f"'/cam{k}/image_raw'" for k in range(4)) + "]"
+    player = NodeSpec("/bag_player", [executable("voxpose_tools", "bag_player"), "--ros-args",
+                                      "-p", f"bag:={BAG}", "-p", "loop:=true", "-p", "restamp_loops:=false",
+                                      "-p", "wait_for_subscribers:=10.0", "-p", "settle:=2.0", "-p", f"topics:={topics}"])
+
+    def passes() -> list[list[int]]:
+        """The poses' states, split where the stamps go back."""
+        out: list[list[int]] = [[]]
+        for i, (stamp, state) in enumerate(poses):
+            if i and stamp < poses[i - 1][0] - 1_000_000_000:
+                out.append([])
+            out[-1].append(state)
+        return out
+
+    try:
+        graph.start()
+        assert not watcher.wait_for_subscribers([f"/cam{k}/image_raw" for k in range(4)], 60, graph)
+        graph.start([player])
+        end = time.monotonic() + 60.0
+        while len(passes()) < 4 and time.monotonic() < end:
+            watcher.spin_for(0.2)
+    finally:
+        graph.stop()
+        watcher.close()
+    got = passes()
+    assert len(got) >= 4, [len(p) for p in got]
+    tracked = [sum(s == 2 for s in p) for p in got[:3]]  # TRACKING in each complete pass
+    assert tracked[0] >= 20 and min(tracked[1:]) >= 0.7 * tracked[0], tracked
+    carving = (tmp_path / "logs" / "carving.log").read_text(errors="replace")
+    assert "stamps jumped back by" in carving and "synchroniser reset" in carving
