@@ -76,3 +76,49 @@ def test_clock_jump_back_resets_and_poses_keep_coming(tmp_path) -> None:
     assert tracked[0] >= 20 and min(tracked[1:]) >= 0.7 * tracked[0], tracked
     carving = (tmp_path / "logs" / "carving.log").read_text(errors="replace")
     assert "stamps jumped back by" in carving and "synchroniser reset" in carving
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("min_cameras", [3, 4])
+def test_a_camera_whose_clock_is_off(tmp_path, min_cameras) -> None:
+    """cam3's images come stamped 100 ms late (its host's clock is off; slop is 20 ms). With
+    min_cameras 3 carving leaves it out, says why, and the poses go on from three cameras; with
+    every camera required no set completes, and carving says how far apart the stamps are."""
+    import yaml
+
+    from voxpose_common.qos import RESULT_QOS
+    from voxpose_msgs.msg import BodyPose
+
+    domain = next_domain_id()
+    params = tmp_path / "params.yaml"
+    params.write_text(yaml.safe_dump({"carving": {"ros__parameters": {"min_cameras": min_cameras}}}))
+    graph = Graph(BAG / "rig.yaml", params, tmp_path / "logs", domain_id=domain)
+    watcher = GraphWatcher(domain)
+    poses: list[int] = []
+    watcher.node.create_subscription(BodyPose, "/voxpose/body_pose", lambda m: poses.append(m.cameras_used), RESULT_QOS)
+
+    def player(name: str, cams: list[int], offset: float) -> NodeSpec:
+        topics = "[" + ",".join(f"'/cam{k}/image_raw'" for k in cams) + "]"
+        return NodeSpec(f"/{name}", [executable("voxpose_tools", "bag_player"), "--ros-args", "-r", f"__node:={name}",
+                                     "-p", f"bag:={BAG}", "-p", "loop:=true", "-p", "restamp_loops:=true",
+                                     "-p", f"stamp_offset:={offset}", "-p", "wait_for_subscribers:=10.0",
+                                     "-p", f"topics:={topics}"])
+
+    try:
+        graph.start()
+        assert not watcher.wait_for_subscribers([f"/cam{k}/image_raw" for k in range(4)], 60, graph)
+        graph.start([player("player_a", [0, 1, 2], 0.0), player("player_b", [3], 0.1)])
+        end = time.monotonic() + 20.0
+        while time.monotonic() < end and sum(c == 3 for c in poses) < 20:
+            watcher.spin_for(0.2)
+    finally:
+        graph.stop()
+        watcher.close()
+    carving = (tmp_path / "logs" / "carving.log").read_text(errors="replace")
+    if min_cameras == 3:
+        assert sum(c == 3 for c in poses) >= 20, poses[-5:]
+        # 100 ms is 1.5 frame periods at 15 Hz: stamps show it modulo a period, as +33 ms
+        assert "cam3: stamps +0.033 s off" in carving and "left out until they agree" in carving
+    else:
+        assert len(poses) <= 2, poses  # (the players' first images may pair before the offset shows)
+        assert "no frame set for" in carving and "cam3 +0.033 s" in carving

@@ -157,3 +157,49 @@ def test_a_small_step_back_is_stale_not_a_reset() -> None:
     assert feed(sync, [("a", 4900), ("b", 4900)]) == []
     assert sync.counts["stale"] == 2 and sync.counts["clock_jumps"] == 0
     assert len(feed(sync, [("a", 5067), ("b", 5067)])) == 1
+
+
+def _offset_run(min_streams: int, offset_ms: int, period_ms: int = 67):
+    """Four cameras at 15 Hz for 9 s; cam c's clock is offset_ms off from 2 s to 5 s (its host's
+    clock stepped, then corrected). Returns (arrival ms, cameras of the set) for every set."""
+    sync = ApproximateTimeSync(["a", "b", "c", "d"], slop_ns=20 * MS, min_streams=min_streams,
+                               stall_timeout_ns=500 * MS)
+    sets = []
+    for i in range(int(9000 / period_ms)):
+        t = 1000 + i * period_ms
+        for n in "abcd":
+            stamp = t + (offset_ms if n == "c" and 2000 <= t < 5000 else 0)
+            done = sync.add(n, stamp * MS, n, now_ns=(t + 1) * MS)
+            if done is not None:
+                sets.append((t, tuple(done.streams)))
+    return sets, sync
+
+
+@pytest.mark.parametrize("offset_ms", [100, -100])
+def test_a_camera_out_of_step_is_left_out_and_taken_back(offset_ms) -> None:
+    """k-of-N: a camera that keeps delivering with stamps 100 ms off (ahead or behind) no longer
+    blocks every set: within about two stall timeouts the other three are carved, and once its
+    clock agrees again it is back within about the same."""
+    sets, _ = _offset_run(3, offset_ms)
+    four = [t for t, cams in sets if len(cams) == 4]
+    three = [t for t, cams in sets if cams == ("a", "b", "d")]
+    assert min(four) < 1100 and any(t < 2000 for t in four)
+    assert three and min(three) < 2000 + 1500 and max(three) < 5000 + 1500
+    gap_in = min(three) - 2000
+    back = min(t for t in four if t >= 5000)
+    assert gap_in <= 1500 and back - 5000 <= 1500, (gap_in, back)
+    assert all(2000 + 1500 <= t < 5000 for t in three[1:]) or len(three) > 10
+    assert max(four) > 8000  # carved from four cameras again until the end
+
+
+def test_out_of_step_needs_k_of_n_and_offsets_are_measured() -> None:
+    """With every camera required the offset camera blocks the sets (nothing is invented), and
+    offsets() measures its offset from the stamps."""
+    sets, sync = _offset_run(4, 100)
+    assert not [t for t, _ in sets if 2100 <= t < 5000]
+    assert not sync.out_of_step
+    s2 = ApproximateTimeSync(["a", "b"], slop_ns=20 * MS, queue_size=10)
+    for i in range(10):
+        s2.add("a", (1000 + 67 * i) * MS, "a")
+        s2.add("b", (1000 + 67 * i + 30) * MS, "b")
+    assert s2.offsets("a") == {"b": 30 * MS} and s2.offsets("b") == {"a": -30 * MS}

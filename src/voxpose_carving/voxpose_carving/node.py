@@ -17,13 +17,13 @@ import numpy as np
 from geometry_msgs.msg import TransformStamped
 from rclpy.node import Node
 from rclpy.qos import HistoryPolicy
-from sensor_msgs.msg import CameraInfo, Image, PointCloud2, PointField
+from sensor_msgs.msg import CameraInfo, CompressedImage, Image, PointCloud2, PointField
 
 from voxpose_carving.camera_models import make_camera
 from voxpose_carving.carve import VoxelCarver
 from voxpose_carving.sync import ApproximateTimeSync
 from voxpose_carving.volume import capture_volume
-from voxpose_common.image_conversions import ImageFormatError, image_to_array
+from voxpose_common.image_conversions import ImageFormatError, compressed_to_array, image_to_array
 from voxpose_common.qos import STAGE_INPUT_QOS, stage_qos
 from voxpose_common.rig import RigError, load_rig
 from voxpose_common.ros_node import DropCounter, StageTimer, declare, run_node
@@ -38,6 +38,9 @@ def quaternion_to_matrix(x: float, y: float, z: float, w: float) -> np.ndarray:
     return np.array([[1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)],
                      [2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)],
                      [2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)]])
+
+
+STOPPED_SETS_S = 2.0  # every camera delivering and no set for this long: the stamps' offsets are logged
 
 
 class CarvingNode(Node):
@@ -58,6 +61,12 @@ class CarvingNode(Node):
                              "synchroniser resets (a corrected clock); less is an out-of-order (stale) silhouette")
         self.coarse_to_fine = declare(self, "coarse_to_fine", True, "decide whole blocks first (same result, faster)")
         use_info = declare(self, "use_camera_info", False, "replace a camera's intrinsics by its CameraInfo (plumb_bob)")
+        self.transport = declare(self, "silhouette_transport", "raw", "raw: sensor_msgs/Image (mono8) on each "
+                                 "camera's silhouette topic; compressed: sensor_msgs/CompressedImage (PNG) on "
+                                 "<silhouette topic>/compressed, 0.5 kB instead of 77 kB a frame (across hosts)")
+        if self.transport not in ("raw", "compressed"):
+            self.get_logger().error(f"unknown silhouette_transport '{self.transport}', using raw")
+            self.transport = "raw"
         self.publish_points = declare(self, "publish_points", True, "also publish voxpose/voxels/points")
         self.input_qos, self.output_qos = stage_qos(self, STAGE_INPUT_QOS)
         self.drops = DropCounter(self)
@@ -90,10 +99,17 @@ class CarvingNode(Node):
                                         min_streams=k, stall_timeout_ns=int(timeout * 1e9), ordered=ordered,
                                         clock_jump_ns=int(clock_jump * 1e9))
         self.frame_id = self.rig.frame_id
+        self.live_cameras = set(self.rig.names)
+        self.out_of_step: set[str] = set()
+        self.last_set_ns: int | None = None
         self.subs = []
         for c in self.rig.cameras:
-            self.subs.append(self.create_subscription(Image, c.silhouette_topic.lstrip("/"),
-                                                      partial(self.on_silhouette, c.name), self.input_qos))
+            if self.transport == "compressed":
+                self.subs.append(self.create_subscription(CompressedImage, c.silhouette_topic.lstrip("/") + "/compressed",
+                                                          partial(self.on_compressed, c.name), self.input_qos))
+            else:
+                self.subs.append(self.create_subscription(Image, c.silhouette_topic.lstrip("/"),
+                                                          partial(self.on_silhouette, c.name), self.input_qos))
             self.subs.append(self.create_subscription(TransformStamped, f"{c.name}/extrinsics",
                                                       partial(self.on_extrinsics, c.name), 10))
             if use_info:
@@ -103,18 +119,54 @@ class CarvingNode(Node):
         self.get_logger().info(f"carving {n} cameras ({', '.join(self.rig.names)}), {k} needed, "
                                f"{voxel_size * 1000:.0f} mm voxels, grid {self.carver.shape}")
 
-    def on_silhouette(self, camera: str, msg: Image) -> None:
+    def on_compressed(self, camera: str, msg: CompressedImage) -> None:
         try:
-            sil = image_to_array(msg, encodings=("mono8",))
+            sil = compressed_to_array(msg)
         except ImageFormatError as exc:
             self.drops.drop("bad_silhouette", f"{camera}: {exc}")
             return
+        if sil.ndim != 2:
+            self.drops.drop("bad_silhouette", f"{camera}: compressed silhouette is colour, not mono8")
+            return
+        self.on_silhouette(camera, msg, sil)
+
+    def on_silhouette(self, camera: str, msg: Image | CompressedImage, sil: np.ndarray | None = None) -> None:
+        if sil is None:
+            try:
+                sil = image_to_array(msg, encodings=("mono8",))
+            except ImageFormatError as exc:
+                self.drops.drop("bad_silhouette", f"{camera}: {exc}")
+                return
         cam = self.carver.cameras[camera]
         if sil.shape != (cam.height, cam.width):
             self.drops.drop("wrong_size", f"{camera}: {sil.shape[1]}x{sil.shape[0]}, rig says {cam.width}x{cam.height}")
             return
         before, jumps = self.sync.counts["stale"], self.sync.counts["clock_jumps"]
-        done = self.sync.add(camera, stamp_to_ns(msg.header.stamp), sil, self.get_clock().now().nanoseconds)
+        now = self.get_clock().now().nanoseconds
+        done = self.sync.add(camera, stamp_to_ns(msg.header.stamp), sil, now)
+        live = set(self.sync.live(now))
+        if live != self.live_cameras:  # a camera (its host, its link) went silent, or came back
+            lost, back = sorted(self.live_cameras - live), sorted(live - self.live_cameras)
+            if lost:
+                self.get_logger().warn(f"no silhouette from {', '.join(lost)} for {self.sync.stall_timeout_ns / 1e9:.1f} s: "
+                                       f"left out while {self.sync.min_streams} of {len(self.rig.names)} cameras remain")
+            if back:
+                self.get_logger().info(f"{', '.join(back)} delivering again: carved again")
+            self.live_cameras = live
+        if self.sync.out_of_step.keys() != self.out_of_step:
+            for cam in sorted(self.sync.out_of_step.keys() - self.out_of_step):
+                self.get_logger().warn(
+                    f"{cam}: stamps {self.sync.out_of_step[cam] / 1e9:+.3f} s off the other cameras' (modulo a "
+                    f"frame period; slop "
+                    f"{self.sync.slop_ns / 1e9:.3f} s): left out until they agree; are the hosts' clocks apart? "
+                    "(README: Across hosts)")
+            for cam in sorted(self.out_of_step - self.sync.out_of_step.keys()):
+                self.get_logger().info(f"{cam}: stamps agree with the other cameras' again: carved again")
+            self.out_of_step = set(self.sync.out_of_step)
+        if done is None:
+            self._warn_if_sets_stopped(now)
+        else:
+            self.last_set_ns = now
         if self.sync.counts["stale"] > before:
             self.drops.drop("stale_stamp", f"{camera}: stamp older than the last carved set")
         if self.sync.counts["clock_jumps"] > jumps:
@@ -123,6 +175,23 @@ class CarvingNode(Node):
         if done is not None:
             with self.timer.measure():
                 self.carve_and_publish(done)
+
+    def _warn_if_sets_stopped(self, now: int) -> None:
+        """Every camera delivers but no set has completed for 2 s: say how far apart the stamps
+        are (the usual cause: the hosts' clocks, or a slop below the cameras' jitter)."""
+        if self.last_set_ns is None:
+            self.last_set_ns = now  # (the first silhouette: the wait starts)
+        if now - self.last_set_ns < STOPPED_SETS_S * 1e9:
+            return
+        if len(self.sync.live(now)) < len(self.rig.names):
+            return  # a camera is silent: that is logged already
+        ref = self.rig.names[0]
+        off = self.sync.offsets(ref)
+        apart = ", ".join(f"{n} {o / 1e9:+.3f} s" for n, o in off.items())
+        self.get_logger().warn(f"no frame set for {(now - self.last_set_ns) / 1e9:.1f} s although every camera "
+                               f"delivers: stamps against {ref}'s (modulo a frame period): {apart} (slop "
+                               f"{self.sync.slop_ns / 1e9:.3f} s); "
+                               "are the hosts' clocks apart? (README: Across hosts)", throttle_duration_sec=5.0)
 
     def carve_and_publish(self, done) -> None:
         try:

@@ -14,7 +14,13 @@ than `slop` is emitted and removed from the queues. Added here:
   camera host's clock corrected, a recording restarted) resets the synchroniser (queues, held
   sets, the last emitted stamp), counted as `clock_jumps`, so that sets complete again at once
   instead of every message being stale until the stamps catch up. A smaller step back is an
-  out-of-order message: stale as before.
+  out-of-order message: stale as before;
+- out of step: with k-of-N, a stream that keeps delivering but whose stamps are further than
+  `slop` from the others' (its host's clock is off) would block every set. When no set has
+  completed for `stall_timeout`, the streams' offsets are estimated (`offsets`: the median, over
+  the queued messages, of each one's distance to the nearest stamp of another stream) and those
+  out of step with the largest group that agrees are left out like stalled ones (`out_of_step`),
+  until their stamps agree again (checked every `stall_timeout` while any is left out).
 Stamps and arrival times are integer nanoseconds; arrival defaults to the stamp (for tests).
 
 ordered=True (offline processing): sets are released in stamp order. A completed set is held
@@ -27,7 +33,7 @@ loses nothing when the streams merely lag one another.
 from __future__ import annotations
 
 import itertools
-from collections import Counter
+from collections import Counter, deque
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 from typing import Any
@@ -63,6 +69,10 @@ class ApproximateTimeSync:
         self.ready: dict[int, SyncedSet] = {}
         self.last_emitted: int | None = None
         self.last_jump_ns = 0  # how far back the last clock jump went
+        self.recent: dict[str, deque] = {n: deque(maxlen=self.queue_size) for n in self.names}  # stamps
+        self.out_of_step: dict[str, int] = {}  # stream -> its offset from the others (ns) while left out
+        self._last_set: int | None = None  # arrival time of the last emitted set
+        self._last_check: int | None = None
         if self.min_streams is None:
             self.min_streams = len(self.names)
         if not 1 <= self.min_streams <= len(self.names):
@@ -76,7 +86,51 @@ class ApproximateTimeSync:
         first = min(self.first.values())
         return [n for n in self.names
                 if (now_ns - self.latest[n] <= self.stall_timeout_ns if n in self.latest
-                    else now_ns - first <= self.stall_timeout_ns)]
+                    else now_ns - first <= self.stall_timeout_ns) and n not in self.out_of_step]
+
+    def offsets(self, ref: str, names: list[str] | None = None) -> dict[str, int]:
+        """Each stream's offset from `ref` (ns): the median, over its recent stamps (the last
+        queue_size, stale ones too), of the signed distance to the nearest recent stamp of ref;
+        streams with fewer than 3 left out."""
+        import numpy as np
+
+        r = np.array(sorted(self.recent[ref]), dtype=np.int64)
+        out: dict[str, int] = {}
+        if len(r) < 3:
+            return out
+        for n in names if names is not None else self.names:
+            s = np.array(sorted(self.recent[n]), dtype=np.int64)
+            if n == ref or len(s) < 3:
+                continue
+            i = np.clip(np.searchsorted(r, s), 1, len(r) - 1)
+            nearest = np.where(np.abs(s - r[i - 1]) <= np.abs(s - r[i]), r[i - 1], r[i])
+            out[n] = int(np.median(s - nearest))
+        return out
+
+    def _check_steps(self, now: int) -> None:
+        """k-of-N: leave out the streams whose stamps disagree with the largest agreeing group
+        (when no set has completed for stall_timeout), take back those that agree again."""
+        if self.min_streams == len(self.names):
+            return
+        if self._last_check is not None and now - self._last_check < self.stall_timeout_ns:
+            return
+        stuck = self._last_set is None or now - self._last_set > self.stall_timeout_ns
+        if not stuck and not self.out_of_step:
+            return
+        self._last_check = now
+        delivering = [n for n in self.names if n in self.latest and now - self.latest[n] <= self.stall_timeout_ns]
+        best: list[str] = []
+        offsets: dict[str, int] = {}
+        for ref in delivering:
+            off = self.offsets(ref, delivering)
+            group = [ref] + [n for n, o in off.items() if abs(o) < self.slop_ns]
+            if len(group) > len(best):
+                best, offsets = group, off
+        if len(best) < self.min_streams:
+            return
+        # a stream whose offset is unknown (too few stamps) keeps its state
+        self.out_of_step = {n: o for n, o in {**self.out_of_step, **offsets}.items()
+                            if n not in best and (n in offsets or n in self.out_of_step)}
 
     def reset(self) -> None:
         """Forget every queued message, held set and stamp (arrival times, i.e. which streams are
@@ -86,6 +140,9 @@ class ApproximateTimeSync:
             q.clear()
         self.ready.clear()
         self.latest_stamp.clear()
+        for r in self.recent.values():
+            r.clear()
+        self.out_of_step.clear()
         self.last_emitted = None
 
     def add(self, name: str, stamp_ns: int, msg: Any, now_ns: int | None = None) -> SyncedSet | None:
@@ -102,6 +159,8 @@ class ApproximateTimeSync:
         self.latest[name] = max(now, self.latest.get(name, now))
         self.first.setdefault(name, now)
         self.latest_stamp[name] = max(stamp_ns, self.latest_stamp.get(name, stamp_ns))
+        self.recent[name].append(stamp_ns)
+        self._check_steps(now)
         if self.last_emitted is not None and stamp_ns <= self.last_emitted:
             self.counts["stale"] += 1
             return self._release(now) if self.ordered else None
@@ -176,6 +235,7 @@ class ApproximateTimeSync:
                 if len(live) < len(self.names):
                     self.counts["partial_sets"] += 1
                 self.counts["sets"] += 1
+                self._last_set = self.latest.get(name, stamp_ns)
                 return SyncedSet(newest, {n: msgs[n] for n in self.names if n in msgs},
                                  {n: stamps[n] for n in self.names if n in stamps})
         return None

@@ -115,3 +115,29 @@ def test_domain_claims_are_exclusive_and_released(tmp_path, monkeypatch) -> None
         assert c.domain_id == a.domain_id  # released, and the dead child's lock went with it
     assert claim_domain(42).domain_id == 42  # a requested domain is joined, not claimed
     b.close()
+
+
+def test_compressed_silhouettes_are_lossless_small_pngs() -> None:
+    """A silhouette as a 1-bit PNG (issue 18): Pillow, an independent PNG reader, and
+    compressed_to_array give the mask back exactly; the message is a few hundred bytes."""
+    import io
+
+    from PIL import Image as PILImage
+
+    from voxpose_common.image_conversions import compressed_to_array, silhouette_to_compressed
+
+    rng = np.random.default_rng(3)
+    yy, xx = np.mgrid[:240, :320]
+    for _ in range(5):
+        cy, cx, ry, rx = rng.uniform(60, 180), rng.uniform(80, 240), rng.uniform(20, 90), rng.uniform(10, 40)
+        sil = np.where(((yy - cy) / ry) ** 2 + ((xx - cx) / rx) ** 2 <= 1, 255, 0).astype(np.uint8)
+        sil[rng.integers(0, 240, 30), rng.integers(0, 320, 30)] = 255  # specks
+        msg = silhouette_to_compressed(SimpleNamespace(data=b"", format=""), sil)
+        assert msg.format == "mono8; png compressed mono8"
+        assert len(msg.data) < 2000 < 77_000
+        via_pil = np.array(PILImage.open(io.BytesIO(msg.data)).convert("L"))
+        np.testing.assert_array_equal(via_pil, sil)
+        np.testing.assert_array_equal(compressed_to_array(msg), sil)
+    # foreground is anything > 0: the mask is 0 / 255 whatever the input's levels
+    msg = silhouette_to_compressed(SimpleNamespace(data=b"", format=""), np.eye(8, dtype=np.uint8) * 3)
+    np.testing.assert_array_equal(compressed_to_array(msg), np.eye(8, dtype=np.uint8) * 255)

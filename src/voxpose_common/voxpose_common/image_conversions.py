@@ -114,3 +114,19 @@ def array_to_compressed(msg: Any, arr: np.ndarray, codec: str = "jpeg", quality:
     msg.format = compressed_format(encoding, codec)
     msg.data = enc.reshape(-1) if isinstance(getattr(msg, "data", None), np.ndarray) else enc.tobytes()
     return msg
+
+
+def silhouette_to_compressed(msg: Any, sil: np.ndarray) -> Any:
+    """A silhouette (H, W; foreground > 0) as a 1-bit PNG in a CompressedImage, format
+    "mono8; png compressed mono8" as image_transport's compressed plugin names it: about 0.5 kB a
+    frame instead of 77 kB at 320x240 (issue 18), lossless, and any PNG reader (image_transport,
+    compressed_to_array) gives the 0/255 mask back; returns msg."""
+    import cv2
+
+    mask = np.where(np.asarray(sil) > 0, np.uint8(255), np.uint8(0))
+    ok, enc = cv2.imencode(".png", mask, [cv2.IMWRITE_PNG_BILEVEL, 1, cv2.IMWRITE_PNG_COMPRESSION, 1])
+    if not ok:
+        raise ImageFormatError(f"cannot encode a {mask.shape} silhouette as PNG")
+    msg.format = compressed_format("mono8", "png")
+    msg.data = enc.reshape(-1) if isinstance(getattr(msg, "data", None), np.ndarray) else enc.tobytes()
+    return msg

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import faulthandler
 import signal
 import sys
 import threading
@@ -212,6 +213,9 @@ def run_node(factory: Callable[[], Node], args: list[str] | None = None) -> int:
         watchdog = threading.Timer(SHUTDOWN_TIMEOUT_S, _shutdown_hung)  # ... nor may it hang for ever
         watchdog.daemon = True
         watchdog.start()
+        # a teardown that hangs holding the GIL starves that thread too: faulthandler's own C
+        # thread then prints every thread's stack (where it hung) and exits with code 1
+        faulthandler.dump_traceback_later(SHUTDOWN_TIMEOUT_S + 2.0, exit=True)
         for _ in range(3):  # ... nor one that was already on its way (the recorder must close its bag)
             try:
                 if node is not None:
@@ -222,6 +226,7 @@ def run_node(factory: Callable[[], Node], args: list[str] | None = None) -> int:
             except KeyboardInterrupt:
                 continue
         watchdog.cancel()
+        faulthandler.cancel_dump_traceback_later()
     return 0
 
 

@@ -24,7 +24,13 @@ from rclpy.node import Node
 from sensor_msgs.msg import CompressedImage, Image
 from std_srvs.srv import Trigger
 
-from voxpose_common.image_conversions import ImageFormatError, compressed_to_array, fill_image, image_to_array
+from voxpose_common.image_conversions import (
+    ImageFormatError,
+    compressed_to_array,
+    fill_image,
+    image_to_array,
+    silhouette_to_compressed,
+)
 from voxpose_common.qos import LOSSLESS_QOS, SENSOR_QOS, stage_qos
 from voxpose_common.ros_node import DropCounter, LiveParameters, StageTimer, declare, run_node
 from voxpose_segmentation.horprasert import (
@@ -101,6 +107,9 @@ class SegmentationNode(Node):
         self.layout: tuple | None = None  # (shape, encoding) the model was learned on
         self.frames = 0
         self.pub = self.create_publisher(Image, "silhouette", self.output_qos)
+        # the same silhouette as a 1-bit PNG (about 0.5 kB instead of 77 kB), encoded only while
+        # somebody subscribes: what carving on another host reads (issue 18)
+        self.pub_compressed = self.create_publisher(CompressedImage, "silhouette/compressed", self.output_qos)
         self.pub_classes = self.create_publisher(Image, "~/classes", 10) if self.publish_classes else None
         self.create_service(Trigger, "~/retrain", self.on_retrain)
         if self.model_file and Path(self.model_file).exists():
@@ -194,9 +203,12 @@ class SegmentationNode(Node):
         except ValueError as exc:
             self.drops.drop("model_mismatch", str(exc))
             return
+        sil = clean_silhouette(fg, self.cleanup)
         out = Image(header=msg.header)
-        fill_image(out, clean_silhouette(fg, self.cleanup), "mono8")
+        fill_image(out, sil, "mono8")
         self.pub.publish(out)
+        if self.pub_compressed.get_subscription_count() > 0:
+            self.pub_compressed.publish(silhouette_to_compressed(CompressedImage(header=msg.header), sil))
 
     def _learn(self, frames: np.ndarray):
         """The background model of frames (runs in the worker thread; numpy releases the GIL)."""

@@ -31,8 +31,9 @@ def _nodes(context, *_args, **_kwargs):
             nodes.append(Node(
                 package="voxpose_segmentation", executable="segmentation_node", name="segmentation", namespace=name,
                 parameters=params, output="screen",
-                remappings=[("image_raw", cam.get("image_topic", f"/{name}/image_raw")),
-                            ("silhouette", cam.get("silhouette_topic", f"/{name}/silhouette"))]))
+                remappings=[(local + suffix, cam.get(key, f"/{name}/{local}") + suffix)
+                            for local, key in (("image_raw", "image_topic"), ("silhouette", "silhouette_topic"))
+                            for suffix in ("", "/compressed")]))
     nodes.append(Node(package="voxpose_carving", executable="carving_node", name="carving", output="screen",
                       parameters=[*params, {"rig_file": os.path.abspath(rig_file)}]))
     nodes.append(Node(package="voxpose_tracker", executable="tracker_node", name="tracker", output="screen",

@@ -4,6 +4,7 @@ Parameters: bag, rate (1.0 = original timing; 0 = unpaced), loop, start_offset (
 (empty = all), publish_clock, reliable (publish reliably whatever the bag's QoS),
 wait_for_subscribers (s to wait until every topic has a subscriber before starting), exit_when_done,
 restamp_loops (each loop's header stamps shifted by the bag's length, so that they keep increasing),
+stamp_offset (s added to every header stamp: a host whose clock is off),
 settle (s to wait after the subscribers appear: best-effort data sent before discovery has finished
 on the subscribers' side is lost).
 """
@@ -44,6 +45,8 @@ class BagPlayer(Node):
         self.restamp_loops = bool(declare(self, "restamp_loops", False,
                                           "when looping, shift each pass's header stamps by the bag's length, so "
                                           "that stamps keep increasing"))
+        self.stamp_offset = float(declare(self, "stamp_offset", 0.0, "seconds added to every header stamp (a camera "
+                                          "host whose clock is off, for tests of synchronisation across hosts)"))
         self.loop_index = 0
         self.drops = DropCounter(self)
         self.published = 0
@@ -95,6 +98,7 @@ class BagPlayer(Node):
             t_bag0 = reader.start_time + int(self.start_offset * 1e9)
             t_wall0 = None  # set at the first message: opening and indexing a bag can take a second
             shift = self.loop_index * (reader.end_time - reader.start_time + 10**9 // 15) if self.restamp_loops else 0
+            shift += round(self.stamp_offset * 1e9)
             classes = {c.topic: message_class(c.msgtype) for c in conns if c.topic in pubs}
             for conn, t, raw in reader.messages(connections=[c for c in conns if c.topic in pubs], start=t_bag0):
                 if not rclpy.ok(context=self.context):

@@ -71,6 +71,7 @@ def qualified_node_names(node) -> set[str]:
 class NodeSpec:
     name: str  # fully qualified node name, e.g. /cam0/segmentation
     cmd: list[str]
+    env: dict[str, str] = field(default_factory=dict)  # over the graph's environment (a host's peers)
 
 
 @dataclass
@@ -84,6 +85,7 @@ class Graph:
     segmentation: bool = True
     lossless: bool = False  # every stage reliable KEEP_ALL in and out (offline processing)
     image_transport: str = "raw"  # or "compressed": segmentation reads <image_topic>/compressed
+    silhouette_transport: str = "raw"  # or "compressed": carving reads <silhouette_topic>/compressed (PNG)
     extra: list[NodeSpec] = field(default_factory=list)
     procs: dict[str, subprocess.Popen] = field(default_factory=dict)
 
@@ -107,11 +109,14 @@ class Graph:
                     *self._ros_args("-r", f"__ns:=/{cam.name}", "-r", f"image_raw:={cam.image_topic}",
                                     "-r", f"image_raw/compressed:={cam.image_topic}/compressed",
                                     "-r", f"silhouette:={cam.silhouette_topic}",
+                                    "-r", f"silhouette/compressed:={cam.silhouette_topic}/compressed",
                                     *(["-p", "image_transport:=compressed"] if self.image_transport == "compressed"
                                       else [])),
                 ]))
         nodes.append(NodeSpec("/carving", [executable("voxpose_carving", "carving_node"),
-                                           *self._ros_args("-p", f"rig_file:={Path(self.rig_path).resolve()}")]))
+                                           *self._ros_args("-p", f"rig_file:={Path(self.rig_path).resolve()}",
+                                                           *(["-p", "silhouette_transport:=compressed"]
+                                                             if self.silhouette_transport == "compressed" else []))]))
         nodes.append(NodeSpec("/tracker", [executable("voxpose_tracker", "tracker_node"), *self._ros_args()]))
         return nodes + list(self.extra)
 
@@ -126,7 +131,7 @@ class Graph:
             signal.pthread_sigmask(signal.SIG_BLOCK, stops)
             try:
                 self.procs[spec.name] = subprocess.Popen(
-                    spec.cmd, env=env, stdout=log, stderr=subprocess.STDOUT, start_new_session=True,
+                    spec.cmd, env={**env, **spec.env}, stdout=log, stderr=subprocess.STDOUT, start_new_session=True,
                     preexec_fn=lambda: signal.pthread_sigmask(signal.SIG_UNBLOCK, stops))  # noqa: PLW1509
             finally:
                 signal.pthread_sigmask(signal.SIG_UNBLOCK, stops)
