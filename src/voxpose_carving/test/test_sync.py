@@ -160,22 +160,26 @@ def test_a_small_step_back_is_stale_not_a_reset() -> None:
 
 
 def _offset_run(min_streams: int, offset_ms: int, period_ms: int = 67):
-    """Four cameras at 15 Hz for 9 s; cam c's clock is offset_ms off from 2 s to 5 s (its host's
-    clock stepped, then corrected). Returns (arrival ms, cameras of the set) for every set."""
+    """Four cameras at 15 Hz for 9 s (stamps with ±2 ms of jitter); cam c's clock is offset_ms off
+    from 2 s to 5 s (its host's clock stepped, then corrected). Returns (arrival ms, cameras of
+    the set) for every set."""
+    import numpy as np
+
+    rng = np.random.default_rng(1)
     sync = ApproximateTimeSync(["a", "b", "c", "d"], slop_ns=20 * MS, min_streams=min_streams,
                                stall_timeout_ns=500 * MS)
     sets = []
     for i in range(int(9000 / period_ms)):
         t = 1000 + i * period_ms
         for n in "abcd":
-            stamp = t + (offset_ms if n == "c" and 2000 <= t < 5000 else 0)
-            done = sync.add(n, stamp * MS, n, now_ns=(t + 1) * MS)
+            stamp = t + (offset_ms if n == "c" and 2000 <= t < 5000 else 0) + rng.uniform(-2, 2)
+            done = sync.add(n, int(stamp * MS), n, now_ns=(t + 1) * MS)
             if done is not None:
                 sets.append((t, tuple(done.streams)))
     return sets, sync
 
 
-@pytest.mark.parametrize("offset_ms", [100, -100])
+@pytest.mark.parametrize("offset_ms", [100, -100, 33])
 def test_a_camera_out_of_step_is_left_out_and_taken_back(offset_ms) -> None:
     """k-of-N: a camera that keeps delivering with stamps 100 ms off (ahead or behind) no longer
     blocks every set: within about two stall timeouts the other three are carved, and once its
@@ -188,7 +192,10 @@ def test_a_camera_out_of_step_is_left_out_and_taken_back(offset_ms) -> None:
     gap_in = min(three) - 2000
     back = min(t for t in four if t >= 5000)
     assert gap_in <= 1500 and back - 5000 <= 1500, (gap_in, back)
-    assert all(2000 + 1500 <= t < 5000 for t in three[1:]) or len(three) > 10
+    # once left out it stays out until corrected (33 ms is half a period: the nearest stamp flips
+    # side from frame to frame, and a signed median would call it in step now and then)
+    during = [t for t, _ in sets if min(three) <= t < 5000]
+    assert len(during) >= (5000 - min(three)) / 67 - 1, during
     assert max(four) > 8000  # carved from four cameras again until the end
 
 

@@ -90,8 +90,9 @@ class ApproximateTimeSync:
 
     def offsets(self, ref: str, names: list[str] | None = None) -> dict[str, int]:
         """Each stream's offset from `ref` (ns): the median, over its recent stamps (the last
-        queue_size, stale ones too), of the signed distance to the nearest recent stamp of ref;
-        streams with fewer than 3 left out."""
+        queue_size, stale ones too), of the distance to the nearest recent stamp of ref, with the
+        sign most of them have; streams with fewer than 3 left out. Stamps show an offset only
+        modulo the frame period."""
         import numpy as np
 
         r = np.array(sorted(self.recent[ref]), dtype=np.int64)
@@ -104,7 +105,10 @@ class ApproximateTimeSync:
                 continue
             i = np.clip(np.searchsorted(r, s), 1, len(r) - 1)
             nearest = np.where(np.abs(s - r[i - 1]) <= np.abs(s - r[i]), r[i - 1], r[i])
-            out[n] = int(np.median(s - nearest))
+            d = s - nearest
+            # the magnitude from |d| (near half a period the nearest stamp flips side, and a
+            # median of the signed values would fall near 0), the sign of the majority
+            out[n] = int(np.median(np.abs(d))) * (1 if (d > 0).sum() >= (d < 0).sum() else -1)
         return out
 
     def _check_steps(self, now: int) -> None:

@@ -73,7 +73,7 @@ def build_parser() -> argparse.ArgumentParser:
     d.add_argument("--rate", type=float, default=1.0, help="playback rate factor")
     d.add_argument("--domain-id", type=int, help="join this ROS domain (default: as for process)")
     b = sub.add_parser("bench", help="benchmarks (median timings; results table to stdout and --out)")
-    b.add_argument("what", choices=["carving", "segmentation", "tracker", "graph", "generalization", "soak"],
+    b.add_argument("what", choices=["carving", "segmentation", "tracker", "graph", "generalization", "soak", "hosts"],
                    help="which benchmark")
     b.add_argument("--out", help="markdown file to write the table to")
     b.add_argument("--figures", help="tracker, generalization: folder for the PNGs (default: beside --out)")
@@ -150,6 +150,10 @@ def main_bench(args) -> int:
         table = bench_generalization(args)
     elif args.what == "soak":
         table = bench_soak(args)
+    elif args.what == "hosts":
+        from voxpose_tools.hosts_bench import run as run_hosts
+
+        table = run_hosts()
     header = (f"voxpose bench {args.what}: {platform.processor() or platform.machine()}, {os.cpu_count()} cores, "
               f"Python {platform.python_version()}, {time.strftime('%Y-%m-%d')}")
     print(header)
