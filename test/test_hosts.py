@@ -35,12 +35,17 @@ def _wait(cond, timeout: float, graph: Graph) -> bool:
     return cond()
 
 
-def _up(graph: Graph, net: hosts.HostNet, stages, topics: list[str]) -> None:
+def _up(graph: Graph, net: hosts.HostNet, layout: hosts.HostLayout, out, player_args: list[str]) -> list:
+    """Start the graph's nodes on their hosts and wait until the robot host sees every node and
+    every subscription across the hosts; returns the players' specs (not started)."""
+    stages, players = hosts.graph_specs(graph, layout, net, BAG, out, player_args)
     graph.start(stages)
+    topics = [c.silhouette_topic + "/compressed" for c in graph.rig.cameras] + ["/voxpose/voxels", "/voxpose/body_pose"]
     ready = subprocess.run(hosts.ready_cmd(net, hosts.ROBOT_HOST, [s.name for s in stages], topics),
                            env={**ros_env(graph.domain_id), **net.env(hosts.ROBOT_HOST)}, capture_output=True,
                            text=True, timeout=hosts.READY_S + 30)
     assert ready.returncode == 0, (ready.stdout, ready.stderr, graph.dead())
+    return players
 
 
 def test_four_hosts_give_the_one_host_poses(tmp_path) -> None:
@@ -62,11 +67,8 @@ def test_four_hosts_give_the_one_host_poses(tmp_path) -> None:
     assert layout.cameras == {"cam_a": ["cam0", "cam1"], "cam_b": ["cam2", "cam3"]}
     out = tmp_path / "robot.jsonl"
     with hosts.HostNet(layout.hosts) as net:
-        stages, players = hosts.graph_specs(graph, layout, net, BAG, out, ["-p", "reliable:=true", "-p",
-                                                                           "exit_when_done:=true"])
         try:
-            _up(graph, net, stages, [c.silhouette_topic + "/compressed" for c in graph.rig.cameras]
-                + ["/voxpose/voxels", "/voxpose/body_pose"])
+            players = _up(graph, net, layout, out, ["-p", "reliable:=true", "-p", "exit_when_done:=true"])
             before = _link_bytes(net, hosts.CORE_HOST)
             graph.start(players)
             assert _wait(lambda: len(hosts.read_robot(out)) >= 40, 120, graph), (len(hosts.read_robot(out)), graph.dead())
@@ -98,11 +100,8 @@ def test_a_camera_host_that_disappears_and_returns(tmp_path) -> None:
     layout = hosts.HostLayout.split(graph.rig.names)
     out = tmp_path / "robot.jsonl"
     with hosts.HostNet(layout.hosts) as net:
-        stages, players = hosts.graph_specs(graph, layout, net, BAG, out, ["-p", "loop:=true", "-p",
-                                                                           "restamp_loops:=true"])
         try:
-            _up(graph, net, stages, [c.silhouette_topic + "/compressed" for c in graph.rig.cameras]
-                + ["/voxpose/voxels", "/voxpose/body_pose"])
+            players = _up(graph, net, layout, out, ["-p", "loop:=true", "-p", "restamp_loops:=true"])
             graph.start(players)
 
             def since(t0: int, cams: int) -> int:

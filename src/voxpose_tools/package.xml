@@ -18,6 +18,7 @@
   <exec_depend>voxpose_carving</exec_depend>
   <exec_depend>voxpose_tracker</exec_depend>
   <exec_depend>voxpose_sim</exec_depend>
+  <exec_depend>voxpose_capture</exec_depend>
   <exec_depend>python3-yaml</exec_depend>
 
   <test_depend>python3-pytest</test_depend>

@@ -8,10 +8,11 @@ set the percentiles, and played as recorded (no restamping in the player).
 
 Rows: 15 and 30 Hz with each segmentation node learning its background from the first 20 frames
 (the learning, about 0.3 s per camera, delays the first second of poses), and 30 Hz with
-background models learned beforehand and loaded (a deployment's usual start); then the same with
-four capture nodes in front instead of the player, each playing its camera's images from an AVI
-file at 30 Hz (lossless PNG, then MJPG), their backgrounds learned from the decoded frames; then
-the player replaying the recording as image_transport's compressed topics (PNG, then JPEG q90 with
+background models learned beforehand and loaded (a deployment's usual start); the same with
+carving reading the silhouettes as 1-bit PNG (issue 18); then the same with four capture nodes in
+front instead of the player, each playing its camera's images from an AVI file at 30 Hz
+(lossless PNG, then MJPG), their backgrounds learned from the decoded frames; then the player
+replaying the recording as image_transport's compressed topics (PNG, then JPEG q90 with
 the segmentation's parameters for compressed input)."""
 
 from __future__ import annotations
@@ -117,7 +118,7 @@ def videos_bag(bag: Path, videos: list[Path], out_dir: Path) -> Path:
 
 
 def run_rate(bag: Path, rate: float, domain_id: int, log_dir: Path, params: Path | None = None,
-             videos: list[Path] | None = None, compressed: bool = False) -> dict:
+             videos: list[Path] | None = None, compressed: bool = False, silhouette_transport: str = "raw") -> dict:
     """One row: the bag player at 15 Hz x rate, or (videos) capture nodes playing one video file
     per camera at the videos' own rate (15 Hz x rate as well), in front of the graph."""
     from rclpy.qos import qos_profile_sensor_data
@@ -127,7 +128,7 @@ def run_rate(bag: Path, rate: float, domain_id: int, log_dir: Path, params: Path
     from voxpose_msgs.msg import BodyPose
 
     graph = Graph(bag / "rig.yaml", params, log_dir, domain_id=domain_id,
-                  image_transport="compressed" if compressed else "raw")
+                  image_transport="compressed" if compressed else "raw", silhouette_transport=silhouette_transport)
     watcher = GraphWatcher(domain_id)
     images: dict[int, list[float]] = {}
     poses: dict[int, list[float]] = {}
@@ -199,7 +200,8 @@ def run_rate(bag: Path, rate: float, domain_id: int, log_dir: Path, params: Path
     span = sent_times[-1] - sent_times[0] + 1.0 / (15.0 * rate) if sent_times else 1.0
     return {
         "input_hz": 15.0 * rate, "background": "saved" if params else "learned", "frame_sets_sent": n_sent,
-        "input": ("bag player" + (f" ({bag.name})" if compressed else "")) if videos is None
+        "input": ("bag player" + (f" ({bag.name})" if compressed else "")
+                  + (" (PNG silhouettes)" if silhouette_transport == "compressed" else "")) if videos is None
         else f"capture nodes ({videos[0].parent.name} files)",
         "poses": n_poses, "poses_after_background": n_poses_after, "frame_sets_in_bag": n_sets,
         "poses_per_s": n_poses_after / span, "sets_per_s": len(sent_times) / span,
@@ -252,6 +254,8 @@ def run(bag: Path | None = None, domain_id: int = 91) -> list[dict]:
             seen = videos_bag(bag, videos, Path(d)) if capture else bag
             params = saved_backgrounds(seen, Path(d)) if saved else None
             rows.append(run_rate(bag, rate, domain_id, Path(d), params, videos))
+            if saved and not capture:  # the same with the silhouettes as 1-bit PNG (issue 18)
+                rows.append(run_rate(bag, rate, domain_id, Path(d), params, silhouette_transport="compressed"))
     return rows
 
 

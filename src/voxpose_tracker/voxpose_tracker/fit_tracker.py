@@ -40,7 +40,7 @@ from voxpose_tracker.skeleton_fit import (
     nearest_capsule,
     search_limb,
 )
-from voxpose_tracker.tracker import INITIALIZING, LOST, NO_PERSON, TRACKING, TrackResult
+from voxpose_tracker.tracker import INITIALIZING, LOST, NO_PERSON, TRACKING, TrackResult, jumped_back
 
 J = JOINT_ID
 MIRROR = np.array([J[mirror_name(n)] for n in JOINT_NAMES])
@@ -180,10 +180,9 @@ class FitTracker:
             self.reset()
             return TrackResult(NO_PERSON, event="no person in view")
         dt = None if self.last_stamp is None else stamp - self.last_stamp
-        jump = ""
-        if dt is not None and dt < -self.p.clock_jump:  # a clock corrected, a recording restarted
+        jump = jumped_back(dt, self.p.clock_jump)
+        if jump:  # a clock corrected, a recording restarted: start again
             self.counters["clock_jumps"] += 1
-            jump = f"stamps jumped back by {-dt:.3f} s (clock reset?): tracker reset"
             self.reset()
             dt = None
         if dt is not None and dt <= 0:

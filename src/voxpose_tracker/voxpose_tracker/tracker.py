@@ -132,6 +132,14 @@ def mirrored(a: Acquisition) -> Acquisition:
     return out
 
 
+def jumped_back(dt: float | None, clock_jump: float) -> str:
+    """The event when a frame's stamp is more than clock_jump seconds before the previous
+    frame's (a reset, not a stale frame), else ""."""
+    if dt is not None and dt < -clock_jump:
+        return f"stamps jumped back by {-dt:.3f} s (clock reset?): tracker reset"
+    return ""
+
+
 class Tracker:
     """One person, one voxel grid per call."""
 
@@ -168,10 +176,9 @@ class Tracker:
             return TrackResult(NO_PERSON, event="no person in view")
         points = grid.centres(idx)
         dt = None if self.last_stamp is None else stamp - self.last_stamp
-        jump = ""
-        if dt is not None and dt < -self.p.clock_jump:  # a clock corrected, a recording restarted
+        jump = jumped_back(dt, self.p.clock_jump)
+        if jump:  # a clock corrected, a recording restarted: start again
             self.counters["clock_jumps"] += 1
-            jump = f"stamps jumped back by {-dt:.3f} s (clock reset?): tracker reset"
             self.reset()
             dt = None
         if dt is not None and dt <= 0:
