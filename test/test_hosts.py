@@ -86,6 +86,7 @@ def test_four_hosts_give_the_one_host_poses(tmp_path) -> None:
         for n, xyz in want.items():
             np.testing.assert_allclose(got[stamp]["joints"][n], xyz, atol=1e-6)
     raw_silhouettes = 60 * 4 * 320 * 240
+    print(f"core host received {core_bytes} bytes ({raw_silhouettes} in raw silhouettes)")
     assert 0 < core_bytes < 0.2 * raw_silhouettes, core_bytes  # PNG silhouettes (and DDS's own traffic)
 
 
