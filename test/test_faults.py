@@ -154,7 +154,9 @@ def test_corrupt_and_wrong_messages_are_dropped_and_counted(tmp_path) -> None:
         assert probe.spin_until(lambda: len(poses) >= len(stamps), 30), len(poses)
         late = grid_to_msg(Grid(np.ones((3, 3, 4), bool), np.zeros(3), 0.05), VoxelGrid())
         late.header.frame_id = "world"
-        set_stamp(late.header.stamp, 1)  # a valid grid, stamped before the tracker's last frame
+        # a valid grid stamped 0.2 s before the tracker's last frame: out of order (stale); further back
+        # than the tracker's clock_jump (1 s) it would be a clock reset instead (test_soak)
+        set_stamp(late.header.stamp, stamps[-1] - 200_000_000)
         vox.publish(late)
         assert probe.spin_until(lambda: len(poses) >= len(stamps) + 1, 10)
         assert poses[-1].tracking_state == BodyPose.STATE_LOST

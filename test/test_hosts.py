@@ -28,9 +28,14 @@ def _link_bytes(net: hosts.HostNet, host: str) -> int:
     return int(yaml.safe_load(r.stdout)[0]["stats64"]["rx"]["bytes"])
 
 
+def _stages_dead(graph: Graph) -> dict[str, int]:
+    """Nodes that exited, the players (which exit when their recording is done) aside."""
+    return {n: c for n, c in graph.dead().items() if not n.endswith("bag_player")}
+
+
 def _wait(cond, timeout: float, graph: Graph) -> bool:
     end = time.monotonic() + timeout
-    while time.monotonic() < end and not cond() and not graph.dead():
+    while time.monotonic() < end and not cond() and not _stages_dead(graph):
         time.sleep(0.2)
     return cond()
 
@@ -71,7 +76,7 @@ def test_four_hosts_give_the_one_host_poses(tmp_path) -> None:
             players = _up(graph, net, layout, out, ["-p", "reliable:=true", "-p", "exit_when_done:=true"])
             before = _link_bytes(net, hosts.CORE_HOST)
             graph.start(players)
-            assert _wait(lambda: len(hosts.read_robot(out)) >= 40, 120, graph), (len(hosts.read_robot(out)), graph.dead())
+            assert _wait(lambda: len(hosts.read_robot(out)) >= 40, 120, graph), (len(hosts.read_robot(out)), _stages_dead(graph))
             core_bytes = _link_bytes(net, hosts.CORE_HOST) - before
         finally:
             graph.stop()  # (a node whose DDS teardown hangs is killed; seen once, under load)
