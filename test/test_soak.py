@@ -12,9 +12,11 @@ from voxpose_tools.supervisor import Graph, GraphWatcher, NodeSpec, executable
 
 BAG = ROOT / "bags" / "slow"
 STAGES = [f"/cam{k}/segmentation" for k in range(4)] + ["/carving", "/tracker"]
-# A steady leak raises RSS at nearly every 5 s sample (the nodes grew 40-60 MB / h, the timing
-# history before it was bounded 2-3); the first 45 s (imports, caches, allocator arenas) are left out.
-MAX_STEP_MB_PER_H = 2.0
+# A steady leak raises RSS at nearly every 5 s sample: the nodes grew 40-60 MB / h (55-80 kB a
+# sample). In the first two minutes the nodes still creep by a page (4 kB) now and then, and a leak
+# as small as the old timing history (2-3 MB / h, a page a sample) is no different in one minute: the
+# 45-minute `voxpose bench soak` measures those; this bound catches the kind of growth.
+MAX_STEP_MB_PER_H = 8.0
 
 
 @pytest.mark.slow

@@ -113,7 +113,7 @@ class StageTimer:
         import numpy as np
 
         self.name = name
-        self._ring = np.zeros(max(1, int(capacity)))
+        self._ring = np.full(max(1, int(capacity)), np.nan)  # written now: its pages are resident from the start
         self.count = 0  # samples ever added
         self.max_s = 0.0
 

@@ -70,14 +70,17 @@ class SoakResult:
         return float(np.polyfit(t, r, 1)[0] * 3600.0)
 
     def step_kb_per_hour(self, node: str) -> float:
-        """Median of the RSS increments between consecutive samples after the warm-up, per hour:
-        a steady leak raises nearly every increment, a one-off step (an allocator arena, a DDS
-        history growing once) only one, so this is what a short run can bound without flaking."""
-        r = [iv.rss_kb[node] for iv in self.intervals if iv.t_s >= self.warmup_s and node in iv.rss_kb]
-        t = [iv.t_s for iv in self.intervals if iv.t_s >= self.warmup_s and node in iv.rss_kb]
-        if len(r) < 3:
+        """A growth per hour that a short run can bound without flaking: the median step of the
+        RSS's lower envelope after the warm-up (each sample replaced by the lowest RSS from it to
+        the end, so an allocation that comes and goes, the tracker's 0.75 MB, is no step), per
+        hour. A steady leak raises nearly every step, a one-off rise (an allocator arena, a DDS
+        pool growing once) only one."""
+        pts = [(iv.t_s, iv.rss_kb[node]) for iv in self.intervals if iv.t_s >= self.warmup_s and node in iv.rss_kb]
+        if len(pts) < 3:
             return float("nan")
-        return float(np.median(np.diff(r) / np.diff(t)) * 3600.0)
+        t, r = np.array(pts, float).T
+        envelope = np.minimum.accumulate(r[::-1])[::-1]
+        return float(np.median(np.diff(envelope) / np.diff(t)) * 3600.0)
 
     def minute_p95(self, minute: int) -> float:
         """Latency p95 over every pose of the given minute (1-based)."""
