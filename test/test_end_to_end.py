@@ -7,7 +7,7 @@ from __future__ import annotations
 import pytest
 
 from graph_helpers import ROOT, next_domain_id
-from voxpose_sim.evaluate import evaluate
+from voxpose_bench.evaluate import evaluate
 from voxpose_sim.recordings import COMMITTED
 from voxpose_tools.process import run_process
 
@@ -43,7 +43,7 @@ def test_recording_through_the_graph(name, tmp_path) -> None:
     assert r["mpjpe_mm"] >= r["mpjpe_swap_tolerant_mm"]
     # the same stages called directly, without DDS, give the same poses: the graph loses, reorders
     # or corrupts nothing, and `voxpose bench tracker`'s computed-silhouette figures are the graph's
-    from voxpose_tracker.benchmark import carved_frames, tracking_stats
+    from voxpose_bench.tracker import carved_frames, tracking_stats
 
     offline = tracking_stats(carved_frames(bag, silhouettes="computed"))
     assert abs(offline["mpjpe_mm"] - r["mpjpe_mm"]) < 0.5, (offline["mpjpe_mm"], r["mpjpe_mm"])
@@ -64,7 +64,7 @@ def test_fit_method_through_the_graph(tmp_path) -> None:
     # the default tracker (ekf) gives 32 mm here: the fit is not the default
     assert r["lost_frames"] == 0 and r["head_located_percent"] >= 95.0
     assert r["mpjpe_swap_tolerant_mm"] < 160.0
-    from voxpose_tracker.benchmark import carved_frames, tracking_stats
+    from voxpose_bench.tracker import carved_frames, tracking_stats
     from voxpose_tracker.fit_tracker import FitTracker
 
     offline = tracking_stats(carved_frames(bag, silhouettes="computed"), FitTracker())

@@ -92,11 +92,11 @@ def test_corrupt_and_wrong_messages_are_dropped_and_counted(tmp_path) -> None:
     from rclpy.qos import QoSProfile, ReliabilityPolicy
     from sensor_msgs.msg import Image
 
+    from voxpose_common.bag_io import read_topics
     from voxpose_common.image_conversions import fill_image, image_to_array
     from voxpose_common.stamps import set_stamp
     from voxpose_common.voxel_conversions import Grid, grid_to_msg
     from voxpose_msgs.msg import BodyPose, VoxelGrid
-    from voxpose_sim.evaluate import read_topics
 
     domain = next_domain_id()
     graph = Graph(BAG / "rig.yaml", None, tmp_path / "logs", domain_id=domain, segmentation=False, lossless=True)
@@ -176,8 +176,8 @@ def test_corrupt_and_wrong_messages_are_dropped_and_counted(tmp_path) -> None:
 def test_recording_in_which_a_camera_stops(tmp_path) -> None:
     """cam2 stops half-way through the person's frames: with min_cameras = 3 every later frame
     set still gives a pose (from three cameras), and carving reports the missing camera."""
+    from voxpose_bench.evaluate import evaluate
     from voxpose_common.bag_io import BagWriter, open_reader
-    from voxpose_sim.evaluate import evaluate
     from voxpose_tools.process import run_process
 
     cut_bag = tmp_path / "cam2_stops"

@@ -20,8 +20,8 @@ CASES = {  # sequence: (swap-tolerant MPJPE at most, mm; head located at least, 
 
 @pytest.fixture(scope="module")
 def sequences():
+    from voxpose_bench.generalization import sequence_frames
     from voxpose_sim.variation import suite
-    from voxpose_tracker.generalization import sequence_frames
 
     specs = {s.name: s for s in suite("dev", 30)}
     return {name: sequence_frames(specs[name], "truth")[1] for name in CASES}
@@ -30,7 +30,7 @@ def sequences():
 @pytest.mark.slow
 @pytest.mark.parametrize("name", sorted(CASES))
 def test_fit_tracker_holds_where_the_default_tracker_fails(sequences, name: str) -> None:
-    from voxpose_tracker.generalization import track_sequence
+    from voxpose_bench.generalization import track_sequence
 
     max_mm, min_head = CASES[name]
     frames = sequences[name]

@@ -57,7 +57,7 @@ def test_four_hosts_give_the_one_host_poses(tmp_path) -> None:
     """Lossless (reliable) graph: the robot host's poses equal `voxpose process` on one host,
     frame by frame; the silhouettes cross as PNG (carving's silhouette_transport: compressed), and
     the core host's link carries a small fraction of what raw silhouettes would be."""
-    from voxpose_sim.evaluate import read_topics
+    from voxpose_common.bag_io import read_topics
     from voxpose_tools.process import run_process
 
     ref_dir = tmp_path / "one_host"

@@ -87,10 +87,10 @@ def test_process_on_a_png_compressed_bag_gives_the_raw_bags_poses(tmp_path) -> N
     so the poses are the raw bag's (lossless), through the whole graph."""
     import subprocess
 
+    from voxpose_bench.evaluate import evaluate
+    from voxpose_bench.tracker import carved_frames, tracking_stats
     from voxpose_common.bag_io import open_reader
     from voxpose_common.dds import ros_env
-    from voxpose_sim.evaluate import evaluate
-    from voxpose_tracker.benchmark import carved_frames, tracking_stats
 
     env = ros_env(next_domain_id())
     wrapper = str(ROOT / "ros2_ws" / "voxpose")
@@ -118,8 +118,8 @@ def test_process_with_the_learned_segmentation(tmp_path) -> None:
     against 36, head located 100 %, silhouette F1 0.74-0.85, shadows partly taken for the person)."""
     import subprocess
 
+    from voxpose_bench.evaluate import evaluate
     from voxpose_common.dds import ros_env
-    from voxpose_sim.evaluate import evaluate
 
     params = tmp_path / "learned.yaml"
     params.write_text("/**/segmentation:\n  ros__parameters:\n    method: learned\n")

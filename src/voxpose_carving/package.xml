@@ -7,12 +7,15 @@
   <maintainer email="voxpose-dev@example.com">voxpose developers</maintainer>
   <license>Apache-2.0</license>
 
+  <exec_depend>geometry_msgs</exec_depend>
   <exec_depend>rclpy</exec_depend>
   <exec_depend>sensor_msgs</exec_depend>
-  <exec_depend>voxpose_msgs</exec_depend>
   <exec_depend>voxpose_common</exec_depend>
+  <exec_depend>voxpose_msgs</exec_depend>
   <exec_depend>python3-numpy</exec_depend>
+  <exec_depend>python3-opencv</exec_depend>
 
+  <test_depend>voxpose_sim</test_depend>
   <test_depend>python3-pytest</test_depend>
 
   <export>

@@ -7,11 +7,11 @@
   <maintainer email="voxpose-dev@example.com">voxpose developers</maintainer>
   <license>Apache-2.0</license>
 
+  <exec_depend>ament_index_python</exec_depend>
   <exec_depend>voxpose_common</exec_depend>
-  <exec_depend>voxpose_carving</exec_depend>
-  <exec_depend>voxpose_msgs</exec_depend>
   <exec_depend>python3-numpy</exec_depend>
-  <exec_depend>python3-yaml</exec_depend>
+  <exec_depend>python3-opencv</exec_depend>
+  <exec_depend>python3-scipy</exec_depend>
 
   <test_depend>python3-pytest</test_depend>
 

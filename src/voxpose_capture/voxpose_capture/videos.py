@@ -12,7 +12,9 @@ import cv2
 import numpy as np
 
 from voxpose_capture.source import CaptureSettings, SourceError, open_capture, parse_source
+from voxpose_common.bag_io import BagWriter, make_msg
 from voxpose_common.rig import Rig
+from voxpose_common.stamps import ns_to_sec_nanosec
 
 START_NS = 1_700_000_000_000_000_000  # the studio's epoch, so bags from videos look like its recordings
 
@@ -44,8 +46,6 @@ def bag_from_videos(rig: Rig, videos: list[Path], out: Path, rate: float = 0.0, 
     shortest video's end); stamps count from the first frame written.
     Raises SourceError naming the camera when a video cannot be read, its size is not the rig's,
     or the videos' lengths differ by more than one frame."""
-    from voxpose_common.bag_io import BagWriter, make_msg
-    from voxpose_common.stamps import ns_to_sec_nanosec
 
     if len(videos) != len(rig.cameras):
         raise SourceError(f"the rig has {len(rig.cameras)} cameras, {len(videos)} videos given")

@@ -5,14 +5,13 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from voxpose_carving.camera_models import make_camera
 from voxpose_carving.carve import VoxelCarver, brute_force_carve
 from voxpose_carving.lookup_table import LookupTable
+from voxpose_common.camera_models import make_camera
+from voxpose_common.rig import STUDIO_VOLUME
 from voxpose_sim.body import Subject, capsules, inside_capsules, skeleton
 from voxpose_sim.motion import MOTIONS
 from voxpose_sim.studio import default_rig, look_at, make_view, render
-
-ROOM = ([-1.75, -1.75, 0.0], [1.75, 1.75, 2.2])
 
 
 @pytest.fixture(scope="module")
@@ -64,7 +63,7 @@ def test_lookup_table_matches_the_distortion_model(scene) -> None:
 @pytest.mark.parametrize("voxel", [0.05, pytest.param(0.02, marks=pytest.mark.slow)])
 def test_carving_equals_brute_force_except_ties(scene, voxel) -> None:
     _, cams, _, sils = scene
-    carver = VoxelCarver(cams, *ROOM, voxel_size=voxel)
+    carver = VoxelCarver(cams, *STUDIO_VOLUME, voxel_size=voxel)
     grid = carver.carve(sils)
     full = _embed(grid, carver)
     ref = brute_force_carve(cams, sils, carver.voxel_centres())
@@ -76,7 +75,7 @@ def test_carving_equals_brute_force_except_ties(scene, voxel) -> None:
 
 def test_coarse_to_fine_equals_dense(scene) -> None:
     _, cams, _, sils = scene
-    carver = VoxelCarver(cams, *ROOM, voxel_size=0.02, block=4)
+    carver = VoxelCarver(cams, *STUDIO_VOLUME, voxel_size=0.02, block=4)
     dense = _embed(carver.carve(sils), carver)
     c2f = _embed(carver.carve(sils, coarse_to_fine=True), carver)
     assert np.count_nonzero(dense ^ c2f) <= 0.001 * dense.sum()
@@ -84,7 +83,7 @@ def test_coarse_to_fine_equals_dense(scene) -> None:
 
 def test_bounding_volume_keeps_every_voxel(scene) -> None:
     _, cams, _, sils = scene
-    carver = VoxelCarver(cams, *ROOM, voxel_size=0.05)
+    carver = VoxelCarver(cams, *STUDIO_VOLUME, voxel_size=0.05)
     whole = carver.carve(sils, bounding=False)
     part = carver.carve(sils)
     assert part.occupancy.size < 0.3 * whole.occupancy.size
@@ -93,7 +92,7 @@ def test_bounding_volume_keeps_every_voxel(scene) -> None:
 
 def test_reconstruction_contains_the_body(scene) -> None:
     _, cams, caps, sils = scene
-    carver = VoxelCarver(cams, *ROOM, voxel_size=0.05)
+    carver = VoxelCarver(cams, *STUDIO_VOLUME, voxel_size=0.05)
     carved = _embed(carver.carve(sils), carver)
     body = (inside_capsules(carver.voxel_centres().reshape(-1, 3), caps) >= 0).reshape(carver.shape)
     # the visual hull contains the body (up to centres near the surface whose pixel centre misses the body) and is not much larger
@@ -103,7 +102,7 @@ def test_reconstruction_contains_the_body(scene) -> None:
 
 def test_k_of_n_carving_uses_only_the_given_cameras(scene) -> None:
     _, cams, _, sils = scene
-    carver = VoxelCarver(cams, *ROOM, voxel_size=0.05)
+    carver = VoxelCarver(cams, *STUDIO_VOLUME, voxel_size=0.05)
     three = {k: v for k, v in sils.items() if k != "cam3"}
     g3 = carver.carve(three)
     assert g3.cameras_used == ["cam0", "cam1", "cam2"] and g3.cameras_expected == 4
@@ -115,7 +114,7 @@ def test_k_of_n_carving_uses_only_the_given_cameras(scene) -> None:
 
 def test_changed_extrinsics_without_rebuilding_the_table(scene) -> None:
     rig, cams, caps, _ = scene
-    carver = VoxelCarver(cams, *ROOM, voxel_size=0.05)
+    carver = VoxelCarver(cams, *STUDIO_VOLUME, voxel_size=0.05)
     table = carver.tables["cam0"].table
     # pan/tilt: cam0 now looks at a point 0.3 m to the side; render from the new pose
     R, T = look_at(rig.cameras[0].centre, np.array([0.3, -0.2, 1.0]))
@@ -131,7 +130,7 @@ def test_changed_extrinsics_without_rebuilding_the_table(scene) -> None:
 
 def test_empty_silhouette_gives_an_empty_grid(scene) -> None:
     _, cams, _, sils = scene
-    carver = VoxelCarver(cams, *ROOM, voxel_size=0.05)
+    carver = VoxelCarver(cams, *STUDIO_VOLUME, voxel_size=0.05)
     blank = dict(sils, cam1=np.zeros_like(sils["cam1"]))
     assert carver.carve(blank).occupancy.sum() == 0
     with pytest.raises(ValueError, match="does not match"):

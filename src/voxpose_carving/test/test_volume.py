@@ -8,8 +8,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from voxpose_carving.camera_models import make_camera
 from voxpose_carving.volume import capture_volume, overlap_volume, touches_faces
+from voxpose_common.camera_models import make_camera
 from voxpose_common.rig import RigError, load_rig, parse_rig
 
 RIG = Path(__file__).resolve().parents[3] / "bags" / "slow" / "rig.yaml"

@@ -16,8 +16,8 @@ from collections.abc import Mapping, Sequence
 import cv2
 import numpy as np
 
-from voxpose_carving.camera_models import CameraModel
 from voxpose_carving.lookup_table import LookupTable
+from voxpose_common.camera_models import CameraModel
 from voxpose_common.voxel_conversions import Grid
 
 

@@ -15,7 +15,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from voxpose_carving.camera_models import CameraModel
+from voxpose_common.camera_models import CameraModel
 
 OUTSIDE = -1  # table value for coordinates that fall outside the image
 

@@ -19,13 +19,13 @@ from rclpy.node import Node
 from rclpy.qos import HistoryPolicy
 from sensor_msgs.msg import CameraInfo, CompressedImage, Image, PointCloud2, PointField
 
-from voxpose_carving.camera_models import make_camera
 from voxpose_carving.carve import VoxelCarver
 from voxpose_carving.sync import ApproximateTimeSync
 from voxpose_carving.volume import capture_volume
+from voxpose_common.camera_models import make_camera
 from voxpose_common.image_conversions import ImageFormatError, compressed_to_array, image_to_array
 from voxpose_common.qos import STAGE_INPUT_QOS, stage_qos
-from voxpose_common.rig import RigError, load_rig
+from voxpose_common.rig import CameraSpec, RigError, load_rig
 from voxpose_common.ros_node import DropCounter, StageTimer, declare, run_node
 from voxpose_common.stamps import set_stamp, stamp_to_ns
 from voxpose_common.voxel_conversions import fill_point_cloud, grid_to_msg
@@ -227,7 +227,6 @@ class CarvingNode(Node):
         D = list(msg.d) or [0.0] * 5
         if spec.model == "pinhole" and np.allclose(spec.intrinsics["K"], K) and np.allclose(spec.intrinsics["D"], D[:5]):
             return
-        from voxpose_common.rig import CameraSpec
 
         new = CameraSpec(camera, spec.width, spec.height, "pinhole", {"K": K, "D": D[:5]}, self.carver.cameras[camera].R,
                          self.carver.cameras[camera].T)

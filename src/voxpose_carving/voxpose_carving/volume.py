@@ -7,7 +7,7 @@ from collections.abc import Sequence
 
 import numpy as np
 
-from voxpose_carving.camera_models import CameraModel
+from voxpose_common.camera_models import CameraModel
 
 
 def overlap_volume(cameras: Sequence[CameraModel], step: float = 0.1, floor: float = 0.0,

@@ -7,10 +7,15 @@ compression, the message definitions embedded.
 from __future__ import annotations
 
 import os
+from collections import defaultdict
+from collections.abc import Callable
 from functools import lru_cache
 from pathlib import Path
+from typing import Any
 
 from rosbags.typesys import Stores, get_types_from_msg, get_typestore
+
+from voxpose_common.stamps import stamp_to_ns
 
 MSG_PACKAGE = "voxpose_msgs"
 MSG_FILES = ("VoxelGrid", "BodyPart", "BodyPose")
@@ -148,6 +153,18 @@ class _LongRangeZstd:
 
     def compress(self, data: bytes) -> bytes:
         return self._compressor.compress(data)
+
+
+def read_topics(bag: str | Path, wanted: Callable[[str], bool]) -> dict[str, dict[int, Any]]:
+    """topic -> {header stamp ns: message} for the topics for which wanted(topic) is true (every
+    reader of whole topics: evaluation, benchmarks, the demo's figures)."""
+    out: dict[str, dict[int, Any]] = defaultdict(dict)
+    with open_reader(bag) as r:
+        conns = [c for c in r.connections if wanted(c.topic)]
+        for c, _, raw in r.messages(connections=conns):
+            msg = r.deserialize(raw, c.msgtype)
+            out[c.topic][stamp_to_ns(msg.header.stamp)] = msg
+    return out
 
 
 def recompress_mcap(path: str | Path, chunk_size: int = 48 * 2**20) -> None:

@@ -1,7 +1,7 @@
 """The rig calibration file (contract section 2): loading, validation and writing.
 
 World frame REP 103 (metres, z up); camera frame optical (x right, y down, z forward);
-x_c = R x_w + T. Camera models themselves (projection) live in voxpose_carving.camera_models.
+x_c = R x_w + T. Camera models themselves (projection) live in voxpose_common.camera_models.
 """
 
 from __future__ import annotations

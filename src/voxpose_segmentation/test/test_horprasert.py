@@ -176,13 +176,3 @@ def test_cleanup_in_the_bounding_box_equals_the_whole_frame() -> None:
         for p in params:
             np.testing.assert_array_equal(clean_silhouette(fg, p), clean_whole_frame(fg, p))
     assert not clean_silhouette(np.zeros((20, 30), bool), CleanupParams()).any()
-
-
-def test_f1_on_a_studio_recording(tmp_path) -> None:
-    from voxpose_segmentation.benchmark import accuracy
-    from voxpose_sim.record import RecordingSpec, record
-
-    bag = record(RecordingSpec("seg", motion="arms", frames=6, empty_frames=20, seed=9, noise_sigma=2.0), tmp_path,
-                 progress=False)
-    r = accuracy(bag, "horprasert")
-    assert r["f1"] > 0.95 and r["shadow_as_fg_percent"] < 5.0

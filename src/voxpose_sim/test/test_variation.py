@@ -103,7 +103,7 @@ def test_suite_is_fixed_varied_and_its_halves_apart() -> None:
 
 
 def test_placed_sequences_keep_the_person_in_view() -> None:
-    from voxpose_carving.camera_models import make_camera
+    from voxpose_common.camera_models import make_camera
 
     for spec in suite("check", 30)[:6]:
         cams = [make_camera(c) for c in layout_rig(spec.layout).cameras]

@@ -21,6 +21,7 @@ from voxpose_common.bag_io import BagWriter, make_msg, recompress_mcap
 from voxpose_common.body import PART_ID
 from voxpose_common.rig import Rig, save_rig
 from voxpose_sim.body import Subject, capsules, inside_capsules, skeleton
+from voxpose_sim.bvh import load_clip, retarget
 from voxpose_sim.motion import MOTIONS
 from voxpose_sim.studio import default_rig, make_view, render
 from voxpose_sim.truth import joints_truth, parts_truth
@@ -121,7 +122,6 @@ def make_subject(spec: RecordingSpec) -> Subject:
 
 @lru_cache(maxsize=8)
 def _clip_joints(clip: str, start_s: float, rate_hz: float, height_m: float, girth: float):
-    from voxpose_sim.bvh import load_clip, retarget
 
     subject = Subject(height=height_m, girth=girth)
     return retarget(load_clip(clip_path(clip)), subject, rate_hz, start_s=start_s).joints

@@ -13,7 +13,7 @@ from dataclasses import dataclass
 import cv2
 import numpy as np
 
-from voxpose_carving.camera_models import TsaiCamera
+from voxpose_common.camera_models import TsaiCamera
 from voxpose_common.rig import STUDIO_VOLUME, CameraSpec, Rig
 from voxpose_sim.body import Capsule
 

@@ -4,7 +4,7 @@ procedural poses, bodies of many builds, and camera rigs of many layouts, all dr
 A `SequenceSpec` is everything one sequence needs; `suite(half)` draws a fixed list of them
 ("dev": for tuning; "check": other seeds and other clips, run only to check). Nothing here is
 rendered to a bag: `frames_of` yields, per frame, the true joints and the body's capsules, and
-`voxpose_tracker.generalization` renders, carves and tracks them in memory.
+`voxpose_bench.generalization` renders, carves and tracks them in memory.
 """
 
 from __future__ import annotations
@@ -14,8 +14,11 @@ from functools import lru_cache
 
 import numpy as np
 
+from voxpose_common.camera_models import make_camera
 from voxpose_common.rig import STUDIO_VOLUME, CameraSpec, Rig
 from voxpose_sim.body import Capsule, Subject, capsules
+from voxpose_sim.bvh import load_clip, retarget
+from voxpose_sim.record import clip_path
 from voxpose_sim.studio import look_at
 
 # The capture volume the carving benchmarks use.
@@ -153,7 +156,6 @@ def random_layout(rng: np.random.Generator, seed: int) -> LayoutSpec:
 
 def suite(half: str = "dev", n: int = 30) -> list[SequenceSpec]:
     """A fixed, seeded list of n sequences, each differing in motion, subject and rig."""
-    from voxpose_sim.record import clip_path
 
     out = []
     clips = CLIPS[half]
@@ -183,7 +185,6 @@ def suite(half: str = "dev", n: int = 30) -> list[SequenceSpec]:
 
 @lru_cache(maxsize=32)
 def _clip_seconds(path: str) -> float:
-    from voxpose_sim.bvh import load_clip
 
     m = load_clip(path)
     return (m.frames.shape[0] - 1) * m.frame_time
@@ -191,8 +192,6 @@ def _clip_seconds(path: str) -> float:
 
 @lru_cache(maxsize=8)
 def _retargeted(clip: str, rate_hz: float, subject_key: tuple) -> list[dict[str, np.ndarray]]:
-    from voxpose_sim.bvh import load_clip, retarget
-    from voxpose_sim.record import clip_path
 
     height, girth = subject_key
     return retarget(load_clip(clip_path(clip)), Subject(height=height, girth=girth), rate_hz, centre=False).joints
@@ -347,7 +346,6 @@ def placed(spec: SequenceSpec, rig_cams, tries: int = 12) -> tuple[SequenceSpec,
     view in at least 90 % of the frames (walk-in sequences: of the frames after entering)."""
     import dataclasses
 
-    from voxpose_carving.camera_models import make_camera
 
     cur = spec
     frames: list[Frame] = []

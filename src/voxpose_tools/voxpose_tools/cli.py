@@ -127,12 +127,12 @@ def main_bench(args) -> int:
     from pathlib import Path
 
     if args.what == "carving":
-        from voxpose_carving.benchmark import accuracy, format_accuracy, format_rows, run
+        from voxpose_bench.carving import accuracy, format_accuracy, format_rows, run
 
         table = format_rows(run()) + "\n\nIoU of carving the ground-truth silhouettes (50 mm voxels):\n\n" + \
             format_accuracy(accuracy())
     elif args.what == "segmentation":
-        from voxpose_segmentation.benchmark import run as run_segmentation
+        from voxpose_bench.segmentation import run as run_segmentation
 
         table = run_segmentation()
     elif args.what == "graph":
@@ -141,8 +141,8 @@ def main_bench(args) -> int:
 
         table = format_graph(run_graph())
     elif args.what == "tracker":
-        from voxpose_tracker.benchmark import format_rows as format_tracker
-        from voxpose_tracker.benchmark import run as run_tracker
+        from voxpose_bench.tracker import format_rows as format_tracker
+        from voxpose_bench.tracker import run as run_tracker
 
         figures = args.figures or (str(Path(args.out).parent / "figures") if args.out else "out/bench-tracker")
         table = format_tracker(run_tracker("bags", figures)) + f"\n\nFigures: {figures}"
@@ -189,7 +189,7 @@ def bench_generalization(args) -> str:
     import json
     from pathlib import Path
 
-    from voxpose_tracker.generalization import format_rows, run, strip_for_json, worst_figure
+    from voxpose_bench.generalization import format_rows, run, strip_for_json, worst_figure
 
     figures = Path(args.figures or (Path(args.out).parent / "figures" if args.out else "out/bench-generalization"))
     figures.mkdir(parents=True, exist_ok=True)
@@ -197,7 +197,7 @@ def bench_generalization(args) -> str:
     halves = ["dev", "check"] if args.half == "both" else [args.half]
     kinds = ["truth", "computed"] if args.silhouettes == "both" else [args.silhouettes]
     if args.ablation:
-        from voxpose_tracker.generalization import ABLATION
+        from voxpose_bench.generalization import ABLATION
 
         methods = list(ABLATION)
         halves = ["dev"] if args.half == "both" else halves
@@ -338,7 +338,7 @@ def main(argv: list[str] | None = None) -> int:
     if args.command == "bench":
         return main_bench(args)
     if args.command == "eval":
-        from voxpose_sim.evaluate import main_eval
+        from voxpose_bench.evaluate import main_eval
 
         return main_eval(args)
     if args.command == "sim":

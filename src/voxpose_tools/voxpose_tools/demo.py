@@ -30,7 +30,7 @@ def silhouette_figure(pred_bag: Path, truth_bag: Path, path: Path) -> None:
     import matplotlib.pyplot as plt
     from matplotlib.patches import Patch
 
-    from voxpose_sim.evaluate import read_topics
+    from voxpose_common.bag_io import read_topics
 
     truth = read_topics(truth_bag, lambda t: t.endswith("/image_raw") or t.endswith("/silhouette_truth"))
     pred = read_topics(pred_bag, lambda t: t.endswith("/silhouette"))
@@ -75,8 +75,9 @@ def _pick_frames(stamps: list[int], n: int = 4) -> list[int]:
 def voxel_figure(pred_bag: Path, truth_bag: Path, path: Path) -> None:
     """The voxels coloured by the part they were labelled to (Mahalanobis labelling), with the
     fitted model's skeleton (solid) and the ground truth (dotted), front and side views."""
-    from voxpose_sim.evaluate import pose_joints, read_topics
-    from voxpose_tracker.figures import labelled_voxels_figure
+    from voxpose_bench.evaluate import pose_joints
+    from voxpose_bench.figures import labelled_voxels_figure
+    from voxpose_common.bag_io import read_topics
 
     topics = read_topics(pred_bag, lambda t: t in ("/voxpose/labelled_voxels", "/voxpose/body_pose"))
     clouds, poses = topics.get("/voxpose/labelled_voxels", {}), topics.get("/voxpose/body_pose", {})
@@ -120,10 +121,11 @@ def reprojection_figure(pred_bag: Path, input_bag: Path, rig_path: Path, path: P
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    from voxpose_carving.camera_models import make_camera
+    from voxpose_bench.evaluate import pose_joints
+    from voxpose_bench.figures import PART_COLOURS, SKELETON
+    from voxpose_common.bag_io import read_topics
+    from voxpose_common.camera_models import make_camera
     from voxpose_common.rig import load_rig
-    from voxpose_sim.evaluate import pose_joints, read_topics
-    from voxpose_tracker.figures import PART_COLOURS, SKELETON
 
     rig = load_rig(rig_path)
     poses = read_topics(pred_bag, lambda t: t == "/voxpose/body_pose").get("/voxpose/body_pose", {})
@@ -172,7 +174,7 @@ def reprojection_figure(pred_bag: Path, input_bag: Path, rig_path: Path, path: P
 
 
 def main_demo(args) -> int:
-    from voxpose_sim.evaluate import evaluate, format_table, plot_errors
+    from voxpose_bench.evaluate import evaluate, format_table, plot_errors
     from voxpose_sim.recordings import DEFAULT
 
     root = repo_root()

@@ -52,17 +52,17 @@ def saved_backgrounds(bag: Path, out_dir: Path, frames: int = BACKGROUND_FRAMES,
     """Learn every camera's background from the bag's first frames, save the models (.npz) and
     return a parameters file that makes each segmentation node load its own (a deployment learns
     once, with `save_background_model`, and loads it at every start)."""
+    from voxpose_bench.segmentation import learned_backgrounds
+    from voxpose_common.bag_io import read_topics
     from voxpose_common.rig import load_rig
-    from voxpose_segmentation.benchmark import learned_backgrounds
-    from voxpose_sim.evaluate import read_topics
 
     rig = load_rig(bag / "rig.yaml")
     suffix = "/compressed" if compressed else ""
     topics = read_topics(bag, lambda t: t in {c.image_topic + suffix for c in rig.cameras})
     images = {c.name: topics[c.image_topic + suffix] for c in rig.cameras}
     if compressed:  # the compressed frames, decoded, with the parameters for compressed input
+        from voxpose_bench.segmentation import COMPRESSED_PARAMS
         from voxpose_common.image_conversions import compressed_to_array
-        from voxpose_segmentation.benchmark import COMPRESSED_PARAMS
 
         models = learned_backgrounds(images, frames, COMPRESSED_PARAMS, decode=compressed_to_array)
     else:

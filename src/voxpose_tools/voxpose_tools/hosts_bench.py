@@ -23,8 +23,8 @@ BAGS = ("slow", "walk", "arms", "turn", "hard")
 
 def truth_silhouettes(bags_dir: Path = Path("bags")) -> list[np.ndarray]:
     """Every camera's exact silhouette in the frames with the person, over the committed bags."""
+    from voxpose_common.bag_io import read_topics
     from voxpose_common.image_conversions import image_to_array
-    from voxpose_sim.evaluate import read_topics
 
     out = []
     for name in BAGS:

@@ -297,8 +297,8 @@ def check_recording(bag: Path, out: Path) -> None:
 
 def volume_of(rig_path: Path, params: Path | None) -> tuple:
     """(min, max, where it comes from) of the volume carving will carve, as the carving node decides it."""
-    from voxpose_carving.camera_models import make_camera
     from voxpose_carving.volume import capture_volume
+    from voxpose_common.camera_models import make_camera
 
     rig = load_rig(rig_path)
     room_min = room_max = [0.0, 0.0, 0.0]

@@ -8,6 +8,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from voxpose_common.rig import STUDIO_VOLUME
 from voxpose_tracker.acquisition import CYLINDER, ELLIPSOID, acquire, measure
 
 
@@ -49,15 +50,14 @@ def test_blob_takes_its_axis_from_the_joint() -> None:
 
 @pytest.mark.parametrize("motion", ["slow", "arms", "hard"])
 def test_head_located_on_carved_studio_bodies(motion) -> None:
-    from voxpose_carving.camera_models import make_camera
     from voxpose_carving.carve import VoxelCarver
+    from voxpose_common.camera_models import make_camera
     from voxpose_sim.record import RecordingSpec, body_at
     from voxpose_sim.studio import default_rig, make_view, render
-    from voxpose_tracker.acquisition import acquire
 
     rig = default_rig()
     views = [make_view(c) for c in rig.cameras]
-    carver = VoxelCarver([make_camera(c) for c in rig.cameras], [-1.75, -1.75, 0], [1.75, 1.75, 2.2], 0.05)
+    carver = VoxelCarver([make_camera(c) for c in rig.cameras], *STUDIO_VOLUME, 0.05)
     spec = RecordingSpec("t", motion=motion, frames=40, empty_frames=0)
     located = 0
     frames = range(0, 40, 8)
@@ -70,47 +70,6 @@ def test_head_located_on_carved_studio_bodies(motion) -> None:
 
 
 BAGS = Path(__file__).resolve().parents[3] / "bags"
-# per recording: frames whose pose reveals all ten parts, and thresholds on the measured figures
-# (README: slow 100 % / torso 30 mm ..., see `voxpose bench tracker`)
-EXPECT = {
-    "slow": {"all_parts": 95.0, "torso": 60, "head": 40, "limbs": 160},
-    "arms": {"all_parts": 95.0, "torso": 60, "head": 50, "limbs": 160},
-    "turn": {"all_parts": 95.0, "torso": 60, "head": 40, "limbs": 160},
-    "walk": {"all_parts": None, "torso": 60, "head": 40, "limbs": None},
-    "hard": {"all_parts": None, "torso": 80, "head": 40, "limbs": None},
-}
-
-
-@pytest.mark.parametrize("name", sorted(EXPECT))
-def test_acquisition_on_the_studio_recordings(name, tmp_path) -> None:
-    """Head located in >= 98 % of the frames with a person (contract section 5); all 10 parts in
-    >= 95 % of the frames whose pose reveals them; median centroid errors; the Figure 4 PNG."""
-    from voxpose_tracker.benchmark import acquisition_figure, acquisition_stats, carved_frames
-
-    st = acquisition_stats(carved_frames(BAGS / name))
-    e = EXPECT[name]
-    assert st["frames"] == 40 and st["head_located_percent"] >= 97.5  # 199 of the 200 frames: >= 98 % overall
-    if e["all_parts"] is not None:
-        assert st["revealing_frames"] >= 30 and st["all_parts_found_percent"] >= e["all_parts"]
-    err = st["median_error_mm"]
-    assert err["torso"] < e["torso"] and err["head"] < e["head"]
-    if e["limbs"] is not None:
-        assert max(v for n, v in err.items() if n not in ("torso", "head")) < e["limbs"]
-    acquisition_figure(name, st, tmp_path / "fig.png")
-    assert (tmp_path / "fig.png").stat().st_size > 10_000
-
-
-def test_never_invents_a_part_when_the_pose_hides_it() -> None:
-    """Arms against the body and legs together ('hard', before its turn): no part beyond what the
-    voxels separate; the head and torso are found."""
-    from voxpose_tracker.benchmark import carved_frames, revealed
-
-    frames = [f for f in carved_frames(BAGS / "hard") if f["person"]][:8]
-    for f in frames:
-        assert not any(revealed(f["joints"]).values())
-        a = acquire(f["grid"])
-        assert {"head", "torso"} <= set(a.parts)
-        assert not ({"thigh_left", "thigh_right"} <= set(a.parts))  # legs together: not two legs
 
 
 def test_crust_score_at_one_centre_equals_the_full_correlation() -> None:

@@ -7,23 +7,23 @@ from pathlib import Path
 
 import numpy as np
 
-from voxpose_common.body import JOINT_NAMES
-from voxpose_tracker.tracker import LEVEL_FULL, LEVEL_INTERMEDIATE, Tracker, TrackerParams
+from voxpose_common.rig import STUDIO_VOLUME
+from voxpose_tracker.tracker import LEVEL_FULL, LEVEL_INTERMEDIATE, Tracker
 
 BAGS = Path(__file__).resolve().parents[3] / "bags"
 
 
 def _render_sequence(elbows: list[float]):
     """Grids carved from the studio's true silhouettes of a body bending both elbows."""
-    from voxpose_carving.camera_models import make_camera
     from voxpose_carving.carve import VoxelCarver
+    from voxpose_common.camera_models import make_camera
     from voxpose_sim.body import Subject, capsules, skeleton
     from voxpose_sim.motion import initial_pose
     from voxpose_sim.studio import default_rig, make_view, render
 
     rig = default_rig()
     views = [make_view(c) for c in rig.cameras]
-    carver = VoxelCarver([make_camera(c) for c in rig.cameras], [-1.75, -1.75, 0], [1.75, 1.75, 2.2], 0.05)
+    carver = VoxelCarver([make_camera(c) for c in rig.cameras], *STUDIO_VOLUME, 0.05)
     subject = Subject()
     out = []
     for e in elbows:
@@ -46,26 +46,3 @@ def test_straight_arm_is_one_part_until_the_elbow_bends() -> None:
     assert all(lv == (LEVEL_FULL, LEVEL_FULL) for lv in levels[-4:])  # bent: upper and lower arm
     changes = sum(a != b for a, b in zip(levels, levels[1:], strict=False))
     assert changes <= 4  # no flicker
-
-
-def test_fast_half_turn_is_corrected() -> None:
-    """'hard': arms against the body, legs together, then half a turn in 1.25 s. Mahalanobis
-    labelling alone does not follow; the innovation check re-initialises from acquisition and the
-    prediction, and the model ends the turn facing the right way (strict MPJPE)."""
-    from voxpose_tracker.benchmark import carved_frames
-
-    frames = carved_frames(BAGS / "hard")
-
-    def final_error(params: TrackerParams) -> tuple[float, Tracker]:
-        tr = Tracker(params)
-        errs = []
-        for f in frames:
-            r = tr.process(f["grid"], f["stamp"] * 1e-9)
-            if f["person"] and r.joints:
-                errs.append(np.mean([np.linalg.norm(r.joints[n] - f["joints"][n]) for n in JOINT_NAMES if n in r.joints]))
-        return float(np.mean(errs[-10:])), tr
-
-    with_check, tr = final_error(TrackerParams())
-    without, _ = final_error(TrackerParams(verify_nis=0.0))
-    assert tr.counters["corrections"] >= 1
-    assert with_check < 0.12 and without > 0.15

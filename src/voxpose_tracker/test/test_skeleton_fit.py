@@ -106,7 +106,7 @@ def test_voxel_jacobian_matches_finite_differences_without_robust_weights() -> N
 
 
 def test_image_jacobian_matches_finite_differences() -> None:
-    from voxpose_carving.camera_models import make_camera
+    from voxpose_common.camera_models import make_camera
     from voxpose_common.rig import CameraSpec
     from voxpose_sim.studio import look_at
 

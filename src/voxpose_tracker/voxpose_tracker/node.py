@@ -23,7 +23,7 @@ from rclpy.node import Node  # noqa: E402
 from sensor_msgs.msg import PointCloud2, PointField  # noqa: E402
 from visualization_msgs.msg import Marker, MarkerArray  # noqa: E402
 
-from voxpose_common.body import FULL_MODEL_PARTS, JOINT_NAMES, REGION_NAMES  # noqa: E402
+from voxpose_common.body import FULL_MODEL_PARTS, JOINT_NAMES, PART_COLOURS_RGB, REGION_NAMES, SKELETON  # noqa: E402  # noqa: E402
 from voxpose_common.qos import STAGE_INPUT_QOS, stage_qos  # noqa: E402
 from voxpose_common.ros_node import DropCounter, LiveParameters, StageTimer, declare, run_node  # noqa: E402
 from voxpose_common.stamps import stamp_to_ns  # noqa: E402
@@ -32,7 +32,6 @@ from voxpose_msgs.msg import BodyPart, BodyPose, VoxelGrid  # noqa: E402
 from voxpose_tracker.acquisition import AcquisitionParams  # noqa: E402
 from voxpose_tracker.body_model import SHAPES, ModelParams  # noqa: E402
 from voxpose_tracker.ekf import NoiseParams  # noqa: E402
-from voxpose_tracker.figures import PART_COLOURS, SKELETON  # noqa: E402
 from voxpose_tracker.fit_tracker import FitTracker, FitTrackerParams  # noqa: E402
 from voxpose_tracker.skeleton_fit import FitParams  # noqa: E402
 from voxpose_tracker.tracker import (  # noqa: E402
@@ -137,7 +136,7 @@ def marker_array(pose: BodyPose) -> MarkerArray:
         m.type = Marker.SPHERE if part.shape == BodyPart.SHAPE_ELLIPSOID else Marker.CYLINDER
         m.pose = part.pose
         m.scale.x, m.scale.y, m.scale.z = 2 * part.half_lengths.x, 2 * part.half_lengths.y, 2 * part.half_lengths.z
-        r, g, b = PART_COLOURS[part.id % len(PART_COLOURS)]
+        r, g, b = PART_COLOURS_RGB[part.id % len(PART_COLOURS_RGB)]
         m.color.r, m.color.g, m.color.b, m.color.a = float(r), float(g), float(b), 0.6 if part.measured else 0.3
         out.markers.append(m)
     if pose.joint_names:

@@ -12,8 +12,20 @@ from pathlib import Path
 
 import numpy as np
 
+from voxpose_bench.evaluate import pose_joints
+from voxpose_bench.figures import labelled_voxels_figure
+from voxpose_bench.metrics import evaluate_poses
+from voxpose_bench.segmentation import learned_backgrounds
+from voxpose_carving.carve import VoxelCarver
+from voxpose_common.bag_io import read_topics
 from voxpose_common.body import FULL_MODEL_PARTS, JOINT_NAMES, mirror_name
+from voxpose_common.camera_models import make_camera
+from voxpose_common.image_conversions import image_to_array
+from voxpose_common.rig import STUDIO_VOLUME, load_rig
 from voxpose_common.voxel_conversions import Grid
+from voxpose_segmentation.horprasert import CleanupParams, clean_silhouette
+from voxpose_tracker.acquisition import acquire
+from voxpose_tracker.tracker import INITIALIZING, LOST, STATE_NAMES, TRACKING, Tracker, TrackerParams
 
 # a limb "reveals" its two parts (paper section 5: "at least a slight angle in the knees and
 # elbows or legs apart"): bent by at least this much, and away from the body by at least this much
@@ -29,15 +41,9 @@ def carved_frames(bag: Path, voxel_size: float = 0.05, silhouettes: str = "truth
     silhouettes "truth": carved from the recording's true silhouettes. "computed": what the graph
     computes, offline: each camera's Horprasert model learned from the first `training_frames`
     images and the default clean-up (those frames then give no grid, as in the graph)."""
-    from voxpose_carving.benchmark import ROOM
-    from voxpose_carving.camera_models import make_camera
-    from voxpose_carving.carve import VoxelCarver
-    from voxpose_common.image_conversions import image_to_array
-    from voxpose_common.rig import load_rig
-    from voxpose_sim.evaluate import pose_joints, read_topics
 
     rig = load_rig(bag / "rig.yaml")
-    carver = VoxelCarver([make_camera(c) for c in rig.cameras], *ROOM, voxel_size=voxel_size)
+    carver = VoxelCarver([make_camera(c) for c in rig.cameras], *STUDIO_VOLUME, voxel_size=voxel_size)
     sil_topics = {c.name: f"/{c.name}/silhouette_truth" if silhouettes == "truth" else c.image_topic for c in rig.cameras}
     topics = read_topics(bag, lambda t: t in sil_topics.values() or t == "/ground_truth/body_pose")
     truth = topics["/ground_truth/body_pose"]
@@ -45,8 +51,6 @@ def carved_frames(bag: Path, voxel_size: float = 0.05, silhouettes: str = "truth
         sils = {cam: {t: image_to_array(m, ("mono8",)) for t, m in topics[topic].items()}
                 for cam, topic in sil_topics.items()}
     else:
-        from voxpose_segmentation.benchmark import learned_backgrounds
-        from voxpose_segmentation.horprasert import CleanupParams, clean_silhouette
 
         learned = learned_backgrounds({cam: topics[topic] for cam, topic in sil_topics.items()}, training_frames)
         sils = {cam: {t: clean_silhouette(model.foreground(img), CleanupParams()) for t, img in later.items()}
@@ -96,7 +100,6 @@ def _limb_of(part: str) -> str | None:
 def acquisition_stats(frames: list[dict], params=None) -> dict:
     """Head located (contract section 5), parts found where the pose reveals them, median centroid
     error per part (left/right-tolerant: voxels alone cannot tell them apart), ms per frame."""
-    from voxpose_tracker.acquisition import acquire
 
     head_ok, all_found, part_found, errors, times, examples = [], [], {}, {n: [] for n in FULL_MODEL_PARTS}, [], []
     for f in frames:
@@ -132,8 +135,6 @@ def acquisition_stats(frames: list[dict], params=None) -> dict:
 
 def tracking_stats(frames: list[dict], tracker=None) -> dict:
     """The tracker over a whole recording: contract section 5 metrics, states, ms per frame."""
-    from voxpose_sim.metrics import evaluate_poses
-    from voxpose_tracker.tracker import INITIALIZING, LOST, TRACKING, Tracker
 
     tracker = tracker or Tracker()
     preds, truths, hp, ht, track_ms, init_ms, states, results = [], [], [], [], [], [], [], []
@@ -162,7 +163,6 @@ def tracking_stats(frames: list[dict], tracker=None) -> dict:
 
 def acquisition_figure(name: str, stats: dict, path: Path) -> None:
     """Voxels coloured by the part acquisition gave them (the paper's Figure 4, last panel)."""
-    from voxpose_tracker.figures import labelled_voxels_figure
 
     frames = []
     for f, a in stats["examples"]:
@@ -175,8 +175,6 @@ def acquisition_figure(name: str, stats: dict, path: Path) -> None:
 
 def tracking_figure(name: str, stats: dict, path: Path) -> None:
     """Voxels labelled by Mahalanobis distance, the tracked model and the truth, over the recording."""
-    from voxpose_tracker.figures import labelled_voxels_figure
-    from voxpose_tracker.tracker import STATE_NAMES
 
     res = stats["results"]
     frames = []
@@ -201,7 +199,6 @@ def run(bags_dir: str = "bags", out_dir: str | None = None, progress: bool = Tru
         trk = tracking_stats(frames)
         # the paper's tracker alone: the 10-part model everywhere, no innovation check, no
         # straight-limb priors (issue 8's "before")
-        from voxpose_tracker.tracker import Tracker, TrackerParams
 
         paper = TrackerParams(multilevel=False, verify_nis=0.0, leg_bend_prior=0.0, arm_bend_prior=0.0)
         base = tracking_stats(frames, Tracker(paper))

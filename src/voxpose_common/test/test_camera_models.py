@@ -5,7 +5,7 @@ from __future__ import annotations
 import cv2
 import numpy as np
 
-from voxpose_carving.camera_models import PinholeCamera, TsaiCamera
+from voxpose_common.camera_models import PinholeCamera, TsaiCamera
 from voxpose_common.rig import parse_camera
 
 

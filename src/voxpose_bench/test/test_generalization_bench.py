@@ -8,8 +8,7 @@ import dataclasses
 import numpy as np
 import pytest
 
-from voxpose_tracker.fit_tracker import FitTrackerParams
-from voxpose_tracker.generalization import (
+from voxpose_bench.generalization import (
     _overrides,
     distribution,
     longest_run,
@@ -17,6 +16,7 @@ from voxpose_tracker.generalization import (
     standing_skeleton,
     track_sequence,
 )
+from voxpose_tracker.fit_tracker import FitTrackerParams
 from voxpose_tracker.skeleton_fit import FitParams
 
 
@@ -62,8 +62,8 @@ def test_short_sequence_is_reproducible() -> None:
 
 def test_every_part_has_its_own_colour() -> None:
     """Figures and RViz markers colour parts by id: the multilevel regions too (issue 15, item 7)."""
+    from voxpose_bench.figures import PART_COLOURS
     from voxpose_common.body import PART_NAMES
-    from voxpose_tracker.figures import PART_COLOURS
 
     assert len(PART_COLOURS) >= len(PART_NAMES)
     assert len({tuple(c) for c in PART_COLOURS[: len(PART_NAMES)]}) == len(PART_NAMES)

@@ -9,6 +9,8 @@ from pathlib import Path
 
 import numpy as np
 
+from voxpose_common.bag_io import read_topics
+from voxpose_common.image_conversions import array_to_compressed, compressed_to_array, image_to_array
 from voxpose_segmentation.horprasert import (
     CleanupParams,
     HorprasertModel,
@@ -16,11 +18,13 @@ from voxpose_segmentation.horprasert import (
     Mog2Segmenter,
     clean_silhouette,
 )
+from voxpose_segmentation.learned import LearnedSegmenter
+from voxpose_sim.record import record
+from voxpose_sim.recordings import COMMITTED
 
 
 def make_segmenter(method: str, params: HorprasertParams | None = None):
     if method == "learned":
-        from voxpose_segmentation.learned import LearnedSegmenter
 
         return LearnedSegmenter()
     return HorprasertModel(params) if method == "horprasert" else Mog2Segmenter()
@@ -33,7 +37,6 @@ def learned_backgrounds(images: dict[str, dict[int, object]], training_frames: i
     `training_frames` images, {stamp: image} of the later ones), from each camera's Image
     messages by stamp (decode: message -> array, default image_to_array; compressed_to_array
     for CompressedImage)."""
-    from voxpose_common.image_conversions import image_to_array
 
     decode = decode or image_to_array
     out = {}
@@ -47,8 +50,6 @@ def learned_backgrounds(images: dict[str, dict[int, object]], training_frames: i
 
 def read_camera_streams(bag: Path) -> dict[str, dict[str, list[np.ndarray]]]:
     """camera -> {"image": [...], "truth": [...], "shadow": [...]} in stamp order."""
-    from voxpose_common.image_conversions import image_to_array
-    from voxpose_sim.evaluate import read_topics
 
     topics = read_topics(bag, lambda t: t.endswith(("/image_raw", "/silhouette_truth", "/shadow_truth")))
     cams = sorted({t.strip("/").split("/")[0] for t in topics})
@@ -111,8 +112,6 @@ def run(bags_dir: str = "bags") -> str:
     instead of the committed bags' pool of 4 noise fields, which a background model learns exactly."""
     import tempfile
 
-    from voxpose_sim.record import record
-    from voxpose_sim.recordings import COMMITTED
 
     tmp = Path(tempfile.mkdtemp(prefix="voxpose_seg_bench_"))
     fresh = [record(replace(COMMITTED[n], name=f"{n}_fresh_noise", noise_pool=0, noise_sigma=2.0), tmp, progress=False)
@@ -145,14 +144,12 @@ class _CompressedMsg:
 
 def codec_round_trip(codec: str, quality: int = 90):
     """image -> CompressedImage -> image, as a camera's compressed stream reaches segmentation."""
-    from voxpose_common.image_conversions import array_to_compressed, compressed_to_array
 
     return lambda img: compressed_to_array(array_to_compressed(_CompressedMsg(), img, codec, quality))
 
 
 def decode_ms(codec: str, width: int, height: int, quality: int = 90, repeats: int = 50) -> float:
     """Median ms to decode one studio-like frame (a smooth scene with noise) of that size."""
-    from voxpose_common.image_conversions import array_to_compressed, compressed_to_array
 
     rng = np.random.default_rng(0)
     yy, xx = np.mgrid[0:height, 0:width]

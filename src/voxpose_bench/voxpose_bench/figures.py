@@ -6,21 +6,9 @@ from pathlib import Path
 
 import numpy as np
 
-from voxpose_common.body import FULL_MODEL_PARTS
+from voxpose_common.body import FULL_MODEL_PARTS, PART_COLOURS_RGB, SKELETON
 
-# one colour per part id (BodyPart.PART_*: the 10 parts, then the multilevel regions and the body),
-# grey for unlabelled
-PART_COLOURS = np.array([
-    [0.20, 0.45, 0.50], [0.95, 0.75, 0.20], [0.85, 0.15, 0.15], [0.15, 0.35, 0.85], [1.00, 0.55, 0.55],
-    [0.45, 0.65, 1.00], [0.60, 0.10, 0.60], [0.10, 0.55, 0.30], [0.85, 0.45, 0.85], [0.40, 0.85, 0.50],
-    [0.55, 0.30, 0.05], [0.00, 0.70, 0.75], [0.75, 0.75, 0.00], [0.35, 0.35, 0.35], [0.95, 0.50, 0.05],
-])
-SKELETON = [("head", "neck"), ("neck", "shoulder_left"), ("neck", "shoulder_right"),
-            ("shoulder_left", "elbow_left"), ("elbow_left", "wrist_left"),
-            ("shoulder_right", "elbow_right"), ("elbow_right", "wrist_right"),
-            ("neck", "hip_left"), ("neck", "hip_right"), ("hip_left", "hip_right"),
-            ("hip_left", "knee_left"), ("knee_left", "ankle_left"),
-            ("hip_right", "knee_right"), ("knee_right", "ankle_right")]
+PART_COLOURS = np.array(PART_COLOURS_RGB)
 
 
 def label_colours(labels: np.ndarray) -> np.ndarray:

@@ -14,13 +14,13 @@ from pathlib import Path
 
 import numpy as np
 
-from voxpose_common.bag_io import open_reader
+from voxpose_bench.metrics import evaluate_poses, f1_score, silhouette_f1, voxel_iou
+from voxpose_common.bag_io import read_topics
 from voxpose_common.body import JOINT_ID, JOINT_NAMES
 from voxpose_common.image_conversions import image_to_array
 from voxpose_common.rig import load_rig
-from voxpose_common.stamps import stamp_to_ns
 from voxpose_common.voxel_conversions import msg_to_grid
-from voxpose_sim.metrics import evaluate_poses, f1_score, silhouette_f1, voxel_iou
+from voxpose_sim.record import spec_from_rig, truth_occupancy
 
 STATE_NO_PERSON, STATE_LOST = 0, 3
 
@@ -43,17 +43,6 @@ def _head(pose) -> np.ndarray | None:
         if part.name == "head":
             return np.array([part.pose.position.x, part.pose.position.y, part.pose.position.z])
     return None
-
-
-def read_topics(bag: Path, wanted) -> dict[str, dict[int, object]]:
-    """topic -> {header stamp ns: message} for the topics for which wanted(topic) is true."""
-    out: dict[str, dict[int, object]] = defaultdict(dict)
-    with open_reader(bag) as r:
-        conns = [c for c in r.connections if wanted(c.topic)]
-        for c, _, raw in r.messages(connections=conns):
-            msg = r.deserialize(raw, c.msgtype)
-            out[c.topic][stamp_to_ns(msg.header.stamp)] = msg
-    return out
 
 
 def evaluate(pred_bag: Path, truth_bag: Path) -> dict:
@@ -105,7 +94,6 @@ def evaluate(pred_bag: Path, truth_bag: Path) -> dict:
     grids = pred.get("/voxpose/voxels", {})
     if grids:
         try:
-            from voxpose_sim.record import spec_from_rig, truth_occupancy
 
             spec = spec_from_rig(load_rig(truth_bag / "rig.yaml"))
             ious = []

@@ -26,14 +26,25 @@ from pathlib import Path
 
 import numpy as np
 
+from voxpose_bench.figures import draw_labelled
+from voxpose_bench.metrics import evaluate_poses
+from voxpose_carving.carve import VoxelCarver
 from voxpose_common.body import JOINT_NAMES
+from voxpose_common.camera_models import make_camera
+from voxpose_common.rig import STUDIO_VOLUME
+from voxpose_segmentation.horprasert import CleanupParams, HorprasertModel, clean_silhouette
+from voxpose_sim.body import PoseParams, Subject, skeleton
+from voxpose_sim.studio import make_view, person_silhouette, render
+from voxpose_sim.variation import layout_rig, placed, suite
+from voxpose_tracker.fit_tracker import FitTracker, FitTrackerParams
+from voxpose_tracker.skeleton_fit import Cameras, FitParams
+from voxpose_tracker.tracker import LOST, NO_PERSON, Tracker, TrackerParams
 
 METHODS = ("fit", "fit_sil", "voxpose", "paper", "standing")
 EMPTY_FRAMES = 20
 
 
 def _make_tracker(method: str):
-    from voxpose_tracker.tracker import Tracker, TrackerParams
 
     if method == "paper":
         return Tracker(TrackerParams(multilevel=False, verify_nis=0.0, leg_bend_prior=0.0, arm_bend_prior=0.0))
@@ -41,8 +52,6 @@ def _make_tracker(method: str):
         return Tracker()
     base, _, rest = method.partition("+")
     if base in ("fit", "fit_sil"):
-        from voxpose_tracker.fit_tracker import FitTracker, FitTrackerParams
-        from voxpose_tracker.skeleton_fit import FitParams
 
         return FitTracker(*_overrides(rest, (FitTrackerParams, FitParams)))
     raise ValueError(f"unknown method {method!r} (one of {', '.join(METHODS)})")
@@ -79,23 +88,17 @@ ABLATION = {
 def sequence_frames(spec, silhouettes: str = "truth", voxel_size: float = 0.05) -> tuple[object, list[dict]]:
     """(the placed spec, frames): per frame the stamp, the carved grid, whether the person is wholly
     in view, the true joints, and the silhouettes used."""
-    from voxpose_carving.benchmark import ROOM
-    from voxpose_carving.camera_models import make_camera
-    from voxpose_carving.carve import VoxelCarver
-    from voxpose_sim.studio import make_view, person_silhouette, render
-    from voxpose_sim.variation import layout_rig, placed
 
     rig = layout_rig(spec.layout)
     spec, frames = placed(spec, [make_camera(c) for c in rig.cameras])
     rig = layout_rig(spec.layout)
     cams = [make_camera(c) for c in rig.cameras]
-    carver = VoxelCarver(cams, *ROOM, voxel_size=voxel_size)
+    carver = VoxelCarver(cams, *STUDIO_VOLUME, voxel_size=voxel_size)
     room_half = max(2.6, spec.layout.distance + 0.6)
     views = [make_view(c, room_half) for c in rig.cameras]
     rng = np.random.default_rng(spec.seed + 17)
     models = None
     if silhouettes == "computed":
-        from voxpose_segmentation.horprasert import HorprasertModel
 
         models = []
         for v in views:
@@ -110,7 +113,6 @@ def sequence_frames(spec, silhouettes: str = "truth", voxel_size: float = 0.05) 
         if models is None:
             sils = {c.name: person_silhouette(v, f.caps) for c, v in zip(rig.cameras, views, strict=True)}
         else:
-            from voxpose_segmentation.horprasert import CleanupParams, clean_silhouette
 
             sils = {}
             for c, v, m in zip(rig.cameras, views, models, strict=True):
@@ -125,7 +127,6 @@ def sequence_frames(spec, silhouettes: str = "truth", voxel_size: float = 0.05) 
 def standing_skeleton(points: np.ndarray, voxel_size: float) -> dict[str, np.ndarray]:
     """The yardstick: an average standing skeleton in the hull (feet on its floor, head at its top,
     its shoulders along the widest horizontal axis; arms hanging)."""
-    from voxpose_sim.body import PoseParams, Subject, skeleton
 
     top, floor = points[:, 2].max() + 0.5 * voxel_size, points[:, 2].min() - 0.5 * voxel_size
     height = float(np.clip(top - floor, 1.0, 2.2))
@@ -150,8 +151,6 @@ def longest_run(flags: list[bool]) -> int:
 def track_sequence(frames: list[dict], method: str) -> dict:
     """One method over one sequence's frames: contract metrics over the frames with the person in
     view, the longest run of lost frames, ms per frame, and per-frame results for the figures."""
-    from voxpose_sim.metrics import evaluate_poses
-    from voxpose_tracker.tracker import LOST, NO_PERSON
 
     tracker = None if method == "standing" else _make_tracker(method)
     preds, truths, hp, ht, ms, lost_flags, per_frame = [], [], [], [], [], [], []
@@ -163,7 +162,6 @@ def track_sequence(frames: list[dict], method: str) -> dict:
             state = 2 if joints else NO_PERSON
         else:
             if method.startswith("fit_sil"):
-                from voxpose_tracker.skeleton_fit import Cameras
 
                 cams = Cameras(f["cameras"], [f["silhouettes"][c.spec.name] for c in f["cameras"]])
                 r = tracker.process(f["grid"], f["stamp"] * 1e-9, cams)
@@ -215,7 +213,6 @@ def run_sequence(args: tuple) -> dict:
 
 def run(half: str = "dev", n: int = 30, silhouettes: str = "truth", methods=METHODS, workers: int = 2,
         progress: bool = True, only: list[str] | None = None) -> list[dict]:
-    from voxpose_sim.variation import suite
 
     specs = [s for s in suite(half, n) if not only or s.name in only]
     jobs = [(s, silhouettes, tuple(methods)) for s in specs]
@@ -308,7 +305,6 @@ def worst_figure(rows: list[dict], method: str, path: Path, k: int = 3) -> None:
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    from voxpose_tracker.figures import draw_labelled
 
     worst = sorted(rows, key=lambda r: -np.nan_to_num(r["methods"][method]["mpjpe_swap_tolerant_mm"], nan=1e9))[:k]
     fig, axes = plt.subplots(3, len(worst), figsize=(4.2 * len(worst), 11), squeeze=False)

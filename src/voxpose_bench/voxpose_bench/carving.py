@@ -7,11 +7,16 @@ import time
 
 import numpy as np
 
-from voxpose_carving.camera_models import make_camera
+from voxpose_bench.metrics import voxel_iou
 from voxpose_carving.carve import VoxelCarver, brute_force_carve
-from voxpose_common.rig import STUDIO_VOLUME
-
-ROOM = tuple(list(c) for c in STUDIO_VOLUME)
+from voxpose_common.bag_io import read_topics
+from voxpose_common.camera_models import make_camera
+from voxpose_common.image_conversions import image_to_array
+from voxpose_common.rig import STUDIO_VOLUME, load_rig
+from voxpose_sim.body import Subject, capsules, skeleton
+from voxpose_sim.motion import MOTIONS
+from voxpose_sim.record import spec_from_rig, truth_occupancy
+from voxpose_sim.studio import default_rig, make_view, render
 
 
 def _median_rate(fn, min_time: float = 1.0, min_runs: int = 5) -> tuple[float, float]:
@@ -27,9 +32,6 @@ def _median_rate(fn, min_time: float = 1.0, min_runs: int = 5) -> tuple[float, f
 
 
 def run(frames: int = 8) -> list[dict]:
-    from voxpose_sim.body import Subject, capsules, skeleton
-    from voxpose_sim.motion import MOTIONS
-    from voxpose_sim.studio import default_rig, make_view, render
 
     rig = default_rig()
     cams = [make_camera(c) for c in rig.cameras]
@@ -42,7 +44,7 @@ def run(frames: int = 8) -> list[dict]:
     rows = []
     for vs in (0.05, 0.02):
         t0 = time.perf_counter()
-        carver = VoxelCarver(cams, *ROOM, voxel_size=vs)
+        carver = VoxelCarver(cams, *STUDIO_VOLUME, voxel_size=vs)
         build_s = time.perf_counter() - t0
         it = iter(range(10**9))
 
@@ -78,17 +80,12 @@ def accuracy(bags_dir: str = "bags", voxel_size: float = 0.05) -> list[dict]:
     """Voxel IoU of carving the ground-truth silhouettes against the studio's true occupancy."""
     from pathlib import Path
 
-    from voxpose_common.image_conversions import image_to_array
-    from voxpose_common.rig import load_rig
-    from voxpose_sim.evaluate import read_topics
-    from voxpose_sim.metrics import voxel_iou
-    from voxpose_sim.record import spec_from_rig, truth_occupancy
 
     rows = []
     for bag in sorted(p for p in Path(bags_dir).iterdir() if (p / "rig.yaml").exists()):
         rig = load_rig(bag / "rig.yaml")
         spec = spec_from_rig(rig)
-        carver = VoxelCarver([make_camera(c) for c in rig.cameras], *ROOM, voxel_size=voxel_size)
+        carver = VoxelCarver([make_camera(c) for c in rig.cameras], *STUDIO_VOLUME, voxel_size=voxel_size)
         truth = read_topics(bag, lambda t: t.endswith("/silhouette_truth"))
         stamps = sorted(set.intersection(*[set(v) for v in truth.values()]))
         ious = []

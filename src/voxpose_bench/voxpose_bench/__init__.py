@@ -1,0 +1,1 @@
+"""Benchmarks, evaluation against ground truth and figures: above the stages (README: Benchmarks)."""

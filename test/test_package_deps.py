@@ -1,0 +1,164 @@
+"""Every package.xml says exactly what its package imports, and the packages depend the way the
+data flows (ARCHITECTURE.md): the stages on voxpose_common and voxpose_msgs only, the studio on
+voxpose_common only, nothing below on what is above it.
+
+Imports are read from the sources with `ast` (top-level and inside functions alike), so an
+import hidden in a function to dodge a cycle counts.
+"""
+
+from __future__ import annotations
+
+import ast
+import re
+import sys
+from pathlib import Path
+from xml.etree import ElementTree
+
+import pytest
+
+from graph_helpers import ROOT
+
+SRC = ROOT / "src"
+PACKAGES = sorted(p.name for p in SRC.iterdir() if (p / "package.xml").is_file())
+
+# third-party module -> its rosdep key (what a package.xml names)
+ROSDEP_KEYS = {
+    "numpy": "python3-numpy",
+    "scipy": "python3-scipy",
+    "cv2": "python3-opencv",
+    "yaml": "python3-yaml",
+    "matplotlib": "python3-matplotlib",
+    "zstandard": "python3-zstandard",
+    "PIL": "python3-pil",
+    "pytest": "python3-pytest",
+    "rclpy": "rclpy",
+    "ament_index_python": "ament_index_python",
+    "launch": "launch",
+    "launch_ros": "launch_ros",
+    "builtin_interfaces": "builtin_interfaces",
+    "std_msgs": "std_msgs",
+    "geometry_msgs": "geometry_msgs",
+    "sensor_msgs": "sensor_msgs",
+    "visualization_msgs": "visualization_msgs",
+    "diagnostic_msgs": "diagnostic_msgs",
+    "rosgraph_msgs": "rosgraph_msgs",
+    "std_srvs": "std_srvs",
+    "rcl_interfaces": "rcl_interfaces",
+}
+# modules with no rosdep key: pinned in ros2_ws/requirements-base.txt instead
+PIP_ONLY = {"rosbags": "rosbags", "mcap": "mcap", "mcap_ros2": "mcap-ros2-support"}
+# run-time dependencies that are not imports, and why
+NOT_IMPORTED = {
+    "voxpose_common": {"voxpose_msgs": "bag_io reads its .msg files (ament index)"},
+    "voxpose_tools": {"voxpose_segmentation": "the supervisor and the launch file run segmentation_node"},
+}
+# which voxpose packages each may depend on at run time (the data flow; ARCHITECTURE.md)
+ALLOWED = {
+    "voxpose_msgs": set(),
+    "voxpose_common": {"voxpose_msgs"},
+    "voxpose_capture": {"voxpose_common"},
+    "voxpose_segmentation": {"voxpose_common", "voxpose_msgs"},
+    "voxpose_carving": {"voxpose_common", "voxpose_msgs"},
+    "voxpose_tracker": {"voxpose_common", "voxpose_msgs"},
+    "voxpose_sim": {"voxpose_common"},
+    "voxpose_bench": {"voxpose_common", "voxpose_msgs", "voxpose_sim", "voxpose_segmentation", "voxpose_carving",
+                      "voxpose_tracker"},
+    "voxpose_tools": {"voxpose_common", "voxpose_msgs", "voxpose_capture", "voxpose_segmentation",
+                      "voxpose_carving", "voxpose_tracker", "voxpose_sim", "voxpose_bench"},
+}
+
+
+def imported_modules(files: list[Path]) -> set[str]:
+    """Top-level names of every absolute import in the files."""
+    out: set[str] = set()
+    for f in files:
+        for node in ast.walk(ast.parse(f.read_text(), str(f))):
+            if isinstance(node, ast.Import):
+                out.update(a.name.split(".")[0] for a in node.names)
+            elif isinstance(node, ast.ImportFrom) and node.level == 0 and node.module:
+                out.add(node.module.split(".")[0])
+    return out
+
+
+def keys_of(modules: set[str], own: str) -> set[str]:
+    """The rosdep keys (voxpose packages by name) that the modules need; stdlib left out."""
+    keys = set()
+    for m in modules - set(sys.stdlib_module_names) - {own, "__future__"}:
+        if m.startswith("voxpose_"):
+            keys.add(m)
+        elif m in ROSDEP_KEYS:
+            keys.add(ROSDEP_KEYS[m])
+        elif m not in PIP_ONLY:
+            raise AssertionError(f"{own}: imports {m}: add its rosdep key to ROSDEP_KEYS (or PIP_ONLY)")
+    return keys
+
+
+def declared(pkg: str) -> tuple[set[str], set[str]]:
+    """(run-time, test) dependencies of a package.xml."""
+    root = ElementTree.parse(SRC / pkg / "package.xml").getroot()
+    run = {e.text.strip() for tag in ("depend", "exec_depend") for e in root.iter(tag)}
+    test = {e.text.strip() for e in root.iter("test_depend")}
+    return run, test
+
+
+def sources(pkg: str) -> tuple[list[Path], list[Path]]:
+    """(the package's own modules and launch files, its unit tests)."""
+    base = SRC / pkg
+    own = sorted((base / pkg).rglob("*.py")) + sorted((base / "launch").glob("*.py"))
+    return own, sorted((base / "test").rglob("*.py"))
+
+
+PYTHON_PACKAGES = [p for p in PACKAGES if (SRC / p / p).is_dir()]
+
+
+@pytest.mark.parametrize("pkg", PYTHON_PACKAGES)
+def test_package_xml_says_exactly_what_the_package_imports(pkg: str) -> None:
+    own, tests = sources(pkg)
+    run_needed = keys_of(imported_modules(own), pkg) | set(NOT_IMPORTED.get(pkg, {}))
+    run_declared, test_declared = declared(pkg)
+    assert run_needed - run_declared == set(), f"{pkg}/package.xml lacks exec_depend on these"
+    assert run_declared - run_needed == set(), f"{pkg}/package.xml declares these, its modules import none"
+    test_needed = keys_of(imported_modules(tests), pkg) - run_declared
+    assert test_needed - test_declared == set(), f"{pkg}/package.xml lacks test_depend on these"
+    assert test_declared - test_needed - {"python3-pytest"} == set(), f"{pkg}: test_depend its tests do not use"
+
+
+@pytest.mark.parametrize("pkg", PYTHON_PACKAGES)
+def test_packages_depend_the_way_the_data_flows(pkg: str) -> None:
+    run_declared, _ = declared(pkg)
+    voxpose = {d for d in run_declared if d.startswith("voxpose_")}
+    assert voxpose <= ALLOWED[pkg], f"{pkg} depends on {sorted(voxpose - ALLOWED[pkg])} against the data flow"
+
+
+def test_the_allowed_graph_has_no_cycle() -> None:
+    """Checked on the declared dependencies, so that the order above is a real layering."""
+    graph = {p: {d for d in declared(p)[0] if d.startswith("voxpose_")} for p in PYTHON_PACKAGES}
+    done: set[str] = set()
+
+    def visit(p: str, path: tuple[str, ...]) -> None:
+        assert p not in path, f"dependency cycle: {' -> '.join(path + (p,))}"
+        if p in done:
+            return
+        for d in graph.get(p, ()):
+            visit(d, path + (p,))
+        done.add(p)
+
+    for p in graph:
+        visit(p, ())
+
+
+def test_pip_only_modules_are_pinned() -> None:
+    pins = (ROOT / "ros2_ws" / "requirements-base.txt").read_text()
+    for dist in PIP_ONLY.values():
+        assert re.search(rf"^{dist}==\S+", pins, re.M), f"{dist} is not pinned in requirements-base.txt"
+
+
+def test_the_scan_sees_imports_inside_functions(tmp_path: Path) -> None:
+    """The checker itself: an import inside a function is found, a relative one and stdlib are not keys."""
+    f = tmp_path / "m.py"
+    f.write_text("import os\nfrom . import x\n\ndef g():\n    from voxpose_sim.studio import render\n"
+                 "    import numpy as np\n")
+    assert imported_modules([f]) == {"os", "voxpose_sim", "numpy"}
+    assert keys_of(imported_modules([f]), "voxpose_tracker") == {"voxpose_sim", "python3-numpy"}
+    with pytest.raises(AssertionError, match="torch"):
+        keys_of({"torch"}, "voxpose_tracker")
