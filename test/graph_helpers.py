@@ -11,10 +11,10 @@ import time
 from collections.abc import Callable
 from pathlib import Path
 
-# Network rule: discovery stays on this machine for this process and every child.
-os.environ.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
+from voxpose_common.dds import apply_defaults, ros_env
 
-from voxpose_common.dds import ros_env  # noqa: E402
+# Network rule: discovery stays on this machine for this process and every child.
+apply_defaults()
 
 ROOT = Path(__file__).resolve().parents[1]
 _domains = itertools.count()

@@ -55,24 +55,81 @@ def test_messages_have_the_contract_fields() -> None:
         assert f in grid_fields
 
 
-def test_launch_file_is_installed_and_names_the_graph_nodes() -> None:
-    """launch/voxpose.launch.py (for systems with ROS 2 launch, not installable here): installed
-    in the package share, valid Python, and it starts the same executables as the supervisor."""
-    import ast
+def _stub_launch(monkeypatch) -> None:
+    """Stand-ins for launch and launch_ros (not installable here) that record what they are given."""
+    import sys
+    import types
+
+    class Recorder:
+        def __init__(self, *args, **kwargs) -> None:
+            self.args, self.kwargs = args, kwargs
+
+    class LaunchConfiguration(Recorder):
+        def perform(self, context: dict) -> str:
+            return context[self.args[0]]
+
+    mods = {name: types.ModuleType(name) for name in
+            ("launch", "launch.actions", "launch.substitutions", "launch_ros", "launch_ros.actions")}
+    mods["launch"].LaunchDescription = Recorder
+    for cls in ("DeclareLaunchArgument", "OpaqueFunction", "SetEnvironmentVariable"):
+        setattr(mods["launch.actions"], cls, type(cls, (Recorder,), {}))
+    mods["launch.substitutions"].LaunchConfiguration = LaunchConfiguration
+    mods["launch_ros.actions"].Node = type("Node", (Recorder,), {})
+    for name, mod in mods.items():
+        monkeypatch.setitem(sys.modules, name, mod)
+
+
+@pytest.mark.parametrize("transports", [("raw", "raw"), ("compressed", "compressed")])
+def test_launch_file_starts_the_supervisors_graph(monkeypatch, tmp_path, transports) -> None:
+    """launch/voxpose.launch.py (for systems with ROS 2 launch, not installable here): installed in
+    the package share; run against stand-ins for launch, it starts exactly the supervisor's nodes
+    (names, namespaces, remappings, parameters, params file) and sets the project's defaults."""
+    import importlib.util
 
     from ament_index_python.packages import get_package_share_directory
 
+    from voxpose_common.dds import process_defaults
+    from voxpose_tools.supervisor import Graph
+
+    _stub_launch(monkeypatch)
     path = Path(get_package_share_directory("voxpose_tools")) / "launch" / "voxpose.launch.py"
-    tree = ast.parse(path.read_text())
-    funcs = {n.name for n in ast.walk(tree) if isinstance(n, ast.FunctionDef)}
-    assert "generate_launch_description" in funcs
-    calls = [n for n in ast.walk(tree) if isinstance(n, ast.Call) and getattr(n.func, "id", "") == "Node"]
-    started = {(kw["package"], kw["executable"]) for kw in
-               ({k.arg: k.value.value for k in c.keywords if isinstance(k.value, ast.Constant)} for c in calls)}
-    assert started == {("voxpose_segmentation", "segmentation_node"), ("voxpose_carving", "carving_node"),
-                       ("voxpose_tracker", "tracker_node")}
-    for pkg, exe in started:
-        assert (pkg, exe) in NODE_EXECUTABLES
+    spec = importlib.util.spec_from_file_location("voxpose_launch", path)
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    ld = module.generate_launch_description()
+    actions = ld.args[0]
+    env = {a.args[0]: a.args[1] for a in actions if type(a).__name__ == "SetEnvironmentVariable"}
+    assert env.keys() == process_defaults().keys() and env["ROS_AUTOMATIC_DISCOVERY_RANGE"] == "LOCALHOST"
+    declared = {a.args[0] for a in actions if type(a).__name__ == "DeclareLaunchArgument"}
+    (opaque,) = [a for a in actions if type(a).__name__ == "OpaqueFunction"]
+    rig_file, params_file = ROOT / "bags" / "slow" / "rig.yaml", tmp_path / "p.yaml"
+    context = {"rig_file": str(rig_file), "params_file": str(params_file), "segmentation": "true",
+               "image_transport": transports[0], "silhouette_transport": transports[1]}
+    assert declared == context.keys()
+    launched = {}
+    for node in opaque.kwargs["function"](context):
+        k = node.kwargs
+        (*inline, pfile) = k["parameters"]
+        assert pfile == str(params_file)
+        params = {key: str(v) for d in inline for key, v in d.items()}
+        launched[(k["namespace"].rstrip("/") + "/" + k["name"])] = (
+            (k["package"], k["executable"]), sorted(k["remappings"]), params)
+    graph = Graph(rig_file, params_path=params_file, image_transport=transports[0],
+                  silhouette_transport=transports[1])
+    supervised = {}
+    for s in graph.specs():
+        args = s.cmd[s.cmd.index("--ros-args") + 1:]
+        pairs = list(zip(args[::2], args[1::2], strict=True))
+        remaps = sorted(tuple(v.split(":=")) for f, v in pairs if f == "-r" and not v.startswith("__ns:="))
+        params = dict(v.split(":=") for f, v in pairs if f == "-p")
+        assert ("--params-file", str(params_file)) in pairs
+        supervised[s.name] = (tuple(Path(s.cmd[0]).parts[-2:]), remaps, params)  # lib/PKG/EXE
+    assert len(launched) == 6 and launched.keys() == supervised.keys()
+    for name, launched_node in launched.items():
+        assert launched_node == supervised[name], name
+        assert launched_node[0] in NODE_EXECUTABLES, name
+    assert launched["/carving"][2]["rig_file"] == str(rig_file.resolve())
+    assert ("image_raw/compressed", "/cam0/image_raw/compressed") in launched["/cam0/segmentation"][1]
 
 
 def test_example_parameters_file_names_declared_parameters(domain_id) -> None:

@@ -27,18 +27,10 @@ from voxpose_common.image_conversions import ImageFormatError, compressed_to_arr
 from voxpose_common.qos import STAGE_INPUT_QOS, stage_qos
 from voxpose_common.rig import CameraSpec, RigError, load_rig
 from voxpose_common.ros_node import DropCounter, StageTimer, declare, run_node
+from voxpose_common.rotations import quaternion_from_msg, quaternion_to_matrix
 from voxpose_common.stamps import set_stamp, stamp_to_ns
 from voxpose_common.voxel_conversions import fill_point_cloud, grid_to_msg
 from voxpose_msgs.msg import VoxelGrid
-
-
-def quaternion_to_matrix(x: float, y: float, z: float, w: float) -> np.ndarray:
-    n = np.sqrt(x * x + y * y + z * z + w * w)
-    x, y, z, w = x / n, y / n, z / n, w / n
-    return np.array([[1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)],
-                     [2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)],
-                     [2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)]])
-
 
 STOPPED_SETS_S = 2.0  # every camera delivering and no set for this long: the stamps' offsets are logged
 
@@ -213,8 +205,12 @@ class CarvingNode(Node):
             self.pub_points.publish(pts)
 
     def on_extrinsics(self, camera: str, msg: TransformStamped) -> None:
-        q, t = msg.transform.rotation, msg.transform.translation
-        R = quaternion_to_matrix(q.x, q.y, q.z, q.w)
+        t = msg.transform.translation
+        try:
+            R = quaternion_to_matrix(quaternion_from_msg(msg.transform.rotation))
+        except ValueError as exc:
+            self.get_logger().error(f"{camera}: extrinsics ignored: {exc}")
+            return
         self.carver.set_extrinsics(camera, R, np.array([t.x, t.y, t.z]))
         self.get_logger().info(f"{camera}: new extrinsics")
 

@@ -26,24 +26,34 @@ def find_profile() -> Path | None:
     return None
 
 
+# The one definition of the environment every ROS process of the project gets unless the caller
+# set it (the `voxpose` wrapper evals `python3 dds.py`, the launch file, the supervisor, tests).
+DDS_DEFAULTS: dict[str, str] = {"ROS_AUTOMATIC_DISCOVERY_RANGE": "LOCALHOST", "RMW_IMPLEMENTATION": "rmw_fastrtps_cpp"}
+# one BLAS thread per process: the graph is several processes on few cores, and threaded BLAS on
+# the tracker's small matrices was 7x slower (40 ms against 5.5 ms per frame)
+BLAS_DEFAULTS: dict[str, str] = {"OPENBLAS_NUM_THREADS": "1", "OMP_NUM_THREADS": "1"}
+
+
+def process_defaults() -> dict[str, str]:
+    """DDS (with the shipped Fast DDS profile, when found) and BLAS-thread defaults."""
+    out = dict(DDS_DEFAULTS)
+    profile = find_profile()
+    if profile is not None:
+        out["FASTRTPS_DEFAULT_PROFILES_FILE"] = str(profile)
+    out.update(BLAS_DEFAULTS)
+    return out
+
+
 def ros_env(domain_id: int | None = None, base: dict[str, str] | None = None) -> dict[str, str]:
-    """Environment for a child ROS process: the project's DDS defaults unless already set.
+    """Environment for a child ROS process: the project's defaults unless already set.
 
     ``domain_id`` (tests give each test its own) always wins over the inherited ROS_DOMAIN_ID.
     """
     env = dict(os.environ if base is None else base)
-    env.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
-    env.setdefault("RMW_IMPLEMENTATION", "rmw_fastrtps_cpp")
-    if "FASTRTPS_DEFAULT_PROFILES_FILE" not in env:
-        profile = find_profile()
-        if profile is not None:
-            env["FASTRTPS_DEFAULT_PROFILES_FILE"] = str(profile)
+    for key, value in process_defaults().items():
+        env.setdefault(key, value)
     if domain_id is not None:
         env["ROS_DOMAIN_ID"] = str(int(domain_id))
-    # one BLAS thread per process: the graph is several processes on few cores, and threaded
-    # BLAS on the tracker's small matrices was 7x slower (40 ms against 5.5 ms per frame)
-    env.setdefault("OPENBLAS_NUM_THREADS", "1")
-    env.setdefault("OMP_NUM_THREADS", "1")
     env["PYTHONUNBUFFERED"] = "1"
     return env
 
@@ -51,6 +61,13 @@ def ros_env(domain_id: int | None = None, base: dict[str, str] | None = None) ->
 def apply_defaults() -> None:
     """Put the defaults into this process's own environment (before rclpy.init)."""
     os.environ.update(ros_env())
+
+
+def limit_blas_threads() -> None:
+    """BLAS_DEFAULTS into this process's environment unless set: call before numpy is imported
+    (a node started by `ros2 run` directly, without the wrapper)."""
+    for key, value in BLAS_DEFAULTS.items():
+        os.environ.setdefault(key, value)
 
 
 # Domains a run of `voxpose process` / `demo` claims for a graph of its own (issue 15): ROS 2's
@@ -102,3 +119,16 @@ def claim_domain(requested: int | None = None, candidates=CLAIM_DOMAINS) -> Doma
         return DomainLease(dom, fd)
     raise RuntimeError(f"every ROS domain of {candidates.start}-{candidates.stop - 1} is taken by another "
                        f"voxpose run on this machine (locks in {d}); pass --domain-id to join one")
+
+
+def main() -> None:
+    """`python3 dds.py`: the defaults the environment lacks, as shell exports (for the wrapper)."""
+    import shlex
+
+    for key, value in {**process_defaults(), "PYTHONUNBUFFERED": "1"}.items():
+        if key not in os.environ or key == "PYTHONUNBUFFERED":
+            print(f"export {key}={shlex.quote(value)}")
+
+
+if __name__ == "__main__":
+    main()

@@ -20,6 +20,7 @@ import numpy as np
 from voxpose_common.bag_io import BagWriter, make_msg, recompress_mcap
 from voxpose_common.body import PART_ID
 from voxpose_common.rig import Rig, save_rig
+from voxpose_common.rotations import matrix_to_quaternion
 from voxpose_sim.body import Subject, capsules, inside_capsules, skeleton
 from voxpose_sim.bvh import load_clip, retarget
 from voxpose_sim.motion import MOTIONS
@@ -51,25 +52,6 @@ class RecordingSpec:
     subject_seed: int = 0
 
 
-def rotation_to_quaternion(R: np.ndarray) -> np.ndarray:
-    """(w, x, y, z) of a rotation matrix (Shepperd's method)."""
-    t = np.trace(R)
-    if t > 0:
-        s = 2 * np.sqrt(1 + t)
-        q = [0.25 * s, (R[2, 1] - R[1, 2]) / s, (R[0, 2] - R[2, 0]) / s, (R[1, 0] - R[0, 1]) / s]
-    else:
-        i = int(np.argmax(np.diag(R)))
-        j, k = (i + 1) % 3, (i + 2) % 3
-        s = 2 * np.sqrt(1 + R[i, i] - R[j, j] - R[k, k])
-        q = [0.0] * 4
-        q[0] = (R[k, j] - R[j, k]) / s
-        q[1 + i] = 0.25 * s
-        q[1 + j] = (R[j, i] + R[i, j]) / s
-        q[1 + k] = (R[k, i] + R[i, k]) / s
-    q = np.array(q)
-    return q / np.linalg.norm(q)
-
-
 def _image(stamp_ns: int, frame: str, arr: np.ndarray, enc: str):
     msg = make_msg("sensor_msgs/msg/Image", encoding=enc, height=arr.shape[0], width=arr.shape[1],
                    step=arr.shape[1] * (3 if arr.ndim == 3 else 1), data=np.ascontiguousarray(arr).reshape(-1))
@@ -96,7 +78,7 @@ def truth_pose_msg(stamp_ns: int, frame_id: str, joints: dict, forward: np.ndarr
     for name, (c, R, hl, shape) in parts_truth(joints, forward).items():
         part = make_msg("voxpose_msgs/msg/BodyPart", name=name, id=PART_ID[name], shape=shape, measured=True)
         part.pose.position.x, part.pose.position.y, part.pose.position.z = (float(v) for v in c)
-        q = rotation_to_quaternion(R)
+        q = matrix_to_quaternion(R)
         o = part.pose.orientation
         o.w, o.x, o.y, o.z = (float(v) for v in q)
         part.half_lengths.x, part.half_lengths.y, part.half_lengths.z = (float(v) for v in hl)

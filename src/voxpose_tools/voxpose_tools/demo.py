@@ -10,6 +10,7 @@ from pathlib import Path
 import numpy as np
 
 from voxpose_common.image_conversions import image_to_array
+from voxpose_common.rotations import quaternion_from_msg, quaternion_to_matrix
 from voxpose_tools.process import ProcessError, run_process
 
 
@@ -99,10 +100,9 @@ def voxel_figure(pred_bag: Path, truth_bag: Path, path: Path) -> None:
 
 def part_surface(part, n: int = 24) -> np.ndarray:
     """Points on the surface of a BodyPart (ellipsoid or cylinder of half-lengths l), world frame."""
-    from voxpose_tracker.body_model import quat_to_R
 
     o = part.pose.orientation
-    R = quat_to_R(np.array([o.w, o.x, o.y, o.z]))
+    R = quaternion_to_matrix(quaternion_from_msg(o))
     l = np.array([part.half_lengths.x, part.half_lengths.y, part.half_lengths.z])  # noqa: E741
     a, b = np.meshgrid(np.linspace(0, 2 * np.pi, n), np.linspace(-1, 1, n // 2))
     if part.shape == 0:  # ellipsoid

@@ -19,6 +19,7 @@ from pathlib import Path
 
 from voxpose_common.dds import ros_env
 from voxpose_common.rig import Rig, RigError, load_rig
+from voxpose_tools.graph import graph_nodes, ros_args
 
 # Bounded waits when the graph is taken down: after SIGINT, after SIGTERM, after SIGKILL (s).
 STOP_SIGINT_S, STOP_SIGTERM_S, STOP_SIGKILL_S = 10.0, 5.0, 5.0
@@ -101,24 +102,11 @@ class Graph:
         return args
 
     def specs(self) -> list[NodeSpec]:
-        nodes = []
-        if self.segmentation:
-            for cam in self.rig.cameras:
-                nodes.append(NodeSpec(f"/{cam.name}/segmentation", [
-                    executable("voxpose_segmentation", "segmentation_node"),
-                    *self._ros_args("-r", f"__ns:=/{cam.name}", "-r", f"image_raw:={cam.image_topic}",
-                                    "-r", f"image_raw/compressed:={cam.image_topic}/compressed",
-                                    "-r", f"silhouette:={cam.silhouette_topic}",
-                                    "-r", f"silhouette/compressed:={cam.silhouette_topic}/compressed",
-                                    *(["-p", "image_transport:=compressed"] if self.image_transport == "compressed"
-                                      else [])),
-                ]))
-        nodes.append(NodeSpec("/carving", [executable("voxpose_carving", "carving_node"),
-                                           *self._ros_args("-p", f"rig_file:={Path(self.rig_path).resolve()}",
-                                                           *(["-p", "silhouette_transport:=compressed"]
-                                                             if self.silhouette_transport == "compressed" else []))]))
-        nodes.append(NodeSpec("/tracker", [executable("voxpose_tracker", "tracker_node"), *self._ros_args()]))
-        return nodes + list(self.extra)
+        """The graph's nodes (voxpose_tools.graph, as the launch file starts them) as processes."""
+        nodes = graph_nodes(self.rig, self.rig_path, self.segmentation, self.image_transport,
+                            self.silhouette_transport)
+        return [NodeSpec(n.fqn, [executable(n.package, n.executable), *self._ros_args(*ros_args(n))])
+                for n in nodes] + list(self.extra)
 
     def start(self, specs: list[NodeSpec] | None = None) -> None:
         self.log_dir.mkdir(parents=True, exist_ok=True)

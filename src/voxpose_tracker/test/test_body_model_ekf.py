@@ -7,15 +7,8 @@ import numpy as np
 import pytest
 
 from voxpose_common.body import FULL_MODEL_PARTS, JOINT_NAMES
-from voxpose_tracker.body_model import (
-    N_PARTS,
-    BodyModel,
-    Configuration,
-    ModelParams,
-    R_to_quat,
-    dRv_dq,
-    quat_to_R,
-)
+from voxpose_common.rotations import matrix_to_quaternion, quaternion_to_matrix
+from voxpose_tracker.body_model import N_PARTS, BodyModel, Configuration, ModelParams, dRv_dq
 from voxpose_tracker.ekf import N_STATE, BodyEKF, NoiseParams, PartObservation, to_config, to_state
 
 
@@ -30,9 +23,9 @@ def test_quaternion_rotation_round_trip() -> None:
     for _ in range(50):
         q = rng.normal(size=4)
         q /= np.linalg.norm(q)
-        R = quat_to_R(q)
+        R = quaternion_to_matrix(q)
         assert np.allclose(R @ R.T, np.eye(3), atol=1e-12) and np.isclose(np.linalg.det(R), 1.0)
-        q2 = R_to_quat(R)
+        q2 = matrix_to_quaternion(R)
         assert np.allclose(q2, q if q[0] >= 0 else -q, atol=1e-9)
 
 
@@ -40,7 +33,7 @@ def test_rotation_derivative_against_finite_differences() -> None:
     rng = np.random.default_rng(1)
     for _ in range(20):
         q, v = rng.normal(size=4), rng.normal(size=3)
-        fd = np.stack([(quat_to_R(q + e) @ v - quat_to_R(q - e) @ v) / 2e-6 for e in np.eye(4) * 1e-6], axis=1)
+        fd = np.stack([(quaternion_to_matrix(q + e) @ v - quaternion_to_matrix(q - e) @ v) / 2e-6 for e in np.eye(4) * 1e-6], axis=1)
         np.testing.assert_allclose(dRv_dq(q, v), fd, atol=1e-7)
 
 
@@ -70,7 +63,7 @@ def test_kinematic_chain_reproduces_studio_truth() -> None:
     for k in (0, 17, 33):
         fwd, joints, _ = body_at(spec, k)
         pt = parts_truth(joints, fwd)
-        cfg = Configuration(pt["torso"][0], np.array([R_to_quat(pt[n][1]) for n in FULL_MODEL_PARTS]),
+        cfg = Configuration(pt["torso"][0], np.array([matrix_to_quaternion(pt[n][1]) for n in FULL_MODEL_PARTS]),
                             np.array([pt[n][2] for n in FULL_MODEL_PARTS]))
         mu = model.centroids(cfg)
         for i, n in enumerate(FULL_MODEL_PARTS):

@@ -7,7 +7,8 @@ from pathlib import Path
 
 import numpy as np
 
-from voxpose_tracker.body_model import N_PARTS, BodyModel, Configuration, quat_to_R
+from voxpose_common.rotations import quaternion_to_matrix
+from voxpose_tracker.body_model import N_PARTS, BodyModel, Configuration
 from voxpose_tracker.labelling import (
     UNLABELLED,
     contested_pairs,
@@ -37,7 +38,7 @@ def test_mahalanobis_distance_against_the_covariance_inverse() -> None:
     d = mahalanobis_distances(pts, model, cfg)
     mu, sig = model.centroids(cfg), part_sigmas(cfg)
     for i in range(N_PARTS):
-        R = quat_to_R(cfg.q[i])
+        R = quaternion_to_matrix(cfg.q[i])
         cov = R @ np.diag(sig[i] ** 2) @ R.T
         diff = pts - mu[i]
         ref = np.sqrt(np.einsum("ni,ij,nj->n", diff, np.linalg.inv(cov), diff))
@@ -66,7 +67,7 @@ def test_labelled_voxels_of_the_model_measure_the_model() -> None:
     obs = measure_parts(pts, truth.astype(np.uint8), model, cfg)
     for i in range(N_PARTS):
         np.testing.assert_allclose(obs[i].centroid, mu[i], atol=0.02)
-        assert quat_to_R(obs[i].q)[:, 2] @ R[i][:, 2] > 0.97  # same z, same sign (Figure 5)
+        assert quaternion_to_matrix(obs[i].q)[:, 2] @ R[i][:, 2] > 0.97  # same z, same sign (Figure 5)
 
 
 def test_contested_voxels_against_a_direct_loop() -> None:

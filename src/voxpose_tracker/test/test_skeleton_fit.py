@@ -6,6 +6,7 @@ from __future__ import annotations
 import numpy as np
 
 from voxpose_common.body import JOINT_NAMES
+from voxpose_common.rotations import quaternion_to_matrix
 from voxpose_tracker.fit_tracker import configuration_from_joints, template
 from voxpose_tracker.skeleton_fit import (
     IH,
@@ -160,11 +161,10 @@ def test_fit_recovers_a_pose_from_its_own_hull() -> None:
 def test_configuration_from_joints_puts_parts_on_the_bones() -> None:
     X = _pose()
     cfg, cen = configuration_from_joints(X, H)
-    from voxpose_tracker.body_model import quat_to_R
 
     J = {n: X[i] for i, n in enumerate(JOINT_NAMES)}
     np.testing.assert_allclose(cen[2], 0.5 * (J["shoulder_left"] + J["elbow_left"]))
-    z = quat_to_R(cfg.q[2])[:, 2]
+    z = quaternion_to_matrix(cfg.q[2])[:, 2]
     d = J["shoulder_left"] - J["elbow_left"]
     np.testing.assert_allclose(z, d / np.linalg.norm(d), atol=1e-9)  # z from the distal to the proximal joint
     np.testing.assert_allclose(cfg.l[2, 2], 0.5 * np.linalg.norm(d))

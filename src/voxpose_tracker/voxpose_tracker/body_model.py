@@ -80,35 +80,6 @@ def offset_matrices(part: int, p: ModelParams) -> tuple[np.ndarray, np.ndarray]:
     return A_par, A_own
 
 
-def quat_to_R(q: np.ndarray) -> np.ndarray:
-    """Homogeneous quaternion -> matrix ([w, x, y, z]); a rotation when |q| = 1."""
-    w, x, y, z = q
-    return np.array([
-        [w * w + x * x - y * y - z * z, 2 * (x * y - w * z), 2 * (x * z + w * y)],
-        [2 * (x * y + w * z), w * w - x * x + y * y - z * z, 2 * (y * z - w * x)],
-        [2 * (x * z - w * y), 2 * (y * z + w * x), w * w - x * x - y * y + z * z],
-    ])
-
-
-def R_to_quat(R: np.ndarray) -> np.ndarray:
-    """Rotation matrix -> unit quaternion [w, x, y, z] with w >= 0."""
-    tr = np.trace(R)
-    if tr > 0:
-        s = 2.0 * np.sqrt(tr + 1.0)
-        q = np.array([0.25 * s, (R[2, 1] - R[1, 2]) / s, (R[0, 2] - R[2, 0]) / s, (R[1, 0] - R[0, 1]) / s])
-    else:
-        i = int(np.argmax(np.diag(R)))
-        j, k = (i + 1) % 3, (i + 2) % 3
-        s = 2.0 * np.sqrt(max(1.0 + R[i, i] - R[j, j] - R[k, k], 1e-12))
-        q = np.zeros(4)
-        q[0] = (R[k, j] - R[j, k]) / s
-        q[1 + i] = 0.25 * s
-        q[1 + j] = (R[j, i] + R[i, j]) / s
-        q[1 + k] = (R[k, i] + R[i, k]) / s
-    q /= np.linalg.norm(q)
-    return q if q[0] >= 0 else -q
-
-
 def skew(v: np.ndarray) -> np.ndarray:
     return np.array([[0, -v[2], v[1]], [v[2], 0, -v[0]], [-v[1], v[0], 0]])
 
@@ -157,7 +128,7 @@ class BodyModel:
         return self._memo[key]
 
     def rotations(self, cfg: Configuration) -> np.ndarray:
-        """(10, 3, 3) R(q_i) of every part (vectorised quat_to_R)."""
+        """(10, 3, 3) R(q_i) of every part (vectorised quaternion_to_matrix)."""
         return self._cached("R", cfg, self._rotations)
 
     def centroids(self, cfg: Configuration) -> np.ndarray:

@@ -15,9 +15,10 @@ from dataclasses import dataclass
 import numpy as np
 
 from voxpose_common.body import FULL_MODEL_PARTS, JOINT_ID, JOINT_NAMES, mirror_name
+from voxpose_common.rotations import matrix_to_quaternion
 from voxpose_common.voxel_conversions import Grid
 from voxpose_tracker.acquisition import AcquisitionParams, _frame, acquire, crust_score_at
-from voxpose_tracker.body_model import N_PARTS, Configuration, R_to_quat
+from voxpose_tracker.body_model import N_PARTS, Configuration
 from voxpose_tracker.labelling import UNLABELLED
 from voxpose_tracker.skeleton_fit import (
     FOREARM,
@@ -128,7 +129,7 @@ def configuration_from_joints(X: np.ndarray, H: float) -> tuple[Configuration, n
     cen = np.zeros((N_PARTS, 3))
     mid_hip = 0.5 * (X[J["hip_left"]] + X[J["hip_right"]])
     z = X[J["neck"]] - mid_hip
-    cen[0], q[0] = 0.5 * (X[J["neck"]] + mid_hip), R_to_quat(_frame(z, fwd))
+    cen[0], q[0] = 0.5 * (X[J["neck"]] + mid_hip), matrix_to_quaternion(_frame(z, fwd))
     half[0] = (0.057 * H, 0.1 * H, 0.5 * np.linalg.norm(z))
     for i, name in enumerate(FULL_MODEL_PARTS[1:], start=1):
         a, b = PART_JOINTS[name]
@@ -140,7 +141,7 @@ def configuration_from_joints(X: np.ndarray, H: float) -> tuple[Configuration, n
             cen[i] = 0.5 * (X[J[a]] + X[J[b]])
             r = PART_RADIUS[name.rsplit("_", 1)[0]] * H
             half[i] = (r, r, 0.5 * np.linalg.norm(d))
-        q[i] = R_to_quat(_frame(d, fwd))
+        q[i] = matrix_to_quaternion(_frame(d, fwd))
     return Configuration(cen[0].copy(), q, half), cen
 
 

@@ -6,6 +6,7 @@ from __future__ import annotations
 import numpy as np
 
 from voxpose_common.body import FULL_MODEL_PARTS
+from voxpose_common.rotations import matrix_to_quaternion
 from voxpose_tracker.acquisition import UNLABELLED, measure
 from voxpose_tracker.body_model import (
     CYLINDER,
@@ -18,7 +19,6 @@ from voxpose_tracker.body_model import (
     TORSO,
     BodyModel,
     Configuration,
-    R_to_quat,
 )
 from voxpose_tracker.ekf import PartObservation
 
@@ -124,5 +124,5 @@ def measure_parts(points: np.ndarray, labels: np.ndarray, model: BodyModel, cfg:
             toward = joints[JOINT_OF[i]]
         m = measure(name, pts, SHAPES[i], toward=toward, forward=R_pred[i][:, 0], elongation=elongation,
                     keep_roll=i != TORSO or not torso_roll, round_ratio=torso_round_ratio)
-        obs[i] = PartObservation(m.centroid, R_to_quat(m.R), m.half_lengths)
+        obs[i] = PartObservation(m.centroid, matrix_to_quaternion(m.R), m.half_lengths)
     return obs

@@ -9,10 +9,9 @@ core's parameter classes under the prefixes tracker., acquisition., model. and n
 
 from __future__ import annotations
 
-import os
+from voxpose_common.dds import limit_blas_threads
 
-os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")  # before numpy: threaded BLAS is slower here
-os.environ.setdefault("OMP_NUM_THREADS", "1")
+limit_blas_threads()  # before numpy: threaded BLAS is slower here
 
 import dataclasses  # noqa: E402
 import sys  # noqa: E402
@@ -26,6 +25,7 @@ from visualization_msgs.msg import Marker, MarkerArray  # noqa: E402
 from voxpose_common.body import FULL_MODEL_PARTS, JOINT_NAMES, PART_COLOURS_RGB, REGION_NAMES, SKELETON  # noqa: E402  # noqa: E402
 from voxpose_common.qos import STAGE_INPUT_QOS, stage_qos  # noqa: E402
 from voxpose_common.ros_node import DropCounter, LiveParameters, StageTimer, declare, run_node  # noqa: E402
+from voxpose_common.rotations import quaternion_to_msg  # noqa: E402
 from voxpose_common.stamps import stamp_to_ns  # noqa: E402
 from voxpose_common.voxel_conversions import fill_point_cloud, msg_to_grid  # noqa: E402
 from voxpose_msgs.msg import BodyPart, BodyPose, VoxelGrid  # noqa: E402
@@ -68,10 +68,6 @@ def declare_dataclass(node: Node, prefix: str, cls: type, live: LiveParameters |
                 v = live.declare(name, value, what, lambda x, o=obj, n=f.name: setattr(o, n, x), minimum=0)
             setattr(obj, f.name, type(value)(v))
     return obj
-
-
-def _quaternion_msg(q: np.ndarray, msg) -> None:
-    msg.w, msg.x, msg.y, msg.z = (float(v) for v in q)
 
 
 def pose_message(res: TrackResult, header, voxel_count: int, cameras_used: int) -> BodyPose:
@@ -122,7 +118,7 @@ def pose_message(res: TrackResult, header, voxel_count: int, cameras_used: int) 
 
 def _fill_part(part: BodyPart, centroid: np.ndarray, q: np.ndarray, half: np.ndarray) -> None:
     part.pose.position.x, part.pose.position.y, part.pose.position.z = (float(v) for v in centroid)
-    _quaternion_msg(q / np.linalg.norm(q), part.pose.orientation)
+    quaternion_to_msg(q / np.linalg.norm(q), part.pose.orientation)
     part.half_lengths.x, part.half_lengths.y, part.half_lengths.z = (float(v) for v in half)
 
 

@@ -14,19 +14,10 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from voxpose_common.body import FULL_MODEL_PARTS, mirror_name
+from voxpose_common.rotations import matrix_to_quaternion
 from voxpose_common.voxel_conversions import Grid
 from voxpose_tracker.acquisition import Acquisition, AcquisitionParams, acquire, crust_score_at, measure
-from voxpose_tracker.body_model import (
-    CYLINDER,
-    JOINT_OF,
-    N_PARTS,
-    TORSO,
-    BodyModel,
-    Configuration,
-    ModelParams,
-    R_to_quat,
-    skew,
-)
+from voxpose_tracker.body_model import CYLINDER, JOINT_OF, N_PARTS, TORSO, BodyModel, Configuration, ModelParams, skew
 from voxpose_tracker.ekf import BodyEKF, NoiseParams, PartObservation, l_slice, q_slice
 from voxpose_tracker.labelling import (
     UNLABELLED,
@@ -267,13 +258,13 @@ class Tracker:
             m = a.parts.get(name)
             kind = prior_kind(name)
             if m is not None:
-                q[i], half[i] = R_to_quat(m.R), m.half_lengths
+                q[i], half[i] = matrix_to_quaternion(m.R), m.half_lengths
                 obs[i] = PartObservation(m.centroid, q[i].copy(), m.half_lengths.copy())
                 measured[i] = True
             elif previous is not None:
                 q[i], half[i] = previous.q[i] / np.linalg.norm(previous.q[i]), previous.l[i]
             else:
-                q[i], half[i] = R_to_quat(R0), np.array(PRIOR_HALF[kind]) * height
+                q[i], half[i] = matrix_to_quaternion(R0), np.array(PRIOR_HALF[kind]) * height
         neck = a.joints.get("neck", head.centroid - R0[:, 2] * 0.1)
         mu0 = torso.centroid if torso is not None else neck - R0[:, 2] * half[TORSO, 2]
         cfg = Configuration(mu0, q, half)
@@ -457,7 +448,7 @@ class Tracker:
                     R_pred = self.model.rotations(self.ekf.config)[u]
                     m = measure(region, points[sel], CYLINDER, toward=joints[JOINT_OF[u]], forward=R_pred[:, 0],
                                 keep_roll=True)
-                    limbs[(u, lo)] = PartObservation(m.centroid, R_to_quat(m.R), m.half_lengths)
+                    limbs[(u, lo)] = PartObservation(m.centroid, matrix_to_quaternion(m.R), m.half_lengths)
                 ties.append((lo, u, self.p.tie_straight))
             else:
                 ties += [(u, TORSO, self.p.tie_coarse), (lo, TORSO, self.p.tie_coarse)]
