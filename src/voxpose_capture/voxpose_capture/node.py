@@ -15,6 +15,7 @@ from __future__ import annotations
 import sys
 import threading
 import time
+from dataclasses import dataclass
 
 import cv2
 import rclpy
@@ -23,14 +24,42 @@ from sensor_msgs.msg import CameraInfo, CompressedImage, Image
 
 from voxpose_capture.source import CaptureSettings, Event, Frame, SourceError, VideoSource, parse_source
 from voxpose_common.image_conversions import fill_image
+from voxpose_common.params import param
 from voxpose_common.qos import LOSSLESS_QOS, SENSOR_QOS
 from voxpose_common.rig import RigError, load_rig
-from voxpose_common.ros_node import DropCounter, StageTimer, declare, run_node
+from voxpose_common.ros_node import DropCounter, StageTimer, declare_params, run_node
 from voxpose_common.stamps import ns_to_sec_nanosec
 
 # how each event of a source is logged (the first of a kind always shows, then every 5 s)
 LEVELS = {"opened": "info", "open_failed": "error", "ended": "warn", "looped": "info", "bad_frame": "error",
           "skipped": "warn", "finished": "info"}
+
+
+@dataclass
+class CaptureParams:
+    """The capture node's parameters."""
+
+    source: str = param("", "a V4L2 device (index or /dev/videoN), a stream URL or a video file", dynamic_typing=True)
+    rig_file: str = param("", "rig file: camera_info, frame id and image size of the camera")
+    camera: str = param("", "the camera's name in the rig (default: the namespace)")
+    width: int = param(0, "width to ask of a device (0: its default)")
+    height: int = param(0, "height to ask of a device (0: its default)")
+    fps: float = param(0.0, "frame rate to ask of a device (0: its default)")
+    pixel_format: str = param("", "FOURCC to ask of a device, e.g. MJPG or YUYV")
+    encoding: str = param("rgb8", "image_raw encoding: rgb8 or bgr8")
+    publish_compressed: bool = param(False, "also publish image_raw/compressed (JPEG)")
+    jpeg_quality: int = param(90, "JPEG quality of image_raw/compressed, 1-100")
+    rate: float = param(1.0, "files: playback rate factor (0: as fast as it decodes)")
+    loop: bool = param(False, "files: play again at the end (stamps keep increasing)")
+    start_stamp: float = param(0.0, "files: stamp of the first frame, s since the epoch (0: now); give every camera "
+                                    "the same to get synchronised sets")
+    start_time: float = param(0.0, "files: wall-clock time at which frame 0 is due, s since the epoch (0: when "
+                                   "opened); a common one plays files in step")
+    wait_for_subscribers: float = param(0.0, "files: seconds to wait for a subscriber on image_raw before the first "
+                                             "frame")
+    settle: float = param(0.0, "files: seconds to wait after that (discovery)")
+    exit_when_done: bool = param(False, "shut down when a file (without loop) ends")
+    lossless: bool = param(False, "offline: reliable KEEP_ALL out, and a file skips no frame")
 
 
 class CaptureNode(Node):
@@ -39,30 +68,14 @@ class CaptureNode(Node):
     def __init__(self) -> None:
         super().__init__("capture")
         cv2.setNumThreads(1)  # one camera a process, several processes on few cores
-        source = str(declare(self, "source", "", "a V4L2 device (index or /dev/videoN), a stream URL or a video file",
-                             dynamic_typing=True))
-        rig_file = declare(self, "rig_file", "", "rig file: camera_info, frame id and image size of the camera")
-        default_camera = self.get_namespace().strip("/").split("/")[-1]
-        self.camera = declare(self, "camera", default_camera, "the camera's name in the rig (default: the namespace)")
-        settings = CaptureSettings(
-            width=declare(self, "width", 0, "width to ask of a device (0: its default)"),
-            height=declare(self, "height", 0, "height to ask of a device (0: its default)"),
-            fps=float(declare(self, "fps", 0.0, "frame rate to ask of a device (0: its default)")),
-            pixel_format=declare(self, "pixel_format", "", "FOURCC to ask of a device, e.g. MJPG or YUYV"))
-        self.encoding = declare(self, "encoding", "rgb8", "image_raw encoding: rgb8 or bgr8")
-        self.compressed = declare(self, "publish_compressed", False, "also publish image_raw/compressed (JPEG)")
-        self.jpeg_quality = declare(self, "jpeg_quality", 90, "JPEG quality of image_raw/compressed, 1-100")
-        rate = float(declare(self, "rate", 1.0, "files: playback rate factor (0: as fast as it decodes)"))
-        loop = declare(self, "loop", False, "files: play again at the end (stamps keep increasing)")
-        start_stamp = float(declare(self, "start_stamp", 0.0, "files: stamp of the first frame, s since the "
-                                    "epoch (0: now); give every camera the same to get synchronised sets"))
-        start_time = float(declare(self, "start_time", 0.0, "files: wall-clock time at which frame 0 is due, s "
-                                   "since the epoch (0: when opened); a common one plays files in step"))
-        self.wait_s = float(declare(self, "wait_for_subscribers", 0.0, "files: seconds to wait for a subscriber "
-                                    "on image_raw before the first frame"))
-        self.settle_s = float(declare(self, "settle", 0.0, "files: seconds to wait after that (discovery)"))
-        self.exit_when_done = declare(self, "exit_when_done", False, "shut down when a file (without loop) ends")
-        lossless = declare(self, "lossless", False, "offline: reliable KEEP_ALL out, and a file skips no frame")
+        p = declare_params(self, CaptureParams)
+        source, rig_file = str(p.source), p.rig_file
+        self.camera = p.camera or self.get_namespace().strip("/").split("/")[-1]
+        settings = CaptureSettings(width=p.width, height=p.height, fps=p.fps, pixel_format=p.pixel_format)
+        self.encoding, self.compressed, self.jpeg_quality = p.encoding, p.publish_compressed, p.jpeg_quality
+        rate, loop, start_stamp, start_time = p.rate, p.loop, p.start_stamp, p.start_time
+        self.wait_s, self.settle_s = p.wait_for_subscribers, p.settle
+        self.exit_when_done, lossless = p.exit_when_done, p.lossless
         self.drops = DropCounter(self)
         self.timer = StageTimer(f"capture {self.camera}")
         self.counts = {"published": 0, "skipped": 0, "reconnects": 0}

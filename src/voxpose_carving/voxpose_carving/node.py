@@ -11,6 +11,7 @@ Extrinsics can change at run time (pan/tilt): geometry_msgs/TransformStamped on
 from __future__ import annotations
 
 import sys
+from dataclasses import dataclass
 from functools import partial
 
 import numpy as np
@@ -24,13 +25,39 @@ from voxpose_carving.sync import ApproximateTimeSync
 from voxpose_carving.volume import capture_volume
 from voxpose_common.camera_models import make_camera
 from voxpose_common.image_conversions import ImageFormatError, compressed_to_array, image_to_array
+from voxpose_common.params import param
 from voxpose_common.qos import STAGE_INPUT_QOS, stage_qos
 from voxpose_common.rig import CameraSpec, RigError, load_rig
-from voxpose_common.ros_node import DropCounter, StageTimer, declare, run_node
+from voxpose_common.ros_node import DropCounter, StageTimer, declare_params, run_node
 from voxpose_common.rotations import quaternion_from_msg, quaternion_to_matrix
 from voxpose_common.stamps import set_stamp, stamp_to_ns
 from voxpose_common.voxel_conversions import fill_point_cloud, grid_to_msg
 from voxpose_msgs.msg import VoxelGrid
+
+
+@dataclass
+class CarvingSettings:
+    """The carving node's parameters."""
+
+    rig_file: str = param("", "rig calibration file (contract section 2)")
+    voxel_size: float = param(0.05, "voxel edge length, metres")
+    room_min: list = param([0.0, 0.0, 0.0], "volume of interest, min corner (m); both corners [0, 0, 0]: the rig's "
+                                            "volume, else where every camera sees, above the floor")
+    room_max: list = param([0.0, 0.0, 0.0], "volume of interest, max corner (m)")
+    slop: float = param(0.02, "seconds within which silhouettes belong to one set")
+    queue_size: int = param(30, "silhouettes kept per camera while waiting for a set")
+    min_cameras: int = param(0, "cameras needed for a set (0: all of the rig)")
+    camera_timeout: float = param(0.5, "seconds without a silhouette after which a camera is left out")
+    clock_jump: float = param(1.0, "seconds a camera's stamps may step back before the synchroniser resets (a "
+                                   "corrected clock); less is an out-of-order (stale) silhouette")
+    coarse_to_fine: bool = param(True, "decide whole blocks first (same result, faster)")
+    use_camera_info: bool = param(False, "replace a camera's intrinsics by its CameraInfo (plumb_bob)")
+    silhouette_transport: str = param("raw", "raw: sensor_msgs/Image (mono8) on each camera's silhouette topic; "
+                                             "compressed: sensor_msgs/CompressedImage (PNG) on <silhouette "
+                                             "topic>/compressed, 0.5 kB instead of 77 kB a frame (across hosts)",
+                                      choices=("raw", "compressed"))
+    publish_points: bool = param(True, "also publish voxpose/voxels/points")
+
 
 STOPPED_SETS_S = 2.0  # every camera delivering and no set for this long: the stamps' offsets are logged
 
@@ -40,26 +67,11 @@ class CarvingNode(Node):
 
     def __init__(self) -> None:
         super().__init__("carving")
-        rig_file = declare(self, "rig_file", "", "rig calibration file (contract section 2)")
-        voxel_size = declare(self, "voxel_size", 0.05, "voxel edge length, metres")
-        room_min = declare(self, "room_min", [0.0, 0.0, 0.0], "volume of interest, min corner (m); both corners "
-                           "[0, 0, 0]: the rig's volume, else where every camera sees, above the floor")
-        room_max = declare(self, "room_max", [0.0, 0.0, 0.0], "volume of interest, max corner (m)")
-        slop = declare(self, "slop", 0.02, "seconds within which silhouettes belong to one set")
-        queue_size = declare(self, "queue_size", 30, "silhouettes kept per camera while waiting for a set")
-        self.min_cameras = declare(self, "min_cameras", 0, "cameras needed for a set (0: all of the rig)")
-        timeout = declare(self, "camera_timeout", 0.5, "seconds without a silhouette after which a camera is left out")
-        clock_jump = declare(self, "clock_jump", 1.0, "seconds a camera's stamps may step back before the "
-                             "synchroniser resets (a corrected clock); less is an out-of-order (stale) silhouette")
-        self.coarse_to_fine = declare(self, "coarse_to_fine", True, "decide whole blocks first (same result, faster)")
-        use_info = declare(self, "use_camera_info", False, "replace a camera's intrinsics by its CameraInfo (plumb_bob)")
-        self.transport = declare(self, "silhouette_transport", "raw", "raw: sensor_msgs/Image (mono8) on each "
-                                 "camera's silhouette topic; compressed: sensor_msgs/CompressedImage (PNG) on "
-                                 "<silhouette topic>/compressed, 0.5 kB instead of 77 kB a frame (across hosts)")
-        if self.transport not in ("raw", "compressed"):
-            self.get_logger().error(f"unknown silhouette_transport '{self.transport}', using raw")
-            self.transport = "raw"
-        self.publish_points = declare(self, "publish_points", True, "also publish voxpose/voxels/points")
+        p = declare_params(self, CarvingSettings)
+        rig_file, voxel_size, room_min, room_max = p.rig_file, p.voxel_size, p.room_min, p.room_max
+        slop, queue_size, timeout, clock_jump = p.slop, p.queue_size, p.camera_timeout, p.clock_jump
+        self.min_cameras, self.coarse_to_fine, use_info = p.min_cameras, p.coarse_to_fine, p.use_camera_info
+        self.transport, self.publish_points = p.silhouette_transport, p.publish_points
         self.input_qos, self.output_qos = stage_qos(self, STAGE_INPUT_QOS)
         self.drops = DropCounter(self)
         self.timer = StageTimer("carving")

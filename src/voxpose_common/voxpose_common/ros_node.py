@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import faulthandler
+import math
 import signal
 import sys
 import threading
@@ -13,35 +14,89 @@ from contextlib import contextmanager
 from typing import Any
 
 import rclpy
-from rcl_interfaces.msg import ParameterDescriptor
+from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor
+from rclpy.exceptions import InvalidParameterTypeException, InvalidParameterValueException
 from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 
 from voxpose_common.dds import apply_defaults
+from voxpose_common.params import ParamInfo, check_value, param_fields
+
+
+def _descriptor(description: str, read_only: bool, dynamic_typing: bool, default: Any,
+                minimum: float | None, maximum: float | None) -> ParameterDescriptor:
+    desc = ParameterDescriptor(description=description, read_only=read_only, dynamic_typing=dynamic_typing)
+    if (minimum is not None or maximum is not None) and isinstance(default, int | float) \
+            and not isinstance(default, bool):
+        if isinstance(default, float):
+            desc.floating_point_range = [FloatingPointRange(
+                from_value=float(-math.inf if minimum is None else minimum),
+                to_value=float(math.inf if maximum is None else maximum), step=0.0)]
+        else:
+            desc.integer_range = [IntegerRange(from_value=int(-(2**63) if minimum is None else minimum),
+                                               to_value=int(2**63 - 1 if maximum is None else maximum), step=1)]
+    return desc
 
 
 def declare(node: Node, name: str, default: Any, description: str, read_only: bool = True,
-            dynamic_typing: bool = False) -> Any:
-    """Declare a parameter with a descriptor and return its value. Parameters are read-only (set
-    at start-up, a later `ros2 param set` is refused) unless a LiveParameters applies them.
-    dynamic_typing: any type is accepted (`-p source:=0` is an integer on the command line)."""
-    desc = ParameterDescriptor(description=description, read_only=read_only, dynamic_typing=dynamic_typing)
-    return node.declare_parameter(name, default, desc).value
+            dynamic_typing: bool = False, minimum: float | None = None, maximum: float | None = None,
+            choices: tuple = ()) -> Any:
+    """Declare a parameter with a descriptor (and its range) and return its value. Parameters are
+    read-only (set at start-up, a later `ros2 param set` is refused) unless a LiveParameters
+    applies them. dynamic_typing: any type is accepted (`-p source:=0` is an integer on the
+    command line). A value from the command line or a params file that is out of range, not one
+    of the choices or of the wrong type is refused with an error line and the default declared:
+    bad input never stops the node, and the parameter says what the node uses."""
+    desc = _descriptor(description, read_only, dynamic_typing, default, minimum, maximum)
+    # rclpy keeps the command line's and the params files' values here until they are declared
+    override = getattr(node, "_parameter_overrides", {}).get(name)
+    why = check_value(ParamInfo(description, minimum, maximum, choices=tuple(choices)), override.value) \
+        if override is not None else None
+    if why is None:
+        try:
+            return node.declare_parameter(name, default, desc).value
+        except (InvalidParameterValueException, InvalidParameterTypeException) as exc:
+            why = str(exc)
+    node.get_logger().error(f"parameter {name} {why}: using the default {default!r}")
+    return node.declare_parameter(name, default, desc, ignore_override=True).value
+
+
+def declare_params(node: Node, cls: type, prefix: str = "", live: LiveParameters | None = None,
+                   fallback: ParamInfo | None = None) -> Any:
+    """Declare every parameter field of a core's parameter dataclass (voxpose_common.params) as
+    prefix.field (or field), with its description, range, choices and read-only flag; return the
+    filled instance. Live fields (with `live`) are applied to that instance when set, which the
+    core reads every frame."""
+    obj = cls()
+    for field_name, info in param_fields(cls, fallback):
+        name = f"{prefix}.{field_name}" if prefix else field_name
+        default = getattr(obj, field_name)
+        if live is not None and info.live:
+            value = live.declare(name, default, info.description, lambda x, o=obj, n=field_name: setattr(o, n, x),
+                                 minimum=info.minimum, maximum=info.maximum, choices=info.choices)
+        else:
+            value = declare(node, name, default, info.description, dynamic_typing=info.dynamic_typing,
+                            minimum=info.minimum, maximum=info.maximum, choices=info.choices)
+        if isinstance(default, float) and isinstance(value, int) and not isinstance(value, bool):
+            value = float(value)
+        setattr(obj, field_name, value)
+    return obj
 
 
 class LiveParameters:
-    """Parameters a node applies while it runs (`ros2 param set`): each is validated (its type, a
-    lower bound, finite) and handed to its setter; a change that fails is refused with the reason
-    and nothing is applied. Call activate() after the node's declarations."""
+    """Parameters a node applies while it runs (`ros2 param set`): each is validated (its type, its
+    range or choices, finite) and handed to its setter; a change that fails is refused with the
+    reason and nothing is applied. Call activate() after the node's declarations."""
 
     def __init__(self, node: Node) -> None:
         self.node = node
-        self._live: dict[str, tuple[type, Callable[[Any], None], float | None]] = {}
+        self._live: dict[str, tuple[type, Callable[[Any], None], ParamInfo]] = {}
 
     def declare(self, name: str, default: Any, description: str, setter: Callable[[Any], None],
-                minimum: float | None = None) -> Any:
-        value = declare(self.node, name, default, description + " (applied live)", read_only=False)
-        self._live[name] = (type(default), setter, minimum)
+                minimum: float | None = None, maximum: float | None = None, choices: tuple = ()) -> Any:
+        value = declare(self.node, name, default, description + " (applied live)", read_only=False,
+                        minimum=minimum, maximum=maximum, choices=choices)
+        self._live[name] = (type(default), setter, ParamInfo(description, minimum, maximum, True, tuple(choices)))
         return value
 
     def activate(self) -> None:
@@ -51,19 +106,13 @@ class LiveParameters:
         """Why a value cannot be applied, or None."""
         if name not in self._live:
             return None  # not ours (read-only ones rclpy refuses itself)
-        kind, _, minimum = self._live[name]
+        kind, _, info = self._live[name]
         if kind is float and isinstance(value, int) and not isinstance(value, bool):
             value = float(value)
         if type(value) is not kind:
             return f"{name} must be {kind.__name__}, not {type(value).__name__}"
-        if kind in (int, float):
-            import math
-
-            if not math.isfinite(value):
-                return f"{name} must be finite"
-            if minimum is not None and value < minimum:
-                return f"{name} must be at least {minimum}"
-        return None
+        why = check_value(info, value)
+        return f"{name} {why}" if why else None
 
     def _on_set(self, params):
         from rcl_interfaces.msg import SetParametersResult

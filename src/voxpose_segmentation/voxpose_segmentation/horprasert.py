@@ -33,26 +33,33 @@ from pathlib import Path
 import cv2
 import numpy as np
 
+from voxpose_common.params import param
+
 BACKGROUND, SHADOW, HIGHLIGHT, FOREGROUND = 0, 1, 2, 3
 CLASS_COLOURS = np.array([[0, 0, 0], [60, 60, 200], [230, 230, 60], [255, 255, 255]], np.uint8)
 
 
 @dataclass
 class HorprasertParams:
-    detection_rate: float = 0.999  # fraction of training background samples that must stay background
-    alpha_min: float = 0.4  # darker than this fraction of the background: foreground, not shadow
-    highlight_max: float = 1.6  # mono8 only: brighter than this: foreground, not highlight
-    sigma_floor: float = 1.0  # grey levels
-    dark_level: float = 45.0  # sum of channel means below which chromaticity is not used
-    update_rate: float = 0.0  # slow update of mu, sigma on background pixels (0: off)
+    """The background model's parameters (segmentation_node parameters of the same names)."""
+
+    detection_rate: float = param(0.999, "background samples that must stay background (sets the thresholds)")
+    alpha_min: float = param(0.4, "brightness below this fraction of the background: foreground, not shadow")
+    highlight_max: float = param(1.6, "mono8: brighter than this: foreground, not highlight")
+    sigma_floor: float = param(1.0, "lowest per-channel standard deviation, grey levels")
+    dark_level: float = param(45.0, "background darker than this (sum of means): intensity only, no chromaticity")
+    update_rate: float = param(0.0, "slow update of the model on background pixels (0: off)")
     # floors on the per-pixel RMS of the training distortions (a_i of alpha - 1, b_i of CD, the
     # latter in units of sigma): pixels that barely varied in training (compressed images, whose
     # codec removed the sensor noise) would otherwise flag any small change as foreground
-    a_floor: float = 1e-3
-    b_floor: float = 1e-3
+    a_floor: float = param(1e-3, "lowest per-pixel RMS brightness distortion of the training (compressed input: "
+                                 "0.02)")
+    b_floor: float = param(1e-3, "lowest per-pixel RMS chromaticity distortion of the training, in sigmas "
+                                 "(compressed input: 1.0)")
     # a darker pixel (a shadow candidate, alpha < 1) is foreground only beyond this many times the
     # chromaticity threshold: a codec changes a shadow's chromaticity a little (1: Horprasert's test)
-    shadow_cd_factor: float = 1.0
+    shadow_cd_factor: float = param(1.0, "a darker pixel is foreground only beyond this many times the "
+                                         "chromaticity threshold (compressed input: 2.0)")
 
 
 class HorprasertModel:
@@ -226,14 +233,17 @@ class HorprasertModel:
 
 @dataclass
 class CleanupParams:
+    """Clean-up of a silhouette (segmentation_node parameters of the same names, applied live)."""
+
     # On the studio an opening lowered F1 (0.99 -> 0.96 with 3 / 5 px open / close). A 3 px closing
     # with the filling of enclosed holes up to 50 px mends the speckled outline where clothes are
     # the background's colour at shadow depth (called shadow by design: cam0 of `slow`): through
     # the graph slow 45 -> 32 mm, walk head located 98 %; measured in the README.
-    open_size: int = 0  # morphological opening kernel (0: none)
-    close_size: int = 3  # closing kernel (0: none)
-    min_blob_area: int = 40  # connected components smaller than this (pixels) are removed
-    max_hole_area: int = 50  # background regions enclosed by the silhouette up to this area are filled (0: none)
+    open_size: int = param(0, "morphological opening kernel, px (0: none)", minimum=0, live=True)
+    close_size: int = param(3, "morphological closing kernel, px (0: none)", minimum=0, live=True)
+    min_blob_area: int = param(40, "blobs smaller than this are removed, px", minimum=0, live=True)
+    max_hole_area: int = param(50, "enclosed background regions up to this area are filled, px (0: none)",
+                               minimum=0, live=True)
 
 
 def fill_small_holes(m: np.ndarray, max_area: int) -> np.ndarray:

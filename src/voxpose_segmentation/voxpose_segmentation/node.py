@@ -16,6 +16,7 @@ from __future__ import annotations
 import time
 from collections import deque
 from concurrent.futures import Future, ThreadPoolExecutor
+from dataclasses import dataclass
 from pathlib import Path
 
 import cv2
@@ -31,8 +32,9 @@ from voxpose_common.image_conversions import (
     image_to_array,
     silhouette_to_compressed,
 )
+from voxpose_common.params import param
 from voxpose_common.qos import LOSSLESS_QOS, SENSOR_QOS, stage_qos
-from voxpose_common.ros_node import DropCounter, LiveParameters, StageTimer, declare, run_node
+from voxpose_common.ros_node import DropCounter, LiveParameters, StageTimer, declare_params, run_node
 from voxpose_segmentation.horprasert import (
     CLASS_COLOURS,
     CleanupParams,
@@ -46,43 +48,40 @@ from voxpose_segmentation.learned import LearnedSegmenter
 METHODS = ("horprasert", "opencv_mog2", "learned")
 
 
+@dataclass
+class SegmentationSettings:
+    """The node's own parameters (the background model's and the clean-up's are their cores')."""
+
+    method: str = param("horprasert", "horprasert (background model), opencv_mog2, or learned (MediaPipe's selfie "
+                                      "segmentation: no empty frames needed)", choices=METHODS)
+    training_frames: int = param(20, "frames of the empty scene to learn from (at least 2)")
+    background_model: str = param("", "load the background model from this .npz if it exists")
+    save_background_model: str = param("", "save the learned background model here (.npz)")
+    publish_classes: bool = param(False, "publish ~/classes (rgb8 debug image)")
+    training_backlog: int = param(60, "frames kept while the background model is being learned, segmented when it "
+                                      "is ready (lossless: all)")
+    learned_model: str = param("", "learned: the .tflite model (default: the one setup installs)")
+    learned_threshold: float = param(0.5, "learned: person probability threshold")
+    image_transport: str = param("raw", "raw: sensor_msgs/Image on image_raw; compressed: sensor_msgs/CompressedImage "
+                                        "(JPEG or PNG) on image_raw/compressed", choices=("raw", "compressed"))
+
+
 class SegmentationNode(Node):
     """Background model of one camera, its silhouettes, and an optional debug image of the classes."""
 
     def __init__(self) -> None:
         super().__init__("segmentation")
-        self.method = declare(self, "method", "horprasert", "horprasert (background model), opencv_mog2, or learned "
-                              "(MediaPipe's selfie segmentation: no empty frames needed)")
-        self.training_frames = max(2, declare(self, "training_frames", 20, "frames of the empty scene to learn from"))
-        self.params = HorprasertParams(
-            detection_rate=declare(self, "detection_rate", 0.999, "background samples that must stay background"),
-            alpha_min=declare(self, "alpha_min", 0.4, "brightness below this fraction of the background: foreground"),
-            highlight_max=declare(self, "highlight_max", 1.6, "mono8: brighter than this: foreground"),
-            sigma_floor=declare(self, "sigma_floor", 1.0, "lowest per-channel standard deviation, grey levels"),
-            dark_level=declare(self, "dark_level", 45.0, "background darker than this (sum of means): intensity only"),
-            update_rate=declare(self, "update_rate", 0.0, "slow update of the model on background pixels (0: off)"),
-            a_floor=declare(self, "a_floor", 1e-3, "lowest per-pixel RMS brightness distortion of the training "
-                            "(compressed input: 0.02)"),
-            b_floor=declare(self, "b_floor", 1e-3, "lowest per-pixel RMS chromaticity distortion of the training, "
-                            "in sigmas (compressed input: 1.0)"),
-            shadow_cd_factor=declare(self, "shadow_cd_factor", 1.0, "a darker pixel is foreground only beyond this "
-                                     "many times the chromaticity threshold (compressed input: 2.0)"),
-        )
-        d = CleanupParams()
-        self.cleanup = CleanupParams()
+        self.settings = declare_params(self, SegmentationSettings)
+        self.method = self.settings.method
+        self.training_frames = max(2, self.settings.training_frames)
+        self.params = declare_params(self, HorprasertParams)
         self.live = LiveParameters(self)
-        for name, what in (("open_size", "morphological opening kernel, px (0: none)"),
-                           ("close_size", "morphological closing kernel, px (0: none)"),
-                           ("min_blob_area", "blobs smaller than this are removed, px"),
-                           ("max_hole_area", "enclosed background regions up to this area are filled, px (0: none)")):
-            setattr(self.cleanup, name, self.live.declare(name, getattr(d, name), what,
-                                                          lambda v, n=name: setattr(self.cleanup, n, v), minimum=0))
-        self.model_file = declare(self, "background_model", "", "load the background model from this .npz if it exists")
-        self.save_file = declare(self, "save_background_model", "", "save the learned background model here (.npz)")
-        self.publish_classes = declare(self, "publish_classes", False, "publish ~/classes (rgb8 debug image)")
+        self.cleanup = declare_params(self, CleanupParams, live=self.live)
+        self.model_file = self.settings.background_model
+        self.save_file = self.settings.save_background_model
+        self.publish_classes = self.settings.publish_classes
         self.input_qos, self.output_qos = stage_qos(self, SENSOR_QOS)
-        backlog = int(declare(self, "training_backlog", 60, "frames kept while the background model is being "
-                                                            "learned, segmented when it is ready (lossless: all)"))
+        backlog = self.settings.training_backlog
         self.backlog: deque = deque(maxlen=None if self.input_qos is LOSSLESS_QOS else max(1, backlog))
         self._worker = ThreadPoolExecutor(max_workers=1, thread_name_prefix="training")
         self._training: Future | None = None
@@ -90,12 +89,8 @@ class SegmentationNode(Node):
         self._generation = 0  # a retrain discards a training already running
         self.drops = DropCounter(self)
         self.timer = StageTimer(f"segmentation {self.get_namespace().strip('/') or ''}".strip())
-        self.learned_model = declare(self, "learned_model", "", "learned: the .tflite model (default: the one setup "
-                                     "installs)")
-        self.learned_threshold = declare(self, "learned_threshold", 0.5, "learned: person probability threshold")
-        if self.method not in METHODS:
-            self.get_logger().error(f"unknown method '{self.method}', using horprasert")
-            self.method = "horprasert"
+        self.learned_model = self.settings.learned_model
+        self.learned_threshold = self.settings.learned_threshold
         self.segmenter = None
         if self.method == "learned":
             try:
@@ -118,11 +113,7 @@ class SegmentationNode(Node):
                 self.get_logger().info(f"background model loaded from {self.model_file}")
             except (OSError, KeyError, ValueError) as exc:
                 self.get_logger().error(f"cannot load {self.model_file}: {exc}; learning from the stream")
-        self.transport = declare(self, "image_transport", "raw", "raw: sensor_msgs/Image on image_raw; compressed: "
-                                 "sensor_msgs/CompressedImage (JPEG or PNG) on image_raw/compressed")
-        if self.transport not in ("raw", "compressed"):
-            self.get_logger().error(f"unknown image_transport '{self.transport}', using raw")
-            self.transport = "raw"
+        self.transport = self.settings.image_transport
         self.decode_timer = StageTimer(f"decode {self.get_namespace().strip('/')}".strip())
         if self.transport == "compressed":
             self.sub = self.create_subscription(CompressedImage, "image_raw/compressed", self.on_compressed,

@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import threading
 import time
+from dataclasses import dataclass
 
 import rclpy
 from rclpy.node import Node
@@ -20,9 +21,31 @@ from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
 from rosgraph_msgs.msg import Clock
 
 from voxpose_common.bag_io import open_reader
-from voxpose_common.ros_node import DropCounter, declare, run_node
+from voxpose_common.params import param
+from voxpose_common.ros_node import DropCounter, declare_params, run_node
 from voxpose_common.stamps import ns_to_sec_nanosec, stamp_to_ns
 from voxpose_tools.ros_types import message_class, qos_from_bag
+
+
+@dataclass
+class PlayerParams:
+    """The bag player's parameters."""
+
+    bag: str = param("", "rosbag2 folder to play")
+    rate: float = param(1.0, "playback rate factor (0: no pacing)")
+    loop: bool = param(False, "start again at the end")
+    start_offset: float = param(0.0, "seconds into the bag to start at")
+    topics: list = param([""], "topics to play (empty: all)")
+    publish_clock: bool = param(False, "publish /clock from the bag time")
+    wait_for_subscribers: float = param(0.0, "seconds to wait for a subscriber on every topic")
+    settle: float = param(0.0, "seconds to wait after that, for discovery to finish on the subscribers' side "
+                               "(best-effort data sent before it is lost)")
+    reliable: bool = param(False, "publish every topic reliably (else the bag's QoS)")
+    exit_when_done: bool = param(False, "shut down when playback ends")
+    restamp_loops: bool = param(False, "when looping, shift each pass's header stamps by the bag's length, so that "
+                                       "stamps keep increasing")
+    stamp_offset: float = param(0.0, "seconds added to every header stamp (a camera host whose clock is off, for "
+                                     "tests of synchronisation across hosts)")
 
 
 class BagPlayer(Node):
@@ -30,23 +53,12 @@ class BagPlayer(Node):
 
     def __init__(self) -> None:
         super().__init__("bag_player")
-        self.bag = declare(self, "bag", "", "rosbag2 folder to play")
-        self.rate = float(declare(self, "rate", 1.0, "playback rate factor (0: no pacing)"))
-        self.loop = bool(declare(self, "loop", False, "start again at the end"))
-        self.start_offset = float(declare(self, "start_offset", 0.0, "seconds into the bag to start at"))
-        self.topics = list(declare(self, "topics", [""], "topics to play (empty: all)"))
-        self.topics = [t for t in self.topics if t]
-        self.publish_clock = bool(declare(self, "publish_clock", False, "publish /clock from the bag time"))
-        self.wait_s = float(declare(self, "wait_for_subscribers", 0.0, "seconds to wait for a subscriber on every topic"))
-        self.settle_s = float(declare(self, "settle", 0.0, "seconds to wait after that, for discovery to finish on "
-                                      "the subscribers' side (best-effort data sent before it is lost)"))
-        self.reliable = bool(declare(self, "reliable", False, "publish every topic reliably (else the bag's QoS)"))
-        self.exit_when_done = bool(declare(self, "exit_when_done", False, "shut down when playback ends"))
-        self.restamp_loops = bool(declare(self, "restamp_loops", False,
-                                          "when looping, shift each pass's header stamps by the bag's length, so "
-                                          "that stamps keep increasing"))
-        self.stamp_offset = float(declare(self, "stamp_offset", 0.0, "seconds added to every header stamp (a camera "
-                                          "host whose clock is off, for tests of synchronisation across hosts)"))
+        p = declare_params(self, PlayerParams)
+        self.bag, self.rate, self.loop, self.start_offset = p.bag, p.rate, p.loop, p.start_offset
+        self.topics = [t for t in p.topics if t]
+        self.publish_clock, self.wait_s, self.settle_s = p.publish_clock, p.wait_for_subscribers, p.settle
+        self.reliable, self.exit_when_done, self.restamp_loops = p.reliable, p.exit_when_done, p.restamp_loops
+        self.stamp_offset = p.stamp_offset
         self.loop_index = 0
         self.drops = DropCounter(self)
         self.published = 0

@@ -13,6 +13,7 @@ stopping the graph.
 from __future__ import annotations
 
 import sys
+from dataclasses import dataclass
 from functools import partial
 from pathlib import Path
 
@@ -21,7 +22,8 @@ from rclpy.node import Node
 from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
 
 from voxpose_common.bag_io import BagWriter
-from voxpose_common.ros_node import DropCounter, declare, run_node
+from voxpose_common.params import param
+from voxpose_common.ros_node import DropCounter, declare_params, run_node
 from voxpose_tools.ros_types import message_class
 
 STATUS_PERIOD_S = 0.5
@@ -41,14 +43,22 @@ def recorded_counts(array: DiagnosticArray, output: str) -> dict[str, int] | Non
     return None
 
 
+@dataclass
+class RecorderParams:
+    """The bag recorder's parameters."""
+
+    output: str = param("", "rosbag2 folder to write (must not exist)")
+    topics: list = param([""], "topics to record")
+    storage: str = param("mcap", "storage plugin: mcap or sqlite3")
+
+
 class BagRecorder(Node):
     """Records the given topics until shut down; closes the bag cleanly on SIGINT."""
 
     def __init__(self) -> None:
         super().__init__("bag_recorder")
-        self.output = declare(self, "output", "", "rosbag2 folder to write (must not exist)")
-        self.topics = [t for t in declare(self, "topics", [""], "topics to record") if t]
-        self.storage = declare(self, "storage", "mcap", "storage plugin: mcap or sqlite3")
+        p = declare_params(self, RecorderParams)
+        self.output, self.topics, self.storage = p.output, [t for t in p.topics if t], p.storage
         self.drops = DropCounter(self)
         self.counts: dict[str, int] = {}
         self.writer: BagWriter | None = None

@@ -13,8 +13,8 @@ from voxpose_common.dds import limit_blas_threads
 
 limit_blas_threads()  # before numpy: threaded BLAS is slower here
 
-import dataclasses  # noqa: E402
 import sys  # noqa: E402
+from dataclasses import dataclass  # noqa: E402
 
 import numpy as np  # noqa: E402
 from geometry_msgs.msg import Point  # noqa: E402
@@ -22,9 +22,10 @@ from rclpy.node import Node  # noqa: E402
 from sensor_msgs.msg import PointCloud2, PointField  # noqa: E402
 from visualization_msgs.msg import Marker, MarkerArray  # noqa: E402
 
-from voxpose_common.body import FULL_MODEL_PARTS, JOINT_NAMES, PART_COLOURS_RGB, REGION_NAMES, SKELETON  # noqa: E402  # noqa: E402
+from voxpose_common.body import FULL_MODEL_PARTS, JOINT_NAMES, PART_COLOURS_RGB, REGION_NAMES, SKELETON  # noqa: E402
+from voxpose_common.params import ParamInfo, param  # noqa: E402
 from voxpose_common.qos import STAGE_INPUT_QOS, stage_qos  # noqa: E402
-from voxpose_common.ros_node import DropCounter, LiveParameters, StageTimer, declare, run_node  # noqa: E402
+from voxpose_common.ros_node import DropCounter, LiveParameters, StageTimer, declare_params, run_node  # noqa: E402
 from voxpose_common.rotations import quaternion_to_msg  # noqa: E402
 from voxpose_common.stamps import stamp_to_ns  # noqa: E402
 from voxpose_common.voxel_conversions import fill_point_cloud, msg_to_grid  # noqa: E402
@@ -53,21 +54,19 @@ FIT_GROUPS = (("fit_tracker", FitTrackerParams), ("fit", FitParams))  # method "
 METHODS = ("ekf", "fit")
 
 
-def declare_dataclass(node: Node, prefix: str, cls: type, live: LiveParameters | None = None) -> object:
-    """Declare every scalar field of a parameter dataclass as prefix.field; return the filled instance.
-    With `live`, a later change (non-negative, of the field's type) is applied to that instance,
-    which the tracker reads every frame."""
-    obj = cls()
-    for f in dataclasses.fields(cls):
-        value = getattr(obj, f.name)
-        if isinstance(value, bool | int | float):
-            name, what = f"{prefix}.{f.name}", f"{cls.__name__}.{f.name} (voxpose_tracker, see README)"
-            if live is None:
-                v = declare(node, name, value, what)
-            else:
-                v = live.declare(name, value, what, lambda x, o=obj, n=f.name: setattr(o, n, x), minimum=0)
-            setattr(obj, f.name, type(value)(v))
-    return obj
+# every field of the tracker's parameter dataclasses is a parameter prefix.field, applied live,
+# non-negative (fields may say more with voxpose_common.params.param)
+@dataclass
+class TrackerSettings:
+    """The node's own parameters (read-only; the tracker's are its cores' dataclasses)."""
+
+    method: str = param("ekf", "tracking method: 'ekf' (the paper's: acquisition, EKF, Mahalanobis labelling, "
+                               "multilevel model) or 'fit' (whole-body skeleton fit, issue 14)", choices=METHODS)
+    publish_labelled_voxels: bool = param(True, "also publish voxpose/labelled_voxels (PointCloud2 with a label "
+                                                "field)")
+
+
+TRACKER_PARAM = ParamInfo("{cls}.{field} (voxpose_tracker, see README)", minimum=0, live=True)
 
 
 def pose_message(res: TrackResult, header, voxel_count: int, cameras_used: int) -> BodyPose:
@@ -158,23 +157,19 @@ class TrackerNode(Node):
 
     def __init__(self) -> None:
         super().__init__("tracker")
-        self.method = declare(self, "method", "ekf", "tracking method: 'ekf' (the paper's: acquisition, EKF, "
-                              "Mahalanobis labelling, multilevel model) or 'fit' (whole-body skeleton fit, issue 14)",
-                              read_only=True)
+        settings = declare_params(self, TrackerSettings)
+        self.method = settings.method
         # the tracker's gates, noise and fit weights apply live (ros2 param set); method and the rest
         # are read-only
         self.live = LiveParameters(self)
-        groups = {prefix: declare_dataclass(self, prefix, cls, self.live) for prefix, cls in PARAM_GROUPS + FIT_GROUPS}
+        groups = {prefix: declare_params(self, cls, prefix, self.live, TRACKER_PARAM)
+                  for prefix, cls in PARAM_GROUPS + FIT_GROUPS}
         if self.method == "fit":
             self.tracker = FitTracker(groups["fit_tracker"], groups["fit"], groups["acquisition"])
         else:
-            if self.method != "ekf":
-                self.get_logger().error(f"unknown method {self.method!r} (one of {', '.join(METHODS)}): using 'ekf'")
-                self.method = "ekf"
             self.tracker = Tracker(groups["tracker"], groups["acquisition"], groups["model"], groups["noise"])
         self.get_logger().info(f"tracking method: {self.method}")
-        self.publish_labelled = declare(self, "publish_labelled_voxels", True,
-                                        "also publish voxpose/labelled_voxels (PointCloud2 with a label field)")
+        self.publish_labelled = settings.publish_labelled_voxels
         self.drops = DropCounter(self)
         self.timer = StageTimer("tracker")
         self.input_qos, self.output_qos = stage_qos(self, STAGE_INPUT_QOS)
