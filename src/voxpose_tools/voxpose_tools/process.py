@@ -102,63 +102,82 @@ class Progress:
         sys.stderr.flush()
 
 
-def run_process(bag: Path, rig_path: Path, out: Path, params: Path | None = None, rate: float = 1.0,
-                log_dir: Path | None = None, domain_id: int | None = None, quiet: bool = False,
-                lossless: bool = True, training_frames: int = 20) -> dict[str, int]:
-    """Run the graph on the bag; returns the message counts recorded per output topic.
-
-    lossless: the player and every stage use reliable QoS, so a busy machine slows the job down
-    instead of dropping frame sets (what offline processing wants; live cameras use sensor QoS).
-    training_frames: segmentation's training length (as in the parameters), to know how many
-    frame sets to wait for before stopping the graph.
-    """
+def check_inputs(bag: Path, rig_path: Path, out: Path, params: Path | None) -> tuple[BagInfo, Rig, str]:
+    """The bag, the rig and what the bag holds for it ("raw", "compressed" or "silhouettes"),
+    the output not there yet and the parameters file there; ProcessError otherwise."""
     info = bag_info(bag)
     try:
         rig = load_rig(rig_path)
     except RigError as exc:
         raise ProcessError(str(exc)) from exc
     source = check_topics(rig, info)
-    segmentation = source != "silhouettes"
     if out.exists():
         raise ProcessError(f"output {out} already exists")
     if params is not None and not params.is_file():
         raise ProcessError(f"parameters file {params} not found")
+    return info, rig, source
+
+
+def player_spec(bag: Path, topics: list[str], rate: float, lossless: bool) -> NodeSpec:
+    """The bag player for the graph's input topics; it exits when the bag is played."""
+    return NodeSpec("/bag_player", [executable("voxpose_tools", "bag_player"), "--ros-args",
+                                    "-p", f"bag:={bag.resolve()}", "-p", f"rate:={float(rate)}",
+                                    "-p", "exit_when_done:=true", "-p", "wait_for_subscribers:=10.0",
+                                    # the stages' own links (carving -> tracker, ...) match in
+                                    # their own time, and volatile data sent before is lost: seen
+                                    # once on a loaded machine
+                                    "-p", f"settle:={2.0 if lossless else 0.0}",
+                                    "-p", f"reliable:={str(lossless).lower()}",
+                                    "-p", "topics:=[" + ",".join(f"'{t}'" for t in topics) + "]"])
+
+
+def play(graph: Graph, watcher: GraphWatcher, player: NodeSpec, expected_s: float, quiet: bool,
+         log_dir: Path) -> None:
+    """Start the player and spin until it exits, with a progress bar; a stage that dies ends the
+    run (ProcessError)."""
+    graph.start([player])
+    progress = Progress()
+    t0 = time.monotonic()
+    while graph.procs[player.name].poll() is None:
+        dead = {n: c for n, c in graph.dead().items() if n != player.name}
+        if dead:
+            raise ProcessError(f"node died during the run: {dead} (logs: {log_dir})")
+        if not quiet and expected_s > 0:
+            el = time.monotonic() - t0
+            progress(min(el / expected_s, 0.99), f"{el:5.1f} s of about {expected_s:.1f} s")
+        watcher.spin_for(0.2)
+    if not quiet:
+        progress(1.0, "playback done")
+        if progress.tty:
+            sys.stderr.write("\n")
+
+
+def run_process(bag: Path, rig_path: Path, out: Path, params: Path | None = None, rate: float = 1.0,
+                log_dir: Path | None = None, domain_id: int | None = None, quiet: bool = False,
+                lossless: bool = True, training_frames: int = 20) -> dict[str, int]:
+    """Run the graph on the bag: check inputs, start the graph, play, drain; returns the message
+    counts recorded per output topic.
+
+    lossless: the player and every stage use reliable QoS, so a busy machine slows the job down
+    instead of dropping frame sets (what offline processing wants; live cameras use sensor QoS).
+    training_frames: segmentation's training length (as in the parameters), to know how many
+    frame sets to wait for before stopping the graph.
+    """
+    info, rig, source = check_inputs(bag, rig_path, out, params)
+    segmentation = source != "silhouettes"
     out.parent.mkdir(parents=True, exist_ok=True)
     log_dir = log_dir or out.parent / f"{out.name}_logs"
     topics = OUTPUT_TOPICS + ([c.silhouette_topic for c in rig.cameras] if segmentation else [])
     graph = Graph(rig_path, params, log_dir, domain_id=domain_id, segmentation=segmentation, lossless=lossless,
                   extra=[recorder_spec(out, topics)], image_transport="compressed" if source == "compressed" else "raw")
     watcher = GraphWatcher(domain_id)
+    inputs = [{"raw": c.image_topic, "compressed": f"{c.image_topic}/compressed",
+               "silhouettes": c.silhouette_topic}[source] for c in rig.cameras]
     try:
         start_graph(graph, watcher, rig, topics, segmentation, log_dir)
-        inputs = [{"raw": c.image_topic, "compressed": f"{c.image_topic}/compressed",
-                   "silhouettes": c.silhouette_topic}[source] for c in rig.cameras]
-        player = NodeSpec("/bag_player", [executable("voxpose_tools", "bag_player"), "--ros-args",
-                                          "-p", f"bag:={bag.resolve()}", "-p", f"rate:={float(rate)}",
-                                          "-p", "exit_when_done:=true", "-p", "wait_for_subscribers:=10.0",
-                                          # the stages' own links (carving -> tracker, ...) match
-                                          # in their own time, and volatile data sent before
-                                          # is lost: seen once on a loaded machine
-                                          "-p", f"settle:={2.0 if lossless else 0.0}",
-                                          "-p", f"reliable:={str(lossless).lower()}",
-                                          "-p", "topics:=[" + ",".join(f"'{t}'" for t in inputs) + "]"])
         poses, recorded = watch_outputs(watcher, out)
-        graph.start([player])
-        progress = Progress()
-        t0 = time.monotonic()
-        expected = info.duration_s / rate if rate > 0 else 0.0
-        while graph.procs["/bag_player"].poll() is None:
-            dead = {n: c for n, c in graph.dead().items() if n != "/bag_player"}
-            if dead:
-                raise ProcessError(f"node died during the run: {dead} (logs: {log_dir})")
-            if not quiet and expected > 0:
-                el = time.monotonic() - t0
-                progress(min(el / expected, 0.99), f"{el:5.1f} s of about {expected:.1f} s")
-            watcher.spin_for(0.2)
-        if not quiet:
-            progress(1.0, "playback done")
-            if progress.tty:
-                sys.stderr.write("\n")
+        play(graph, watcher, player_spec(bag, inputs, rate, lossless), info.duration_s / rate if rate > 0 else 0.0,
+             quiet, log_dir)
         # drain: every frame set the graph can produce (the frames after segmentation's training)
         inputs_n = min(info.counts.get(t, 0) for t in inputs)
         expected = max(inputs_n - (training_frames if segmentation else 0), 0)

@@ -8,7 +8,8 @@ from pathlib import Path
 import numpy as np
 
 from voxpose_common.rig import STUDIO_VOLUME
-from voxpose_tracker.tracker import LEVEL_FULL, LEVEL_INTERMEDIATE, Tracker
+from voxpose_tracker.multilevel import LEVEL_FULL, LEVEL_INTERMEDIATE
+from voxpose_tracker.tracker import Tracker
 
 BAGS = Path(__file__).resolve().parents[3] / "bags"
 

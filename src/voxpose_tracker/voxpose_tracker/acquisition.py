@@ -222,23 +222,52 @@ def _frame(z: np.ndarray, x_hint: np.ndarray) -> np.ndarray:
     return np.stack([x, y, z], axis=1)
 
 
-def acquire(grid: Grid, p: AcquisitionParams | None = None) -> Acquisition:
-    """Locate head, torso and limbs in one voxel grid."""
-    p = p or AcquisitionParams()
-    occ = grid.occupancy
-    vs = grid.voxel_size
-    idx = grid.occupied_indices()
-    if len(idx) < 10:
-        return Acquisition(0.0)
-    centres = grid.centres(idx)
-    labels = np.full(len(idx), UNLABELLED, np.uint8)
-    # -- head: the crust template position that holds the most surface voxels --------------
-    # At 50 mm the torso and limbs are only a few voxels thick, so the crust also fills up with
-    # surface voxels inside the trunk or between the legs. Two terms keep it on the head: occupied
-    # voxels of the crust that are not surface count against it (a head has no inside at that
-    # crust radius), and so do occupied voxels just outside the crust (a head stands free above
-    # the shoulders). Of the occupied positions within head_top_fraction of the best score, the
-    # highest is taken: the head is on top (measured on the studio: 62 % -> 100 % located).
+@dataclass
+class Occupied:
+    """The occupied voxels of one grid as every step of acquisition sees them."""
+
+    grid: Grid
+    idx: np.ndarray  # (N, 3) grid indices, flat order
+    centres: np.ndarray  # (N, 3) world positions
+
+    @property
+    def occ(self) -> np.ndarray:
+        return self.grid.occupancy
+
+    @property
+    def vs(self) -> float:
+        return self.grid.voxel_size
+
+    @property
+    def height(self) -> float:
+        """Vertical extent of the body, m."""
+        return float(self.centres[:, 2].max() - self.centres[:, 2].min() + self.vs)
+
+
+@dataclass
+class TorsoFit:
+    """The grown torso box: frame R (columns forward, left, up), the seed centre, the box corners
+    lo / hi in that frame, and the voxels it holds (torso) and keeps out of the limbs (pelvis)."""
+
+    R: np.ndarray
+    seed: np.ndarray
+    lo: np.ndarray
+    hi: np.ndarray
+    voxels: np.ndarray  # bool per occupied voxel
+    pelvis: np.ndarray  # bool per occupied voxel
+    local: np.ndarray  # (N, 3) the occupied voxels in the torso frame about the seed
+
+
+def locate_head(v: Occupied, p: AcquisitionParams) -> tuple[float, np.ndarray]:
+    """Head: the crust template position that holds the most surface voxels; (crust score, centre).
+
+    At 50 mm the torso and limbs are only a few voxels thick, so the crust also fills up with
+    surface voxels inside the trunk or between the legs. Two terms keep it on the head: occupied
+    voxels of the crust that are not surface count against it (a head has no inside at that
+    crust radius), and so do occupied voxels just outside the crust (a head stands free above
+    the shoulders). Of the occupied positions within head_top_fraction of the best score, the
+    highest is taken: the head is on top (measured on the studio: 62 % -> 100 % located)."""
+    occ, vs = v.occ, v.vs
     is_surf = surface_voxels(occ)
     kern = crust_kernel(p.head_diameter_min / 2, p.head_diameter_max / 2, vs)
     ring = crust_kernel(p.head_diameter_max / 2, p.head_diameter_max / 2 + 1.2 * vs, vs)
@@ -250,53 +279,51 @@ def acquire(grid: Grid, p: AcquisitionParams | None = None) -> Acquisition:
     top = score >= p.head_top_fraction * score.max()
     height = np.where(top, np.arange(occ.shape[2])[None, None, :] + 1e-3 * np.nan_to_num(score, neginf=0), -1)
     best = np.unravel_index(int(np.argmax(height)), occ.shape)
-    head_score = float(score[best])
-    res = Acquisition(head_score)
-    if head_score < p.min_head_score:
-        return res
-    res.accepted = True
-    head_c = grid.origin + (np.array(best) + 0.5) * vs
-    is_head = np.linalg.norm(centres - head_c, axis=1) <= p.head_diameter_max / 2
-    labels[is_head] = PART_IDS["head"]
-    # -- neck: head voxels with a non-head body neighbour --------------------------------------
-    lab_grid = np.full(occ.shape, -1, np.int16)
-    lab_grid[tuple(idx.T)] = 0
-    lab_grid[tuple(idx[is_head].T)] = 1
+    return float(score[best]), v.grid.origin + (np.array(best) + 0.5) * vs
+
+
+def locate_neck(v: Occupied, is_head: np.ndarray) -> np.ndarray:
+    """Neck: the mean of the head voxels with a non-head body neighbour (else the head's lowest)."""
+    lab_grid = np.full(v.occ.shape, -1, np.int16)
+    lab_grid[tuple(v.idx.T)] = 0
+    lab_grid[tuple(v.idx[is_head].T)] = 1
     body_not_head = ndimage.binary_dilation(lab_grid == 0, structure=np.ones((3, 3, 3), bool))
-    touching = is_head & body_not_head[tuple(idx.T)]
-    head_pts = centres[is_head]
-    neck = centres[touching].mean(axis=0) if touching.any() else head_pts[np.argmin(head_pts[:, 2])]
-    res.joints["neck"] = neck
-    rest = ~is_head
-    if rest.sum() < 5:
-        res.parts["head"] = measure("head", head_pts, ELLIPSOID, toward=2 * head_pts.mean(0) - neck)
-        res.labels = labels
-        return res
-    # -- torso: fit about the neck, then shrink and grow ----------------------------------------
+    touching = is_head & body_not_head[tuple(v.idx.T)]
+    head_pts = v.centres[is_head]
+    return v.centres[touching].mean(axis=0) if touching.any() else head_pts[np.argmin(head_pts[:, 2])]
+
+
+def fit_torso(v: Occupied, rest: np.ndarray, is_head: np.ndarray, neck: np.ndarray, p: AcquisitionParams) -> TorsoFit:
+    """Torso: the template fitted about the neck, then shrunk to a seed and grown (twice: the
+    axis re-aimed at the grown torso's centroid). The hull beside the hips joins arms hanging
+    down to the thighs: a slab under the torso, as wide as the torso, is kept out of the limbs
+    (labelled torso, but not measured as torso)."""
+    occ, vs, idx, centres = v.occ, v.vs, v.idx, v.centres
     axis = fit_axis(centres[rest], neck, centres[rest].mean(axis=0), p.torso_radius, p.torso_length)
     # every grid position (occupied or not), for the growth test; head voxels are not available
     all_idx = np.stack(np.meshgrid(*[np.arange(n) for n in occ.shape], indexing="ij"), -1).reshape(-1, 3)
-    all_c = grid.origin + (all_idx + 0.5) * vs
+    all_c = v.grid.origin + (all_idx + 0.5) * vs
     avail = occ.copy()
     avail[tuple(idx[is_head].T)] = False
-    height = float(centres[:, 2].max() - centres[:, 2].min() + vs)
-    for _ in range(2):  # grow, re-aim the axis at the grown torso's centroid, grow again
-        R_t, seed_c, lo, hi, is_torso = _grow_torso(centres, rest, all_c, avail, neck, axis, p, vs, height)
+    for _ in range(2):
+        R_t, seed_c, lo, hi, is_torso = _grow_torso(centres, rest, all_c, avail, neck, axis, p, vs, v.height)
         if is_torso.sum() < 4:
             break
         c = centres[is_torso].mean(axis=0)
         axis = (c - neck) / (np.linalg.norm(c - neck) + 1e-12)
-    up = R_t[:, 2]
-    labels[is_torso] = PART_IDS["torso"]
-    torso_pts = centres[is_torso]
-    # the hull beside the hips joins arms hanging down to the thighs: a slab under the torso, as
-    # wide as the torso, is kept out of the limbs (labelled torso, but not measured as torso)
     loc = (centres - seed_c) @ R_t
     pelvis = rest & ~is_torso & (loc[:, 2] >= lo[2] - p.pelvis_depth) & (loc[:, 2] < lo[2]) & \
         (loc[:, 1] >= lo[1] - vs) & (loc[:, 1] <= hi[1] + vs)
-    labels[pelvis] = PART_IDS["torso"]
-    # -- limbs: the largest connected components of what remains -------------------------------
-    remain = rest & ~is_torso & ~pelvis
+    return TorsoFit(R_t, seed_c, lo, hi, is_torso, pelvis, loc)
+
+
+def find_limbs(v: Occupied, rest: np.ndarray, torso: TorsoFit, p: AcquisitionParams) -> list[dict]:
+    """Limbs: the largest connected components of what remains, two arms (reaching up beside the
+    torso) and two legs (from the torso's bottom to well below it) at most; a leg component with
+    two feet is split in two. Each limb: its voxels (sel), where it joins the torso (joint), kind."""
+    occ, vs, idx, centres = v.occ, v.vs, v.idx, v.centres
+    lo, loc = torso.lo, torso.local
+    remain = rest & ~torso.voxels & ~torso.pelvis
     comp_of, n = _components(occ, idx, remain)
     # an arm hanging beside a thigh can still be one component with the leg: a component reaching
     # from beside the torso to well below it is cut at the torso's bottom
@@ -308,12 +335,10 @@ def acquire(grid: Grid, p: AcquisitionParams | None = None) -> Acquisition:
     sizes = np.bincount(comp_of[remain], minlength=n + 1) if n else np.zeros(1, int)
     order = [k for k in np.argsort(sizes)[::-1] if k > 0 and sizes[k] >= p.min_limb_voxels]
     torso_grid = np.zeros(occ.shape, bool)
-    torso_grid[tuple(idx[is_torso].T)] = True
+    torso_grid[tuple(idx[torso.voxels].T)] = True
     near_torso = ndimage.binary_dilation(torso_grid, structure=np.ones((3, 3, 3), bool))[tuple(idx.T)]
-    torso_c = torso_pts.mean(axis=0) if len(torso_pts) else seed_c
-    loc_all = (centres - seed_c) @ R_t
-    box_dist = np.linalg.norm(np.maximum(np.maximum(lo - loc_all, loc_all - hi), 0.0), axis=1)
-    limbs = []
+    box_dist = np.linalg.norm(np.maximum(np.maximum(lo - loc, loc - torso.hi), 0.0), axis=1)
+    limbs: list[dict] = []
     for k in order:
         sel = comp_of == k
         attach = sel & near_torso
@@ -321,7 +346,7 @@ def acquire(grid: Grid, p: AcquisitionParams | None = None) -> Acquisition:
         joint = centres[attach].mean(axis=0) if attach.any() else centres[sel][np.argmin(box_dist[sel])]
         # an arm reaches up beside the torso; a leg starts at the torso's bottom and reaches well
         # below it; anything else (a fragment of hull beside the torso) is neither
-        top_z, low_z = loc_all[sel, 2].max(), loc_all[sel, 2].min()
+        top_z, low_z = loc[sel, 2].max(), loc[sel, 2].min()
         if top_z > lo[2] + 0.15:
             kind = "arm"
         elif low_z < lo[2] - 0.15:
@@ -332,13 +357,20 @@ def acquire(grid: Grid, p: AcquisitionParams | None = None) -> Acquisition:
             limbs.append({"sel": sel, "joint": joint, "kind": kind})
     legs = [limb for limb in limbs if limb["kind"] == "leg"]
     if len(legs) == 1:  # the 50 mm hull often joins the thighs: split at the mid-sagittal plane
-        limbs += _split_joined_legs(legs[0], limbs, centres, idx, occ, near_torso, torso_pts, R_t[:, 1])
-    # forward from the feet: lowest voxels of each leg against its shin
+        limbs += _split_joined_legs(legs[0], limbs, centres, idx, occ, near_torso, centres[torso.voxels],
+                                    torso.R[:, 1])
+    return limbs
+
+
+def facing_from_feet(v: Occupied, limbs: list[dict], R_t: np.ndarray) -> np.ndarray:
+    """The torso frame turned (x and y negated) so that x points where the feet point: the lowest
+    voxels of each leg stick out forward from its shin. The lateral axis stays."""
+    up = R_t[:, 2]
     feet = []
     for limb in limbs:
         if limb["kind"] != "leg":
             continue
-        pts = centres[limb["sel"]]
+        pts = v.centres[limb["sel"]]
         zmin = pts[:, 2].min()
         foot = pts[pts[:, 2] < zmin + 0.08]
         shin = pts[(pts[:, 2] >= zmin + 0.15) & (pts[:, 2] < zmin + 0.40)]
@@ -346,21 +378,59 @@ def acquire(grid: Grid, p: AcquisitionParams | None = None) -> Acquisition:
             f = foot.mean(0) - shin.mean(0)
             feet.append(f - (f @ up) * up)
     fsum = np.sum(feet, axis=0) if feet else np.zeros(3)
-    if fsum @ R_t[:, 0] < 0:  # the lateral axis stays; the feet choose which way is forward
-        R_t = R_t @ np.diag([-1.0, -1.0, 1.0])
-    base_labels = labels.copy()
+    return R_t @ np.diag([-1.0, -1.0, 1.0]) if fsum @ R_t[:, 0] < 0 else R_t
+
+
+def name_sides(v: Occupied, limbs: list[dict], res: Acquisition, labels: np.ndarray, neck: np.ndarray,
+               R_t: np.ndarray, torso_c: np.ndarray, p: AcquisitionParams) -> tuple[np.ndarray, np.ndarray]:
+    """Left and right of the limbs, and their upper and lower parts, into res; (labels, torso frame).
+    Second cue after the feet: elbows bend forward (the lower arm's centroid is in front of the
+    upper arm's). Measured on the studio it is right more often than the feet (which a 50 mm hull
+    blurs), so when the two disagree the elbows win; nearly straight arms say nothing."""
+    base_labels = labels
     for attempt in range(2):
         labels = base_labels.copy()
         res.parts, res.joints = {}, {"neck": neck}
-        _name_limbs(limbs, res, labels, centres, idx, occ, neck, R_t, torso_c, p, height)
-        # second cue: elbows bend forward (the lower arm's centroid is in front of the upper
-        # arm's). Measured on the studio it is right more often than the feet (which a 50 mm hull
-        # blurs), so when the two disagree the elbows win
+        _name_limbs(limbs, res, labels, v.centres, v.idx, v.occ, neck, R_t, torso_c, p, v.height)
         elbow = sum((res.parts[f"lower_arm_{s}"].centroid - res.parts[f"upper_arm_{s}"].centroid) @ R_t[:, 0]
                     for s in ("left", "right") if f"lower_arm_{s}" in res.parts and f"upper_arm_{s}" in res.parts)
-        if attempt == 1 or elbow >= -p.min_elbow_cue:  # nearly straight arms say nothing
+        if attempt == 1 or elbow >= -p.min_elbow_cue:
             break
         R_t = R_t @ np.diag([-1.0, -1.0, 1.0])
+    return labels, R_t
+
+
+def acquire(grid: Grid, p: AcquisitionParams | None = None) -> Acquisition:
+    """Locate head, neck, torso and limbs in one voxel grid, and name left and right."""
+    p = p or AcquisitionParams()
+    idx = grid.occupied_indices()
+    if len(idx) < 10:
+        return Acquisition(0.0)
+    v = Occupied(grid, idx, grid.centres(idx))
+    labels = np.full(len(idx), UNLABELLED, np.uint8)
+    head_score, head_c = locate_head(v, p)
+    res = Acquisition(head_score)
+    if head_score < p.min_head_score:
+        return res
+    res.accepted = True
+    is_head = np.linalg.norm(v.centres - head_c, axis=1) <= p.head_diameter_max / 2
+    labels[is_head] = PART_IDS["head"]
+    head_pts = v.centres[is_head]
+    neck = locate_neck(v, is_head)
+    res.joints["neck"] = neck
+    rest = ~is_head
+    if rest.sum() < 5:
+        res.parts["head"] = measure("head", head_pts, ELLIPSOID, toward=2 * head_pts.mean(0) - neck)
+        res.labels = labels
+        return res
+    torso = fit_torso(v, rest, is_head, neck, p)
+    labels[torso.voxels] = PART_IDS["torso"]
+    labels[torso.pelvis] = PART_IDS["torso"]
+    torso_pts = v.centres[torso.voxels]
+    limbs = find_limbs(v, rest, torso, p)
+    R_t = facing_from_feet(v, limbs, torso.R)
+    torso_c = torso_pts.mean(axis=0) if len(torso_pts) else torso.seed
+    labels, R_t = name_sides(v, limbs, res, labels, neck, R_t, torso_c, p)
     fwd = R_t[:, 0]
     res.parts["head"] = measure("head", head_pts, ELLIPSOID, toward=2 * head_pts.mean(0) - neck, forward=fwd)
     if len(torso_pts) >= 4:

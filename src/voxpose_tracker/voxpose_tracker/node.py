@@ -34,19 +34,9 @@ from voxpose_tracker.acquisition import AcquisitionParams  # noqa: E402
 from voxpose_tracker.body_model import SHAPES, ModelParams  # noqa: E402
 from voxpose_tracker.ekf import NoiseParams  # noqa: E402
 from voxpose_tracker.fit_tracker import FitTracker, FitTrackerParams  # noqa: E402
+from voxpose_tracker.multilevel import LEVEL_FULL, LEVEL_INTERMEDIATE, REGION_PART, REGIONS  # noqa: E402
 from voxpose_tracker.skeleton_fit import FitParams  # noqa: E402
-from voxpose_tracker.tracker import (  # noqa: E402
-    LEVEL_FULL,
-    LEVEL_INTERMEDIATE,
-    LOST,
-    REGION_PART,
-    REGIONS,
-    STATE_NAMES,
-    TRACKING,
-    Tracker,
-    TrackerParams,
-    TrackResult,
-)
+from voxpose_tracker.tracker import LOST, STATE_NAMES, TRACKING, Tracker, TrackerParams, TrackResult  # noqa: E402
 
 PARAM_GROUPS = (("tracker", TrackerParams), ("acquisition", AcquisitionParams), ("model", ModelParams),
                 ("noise", NoiseParams))

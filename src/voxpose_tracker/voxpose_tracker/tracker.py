@@ -8,17 +8,15 @@ was not accepted, or the model stopped explaining the voxels and re-acquisition 
 
 from __future__ import annotations
 
-import dataclasses
 from dataclasses import dataclass, field
 
 import numpy as np
 
-from voxpose_common.body import FULL_MODEL_PARTS, mirror_name
-from voxpose_common.rotations import matrix_to_quaternion
 from voxpose_common.voxel_conversions import Grid
-from voxpose_tracker.acquisition import Acquisition, AcquisitionParams, acquire, crust_score_at, measure
-from voxpose_tracker.body_model import CYLINDER, JOINT_OF, N_PARTS, TORSO, BodyModel, Configuration, ModelParams, skew
+from voxpose_tracker.acquisition import Acquisition, AcquisitionParams, acquire, crust_score_at
+from voxpose_tracker.body_model import N_PARTS, TORSO, BodyModel, Configuration, ModelParams, skew
 from voxpose_tracker.ekf import BodyEKF, NoiseParams, PartObservation, l_slice, q_slice
+from voxpose_tracker.initialization import body_height, initial_covariance, initial_state, mirrored, size_priors
 from voxpose_tracker.labelling import (
     UNLABELLED,
     contested_pairs,
@@ -28,29 +26,11 @@ from voxpose_tracker.labelling import (
     measure_parts,
     set_aside_contested,
 )
+from voxpose_tracker.multilevel import DISTAL_JOINTS, LEVEL_COARSE, RegionLevels
 
 NO_PERSON, INITIALIZING, TRACKING, LOST = 0, 1, 2, 3
-# multilevel body model (paper section 6): per region, the level of detail the data supports
-LEVEL_COARSE, LEVEL_INTERMEDIATE, LEVEL_FULL = 1, 2, 3
-REGIONS = {"arm_left": (2, 4), "arm_right": (3, 5), "leg_left": (6, 8), "leg_right": (7, 9)}
 LEG_PAIRS = contested_pairs((6, 7, 8, 9))  # a left leg part against a right one
-REGION_PART = {"arm_left": 10, "arm_right": 11, "leg_left": 12, "leg_right": 13}  # BodyPart.PART_ARM_LEFT ...
-DISTAL_JOINTS = {"arm_left": ("elbow_left", "wrist_left"), "arm_right": ("elbow_right", "wrist_right"),
-                 "leg_left": ("knee_left", "ankle_left"), "leg_right": ("knee_right", "ankle_right")}
 STATE_NAMES = {NO_PERSON: "no person", INITIALIZING: "initializing", TRACKING: "tracking", LOST: "lost"}
-
-# Prior half-lengths (x, y, z) as fractions of body height, for parts acquisition did not find
-# (anthropometry notes; lower arm includes the hand, calf the foot).
-PRIOR_HALF = {
-    "torso": (0.06, 0.10, 0.17), "head": (0.05, 0.05, 0.065),
-    "upper_arm": (0.035, 0.035, 0.093), "lower_arm": (0.03, 0.03, 0.113),
-    "thigh": (0.045, 0.045, 0.1225), "calf": (0.035, 0.035, 0.142),
-}
-
-
-def prior_kind(name: str) -> str:
-    """The PRIOR_HALF key of a part: torso, head, or the limb part without its side."""
-    return name if name in ("torso", "head") else name.rsplit("_", 1)[0]
 
 
 @dataclass
@@ -106,23 +86,6 @@ class TrackResult:
     levels: dict[str, int] = field(default_factory=dict)  # region -> LEVEL_* (multilevel model)
 
 
-def mirrored(a: Acquisition) -> Acquisition:
-    """The same acquisition with left and right exchanged and every part frame turned by 180
-    degrees about its z axis (the front/back flip voxels alone cannot rule out)."""
-    flip = np.diag([-1.0, -1.0, 1.0])
-    out = Acquisition(a.head_score, accepted=a.accepted, labels=None)
-    for name, m in a.parts.items():
-        new = mirror_name(name)
-        out.parts[new] = dataclasses.replace(m, name=new, R=m.R @ flip)
-    out.joints = {mirror_name(n): v for n, v in a.joints.items()}
-    if a.labels is not None:
-        swap = np.arange(256, dtype=np.uint8)
-        for i, name in enumerate(FULL_MODEL_PARTS):
-            swap[i] = FULL_MODEL_PARTS.index(mirror_name(name))
-        out.labels = swap[a.labels]
-    return out
-
-
 def jumped_back(dt: float | None, clock_jump: float) -> str:
     """The event when a frame's stamp is more than clock_jump seconds before the previous
     frame's (a reset, not a stale frame), else ""."""
@@ -143,10 +106,9 @@ class Tracker:
         self.tracking = False
         self.last_stamp: float | None = None
         self.bad_frames = 0
-        self.levels = dict.fromkeys(REGIONS, LEVEL_FULL)
+        self.regions = RegionLevels()  # the multilevel model (section 6)
         self.height: float | None = None  # body height from the first acquisition, m
         self._since_verify = 10**6
-        self._pending: dict[str, tuple[int, int]] = {}  # region -> (evidence level, frames seen)
         self.counters = {"frames": 0, "clock_jumps": 0, "acquisitions": 0, "acquisition_failures": 0, "losses": 0,
                          "rejected_updates": 0, "mirrored_reacquisitions": 0,
                          "verifications": 0, "corrections": 0}
@@ -211,11 +173,7 @@ class Tracker:
                 self.counters["mirrored_reacquisitions"] += 1
         cfg, P0, obs = self._initial_state(a, points, grid.voxel_size, previous)
         self.ekf.reset(cfg, P0)
-        # the levels acquisition found: both parts of a limb (full), one (intermediate), none (coarse)
-        self._pending = {}
-        for region, (u, lo) in REGIONS.items():
-            found = (u in obs) + (lo in obs)
-            self.levels[region] = (LEVEL_COARSE, LEVEL_INTERMEDIATE, LEVEL_FULL)[found]
+        self.regions.set_found(obs)  # the levels acquisition found
         _, _, ties = self._by_level(points, np.full(len(points), UNLABELLED, np.uint8), {})
         self.ekf.update(obs, iterations=20, ties=ties)  # first frame: F = I, iterate until stable
         for _ in range(self.p.adjust_iterations):
@@ -233,58 +191,13 @@ class Tracker:
 
     def _initial_state(self, a: Acquisition, points: np.ndarray, voxel_size: float,
                        previous: Configuration | None = None):
-        """State and covariance from the acquisition; parts it did not find start from the previous
-        model's orientation when there is one, else from a standing prior (limbs along the torso
-        axis), with a wide covariance. Sizes: anthropometric from the body height measured at the
-        first acquisition (a person squatting later is not shorter)."""
+        """State, covariance and observations from the acquisition (voxpose_tracker.initialization);
+        the body height is measured at the first acquisition and kept."""
         if previous is None or self.height is None:
-            self.height = max(float(points[:, 2].max()) + 0.25 * voxel_size, 1.0)
-        height = self.height
-        head = a.parts["head"]
-        torso = a.parts.get("torso")
-        if torso is not None:
-            R0 = torso.R
-        else:
-            z = head.centroid - a.joints.get("neck", head.centroid - [0, 0, 0.1])
-            z = z / (np.linalg.norm(z) + 1e-9)
-            x = np.cross([0.0, 1.0, 0.0], z)
-            x /= np.linalg.norm(x)
-            R0 = np.stack([x, np.cross(z, x), z], axis=1)
-        q = np.zeros((N_PARTS, 4))
-        half = np.zeros((N_PARTS, 3))
-        obs: dict[int, PartObservation] = {}
-        measured = np.zeros(N_PARTS, bool)
-        for i, name in enumerate(FULL_MODEL_PARTS):
-            m = a.parts.get(name)
-            kind = prior_kind(name)
-            if m is not None:
-                q[i], half[i] = matrix_to_quaternion(m.R), m.half_lengths
-                obs[i] = PartObservation(m.centroid, q[i].copy(), m.half_lengths.copy())
-                measured[i] = True
-            elif previous is not None:
-                q[i], half[i] = previous.q[i] / np.linalg.norm(previous.q[i]), previous.l[i]
-            else:
-                q[i], half[i] = matrix_to_quaternion(R0), np.array(PRIOR_HALF[kind]) * height
-        neck = a.joints.get("neck", head.centroid - R0[:, 2] * 0.1)
-        mu0 = torso.centroid if torso is not None else neck - R0[:, 2] * half[TORSO, 2]
-        cfg = Configuration(mu0, q, half)
-        # size priors: the long axis of every part and the torso's width, from body height. A
-        # 50 mm hull measures lengths poorly (sqrt(3) sigma of a few voxels), and sizes left to the
-        # voxels drift in tracking as neighbouring parts trade voxels
-        self.ekf.size_priors = []
-        if self.p.size_prior_sigma > 0:
-            for i, name in enumerate(FULL_MODEL_PARTS):
-                kind = prior_kind(name)
-                axes = self.p.size_prior_axes.get(kind, (2,))
-                for k in axes:
-                    self.ekf.size_priors.append((i, k, PRIOR_HALF[kind][k] * height, self.p.size_prior_sigma))
-        P0 = np.zeros(self.ekf.x.size)
-        P0[0:3] = 0.05**2
-        for i in range(N_PARTS):
-            P0[q_slice(i)] = 0.2**2 if measured[i] else 0.6**2
-            P0[l_slice(i)] = 0.03**2 if measured[i] else 0.05**2
-        P0[73:76] = 0.2**2
-        return cfg, np.diag(P0), obs
+            self.height = body_height(points, voxel_size)
+        cfg, obs, measured = initial_state(a, self.height, previous)
+        self.ekf.size_priors = size_priors(self.height, self.p)
+        return cfg, initial_covariance(self.ekf.x.size, measured), obs
 
     def _label(self, points: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Mahalanobis labels of the voxels to the current model, and the labels to measure from
@@ -330,8 +243,7 @@ class Tracker:
         """Re-initialise from acquisition and the prediction; keep it only if it explains the
         voxels better than the tracked model (acquisition's lateral axis can be wrong too, e.g.
         in a stride, where the body is widest front to back)."""
-        saved = (self.ekf.x.copy(), self.ekf.P.copy(), list(self.ekf.size_priors), dict(self.levels),
-                 dict(self._pending))
+        saved = (self.ekf.x.copy(), self.ekf.P.copy(), list(self.ekf.size_priors), self.regions.snapshot())
         before = self._fit(points, tracked.config)
         event = tracked.event
         new = self._initialize(grid, points, tracked.config, a)
@@ -339,7 +251,8 @@ class Tracker:
             self.counters["corrections"] += 1
             new.event = f"{event}; re-initialised"
             return new
-        self.ekf.x, self.ekf.P, self.ekf.size_priors, self.levels, self._pending = saved
+        self.ekf.x, self.ekf.P, self.ekf.size_priors, levels = saved
+        self.regions.restore(levels)
         self.tracking = True
         tracked.event = f"{event}; kept (re-initialisation fitted worse)"
         return tracked
@@ -353,7 +266,7 @@ class Tracker:
             labels, meas = self._label(points)
             obs = self._observe(points, meas)
             if it == 0 and self.p.multilevel:
-                self._update_levels(points, labels)
+                self.regions.update(points, labels, self.model.joints(self.ekf.config), self.p)
             obs, limbs, ties = self._by_level(points, meas, obs)
             self.ekf.x, self.ekf.P = x_prior.copy(), P_prior.copy()
             ok = self.ekf.update(obs, iterations=max(1, self.p.update_iterations), gate=self.p.innovation_gate,
@@ -377,82 +290,8 @@ class Tracker:
             res.event = "lost: " + ", ".join(bad)
         return res
 
-    # -- multilevel body model ----------------------------------------------------------------
-    def _evidence(self, points: np.ndarray, labels: np.ndarray, region: str, joints: dict) -> int:
-        """The level this frame's voxels support for a region: coarse when (almost) none of them
-        are the limb's; intermediate when the limb is straight, so that its elbow or knee is not
-        visible: the middle fifth of its voxels (by distance from the proximal joint) lies within
-        `straight_deviation` of the limb's length from the line through its two end fifths; else full."""
-        u, lo = REGIONS[region]
-        sel = (labels == u) | (labels == lo)
-        if sel.sum() < self.p.min_region_voxels:
-            return LEVEL_COARSE
-        if min(int(np.sum(labels == u)), int(np.sum(labels == lo))) < self.p.min_part_voxels:
-            return LEVEL_INTERMEDIATE
-        p = points[sel]
-        p = p[np.argsort(np.linalg.norm(p - joints[JOINT_OF[u]], axis=1))]
-        n5 = len(p) // 5
-        if n5 == 0:
-            return LEVEL_INTERMEDIATE
-        a, b, m = p[:n5].mean(axis=0), p[-n5:].mean(axis=0), p[2 * n5:len(p) - 2 * n5].mean(axis=0)
-        ab = b - a
-        length = float(np.linalg.norm(ab))
-        if length < 1e-6:
-            return LEVEL_INTERMEDIATE
-        off = np.linalg.norm(a + ((m - a) @ ab) / length**2 * ab - m) / length
-        # a dead band around the threshold, so that a limb near it keeps its level
-        band = self.p.straight_band if self.levels[region] == LEVEL_FULL else -self.p.straight_band
-        return LEVEL_FULL if off >= self.p.straight_deviation - band else LEVEL_INTERMEDIATE
-
-    def _update_levels(self, points: np.ndarray, labels: np.ndarray) -> None:
-        """A region changes level after `level_frames` frames of consistent evidence (section 6:
-        refined region by region as the data reveals detail)."""
-        joints = self.model.joints(self.ekf.config)
-        for region in REGIONS:
-            ev = self._evidence(points, labels, region, joints)
-            if ev == self.levels[region]:
-                self._pending.pop(region, None)
-                continue
-            lev, n = self._pending.get(region, (ev, 0))
-            n = n + 1 if lev == ev else 1
-            if n >= self.p.level_frames:
-                self.levels[region] = ev
-                self._pending.pop(region, None)
-            else:
-                self._pending[region] = (ev, n)
-
     def _by_level(self, points: np.ndarray, labels: np.ndarray, obs: dict[int, PartObservation]):
-        """The measurement for the current levels: rows of a full region's two parts; one whole-limb
-        measurement and an orientation tie for an intermediate one; a tie to the torso for a coarse
-        one (its rows removed: the limb inside the torso blob is not measurable)."""
-        if not self.p.multilevel:
-            return obs, {}, []
-        obs = dict(obs)
-        limbs, ties = {}, []
-        joints = None
-        for region, (u, lo) in REGIONS.items():
-            lev = self.levels[region]
-            if lev == LEVEL_FULL:
-                # a weak prior towards the straight limb: a 50 mm hull is as deep as it is wide at
-                # the knees, and a free knee swings forwards or backwards in it
-                sigma = self.p.leg_bend_prior if region.startswith("leg") else self.p.arm_bend_prior
-                if sigma > 0:
-                    ties.append((lo, u, sigma))
-                continue
-            obs.pop(u, None)
-            obs.pop(lo, None)
-            if lev == LEVEL_INTERMEDIATE:
-                sel = (labels == u) | (labels == lo)
-                if sel.sum() >= self.p.min_part_voxels:
-                    joints = joints or self.model.joints(self.ekf.config)
-                    R_pred = self.model.rotations(self.ekf.config)[u]
-                    m = measure(region, points[sel], CYLINDER, toward=joints[JOINT_OF[u]], forward=R_pred[:, 0],
-                                keep_roll=True)
-                    limbs[(u, lo)] = PartObservation(m.centroid, matrix_to_quaternion(m.R), m.half_lengths)
-                ties.append((lo, u, self.p.tie_straight))
-            else:
-                ties += [(u, TORSO, self.p.tie_coarse), (lo, TORSO, self.p.tie_coarse)]
-        return obs, limbs, ties
+        return self.regions.measurement(points, labels, obs, self.model, self.ekf.config, self.p)
 
     def _result(self, state: int, points: np.ndarray, labels: np.ndarray | None = None) -> TrackResult:
         cfg = self.ekf.config
@@ -464,9 +303,9 @@ class Tracker:
         res.measured = {i: int(counts[i]) for i in range(N_PARTS) if counts[i] >= self.p.min_part_voxels}
         res.unexplained_fraction = float(np.mean(labels == UNLABELLED))
         res.covariance = self._part_covariances(cfg)
-        res.levels = dict(self.levels) if self.p.multilevel else dict.fromkeys(REGIONS, LEVEL_FULL)
+        res.levels = self.regions.reported(self.p)
         if self.p.multilevel:
-            for region, lev in self.levels.items():
+            for region, lev in self.regions.levels.items():
                 if lev == LEVEL_COARSE:  # merged into the torso: its distal joints are not estimated
                     for name in DISTAL_JOINTS[region]:
                         res.joints.pop(name, None)
