@@ -76,6 +76,7 @@ def test_live_video_files_give_the_poses_process_gives(tmp_path) -> None:
         assert "final: published 60, skipped 0, reconnects 0, dropped {}" in (logs / f"{cam}_capture.log").read_text()
 
 
+@pytest.mark.slow
 def test_live_bad_sources_are_one_line(tmp_path) -> None:
     videos = [tmp_path / f"cam{i}.avi" for i in range(4)]
     for v in videos[:3]:

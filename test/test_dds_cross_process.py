@@ -5,6 +5,8 @@ from __future__ import annotations
 import sys
 import textwrap
 
+import pytest
+
 from graph_helpers import next_domain_id
 
 TALKER = textwrap.dedent(
@@ -53,6 +55,7 @@ def test_message_crosses_processes(domain_id, probe, start_node) -> None:
     assert stamps == sorted(stamps)
 
 
+@pytest.mark.slow
 def test_other_domain_sees_nothing(domain_id, probe, start_node) -> None:
     other = next_domain_id()
     assert other != domain_id

@@ -21,6 +21,7 @@ def test_every_executable_is_covered() -> None:
     assert {(p, e) for p, e in NODE_EXECUTABLES if e != "supervisor"} == set(EXPECTED)
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize(("pkg", "exe"), sorted(EXPECTED))
 def test_node_joins_graph_and_exits_cleanly_on_sigint(pkg, exe, domain_id, probe, start_node) -> None:
     args, name = EXPECTED[(pkg, exe)]
@@ -31,6 +32,7 @@ def test_node_joins_graph_and_exits_cleanly_on_sigint(pkg, exe, domain_id, probe
     assert "Traceback" not in proc.output()
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize(("pkg", "exe"), sorted(EXPECTED))
 def test_help_lists_topics_and_parameters(pkg, exe, domain_id) -> None:
     """`EXE --ros-args --help` (issue 15, item 4): the node's own declarations, no traceback."""

@@ -51,6 +51,7 @@ def test_undecodable_compressed_images_are_one_line() -> None:
         compressed_to_array(m)
 
 
+@pytest.mark.slow
 def test_segmentation_node_on_compressed_input(domain_id, probe, start_node) -> None:
     """image_transport:=compressed: a frame that does not decode is dropped, counted and logged;
     PNG frames give the silhouettes raw frames give."""

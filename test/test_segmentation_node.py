@@ -4,6 +4,7 @@ frames give silhouettes after training, and ~/retrain learns the background agai
 from __future__ import annotations
 
 import numpy as np
+import pytest
 
 from graph_helpers import executable
 from voxpose_common.image_conversions import fill_image
@@ -16,6 +17,7 @@ def _frame(rng, person: bool) -> np.ndarray:
     return img
 
 
+@pytest.mark.slow
 def test_bad_input_good_frames_and_retrain(domain_id, probe, start_node) -> None:
     from rclpy.qos import QoSProfile, ReliabilityPolicy
     from sensor_msgs.msg import Image
@@ -69,6 +71,7 @@ def test_bad_input_good_frames_and_retrain(domain_id, probe, start_node) -> None
     assert node.interrupt() == 0
 
 
+@pytest.mark.slow
 def test_frames_during_training_are_kept_and_segmented_in_order(domain_id, probe, start_node) -> None:
     """Learning a 640x480 background takes most of a second; the frames that arrive meanwhile (more
     than the subscription's depth of 10) are segmented once the model is ready, none lost."""

@@ -51,6 +51,7 @@ def _pred_bag(truth: Path, out: Path, offset: float, lose: int = 0) -> Path:
     return out
 
 
+@pytest.mark.slow
 def test_known_offset_and_perfect_silhouettes(truth_bag, tmp_path) -> None:
     r = evaluate(_pred_bag(truth_bag, tmp_path / "pred", 0.02), truth_bag)
     assert r["frames"] == 4 and r["lost_frames"] == 0
@@ -60,6 +61,7 @@ def test_known_offset_and_perfect_silhouettes(truth_bag, tmp_path) -> None:
     assert r["voxel_iou_mean"] == 1.0
 
 
+@pytest.mark.slow
 def test_lost_frames_and_cli_outputs(truth_bag, tmp_path) -> None:
     pred = _pred_bag(truth_bag, tmp_path / "pred", 0.0, lose=1)
     r = evaluate(pred, truth_bag)

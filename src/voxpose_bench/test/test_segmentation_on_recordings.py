@@ -3,10 +3,13 @@ kept out (paper section 2, contract section 5)."""
 
 from __future__ import annotations
 
+import pytest
+
 from voxpose_bench.segmentation import accuracy
 from voxpose_sim.record import RecordingSpec, record
 
 
+@pytest.mark.slow
 def test_f1_on_a_studio_recording(tmp_path) -> None:
     bag = record(RecordingSpec("seg", motion="arms", frames=6, empty_frames=20, seed=9, noise_sigma=2.0), tmp_path,
                  progress=False)

@@ -29,6 +29,7 @@ EXPECT = {
 }
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("name", sorted(EXPECT))
 def test_acquisition_on_the_studio_recordings(name, tmp_path) -> None:
     """Head located in >= 98 % of the frames with a person (contract section 5); all 10 parts in
@@ -69,6 +70,7 @@ def slow_frames():
     return _frames("slow")
 
 
+@pytest.mark.slow
 def test_contested_voxels_set_aside_pull_the_legs_apart(slow_frames) -> None:
     """The hull fills the space between the legs apart of `slow`; measured without those voxels
     the knees and ankles come out (mean error 61 -> 38 mm from true silhouettes)."""
@@ -150,6 +152,7 @@ def test_clock_jump_back_resets_instead_of_skipping_for_ever(slow_frames) -> Non
             assert first.stale and all(r.stale for r in later) and tr.counters["clock_jumps"] == 0
 
 
+@pytest.mark.slow
 def test_fast_half_turn_is_corrected() -> None:
     """'hard': arms against the body, legs together, then half a turn in 1.25 s. Mahalanobis
     labelling alone does not follow; the innovation check re-initialises from acquisition and the

@@ -73,6 +73,7 @@ def test_carving_equals_brute_force_except_ties(scene, voxel) -> None:
     assert np.all(ties(cams, carver.voxel_centres()[differ]))  # every difference is a rounding tie
 
 
+@pytest.mark.slow
 def test_coarse_to_fine_equals_dense(scene) -> None:
     _, cams, _, sils = scene
     carver = VoxelCarver(cams, *STUDIO_VOLUME, voxel_size=0.02, block=4)
@@ -112,6 +113,7 @@ def test_k_of_n_carving_uses_only_the_given_cameras(scene) -> None:
     assert full.sum() >= _embed(carver.carve(sils), carver).sum()  # fewer cameras, larger hull
 
 
+@pytest.mark.slow
 def test_changed_extrinsics_without_rebuilding_the_table(scene) -> None:
     rig, cams, caps, _ = scene
     carver = VoxelCarver(cams, *STUDIO_VOLUME, voxel_size=0.05)

@@ -29,6 +29,7 @@ def ray_cast_mask(view, caps, near_mask: np.ndarray) -> np.ndarray:
     return out
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize(("motion", "camera"), [("slow", 0), ("squat", 1), ("arms", 2)])
 def test_rendered_silhouette_matches_ray_sampling(motion, camera) -> None:
     import cv2

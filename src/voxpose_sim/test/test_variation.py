@@ -6,6 +6,7 @@ from __future__ import annotations
 import dataclasses
 
 import numpy as np
+import pytest
 
 from voxpose_sim.body import Subject, capsules
 from voxpose_sim.bvh import forward_kinematics, load_clip, parse_bvh, retarget, skeleton_kind
@@ -102,6 +103,7 @@ def test_suite_is_fixed_varied_and_its_halves_apart() -> None:
         assert all(3.0 <= s.duration_s <= 6.0 for s in half)
 
 
+@pytest.mark.slow
 def test_placed_sequences_keep_the_person_in_view() -> None:
     from voxpose_common.camera_models import make_camera
 

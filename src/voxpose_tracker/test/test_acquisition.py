@@ -48,6 +48,7 @@ def test_blob_takes_its_axis_from_the_joint() -> None:
     assert m.R[:, 2] @ [0, 0, 1] > 0.999
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("motion", ["slow", "arms", "hard"])
 def test_head_located_on_carved_studio_bodies(motion) -> None:
     from voxpose_carving.carve import VoxelCarver

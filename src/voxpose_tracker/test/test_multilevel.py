@@ -6,6 +6,7 @@ from __future__ import annotations
 from pathlib import Path
 
 import numpy as np
+import pytest
 
 from voxpose_common.rig import STUDIO_VOLUME
 from voxpose_tracker.multilevel import LEVEL_FULL, LEVEL_INTERMEDIATE
@@ -36,6 +37,7 @@ def _render_sequence(elbows: list[float]):
     return out
 
 
+@pytest.mark.slow
 def test_straight_arm_is_one_part_until_the_elbow_bends() -> None:
     elbows = [0.0] * 6 + list(np.linspace(0.0, 1.2, 10)) + [1.2] * 4
     tr = Tracker()

@@ -4,6 +4,7 @@ known pose from the hull of its own capsules (an independent voxelisation)."""
 from __future__ import annotations
 
 import numpy as np
+import pytest
 
 from voxpose_common.body import JOINT_NAMES
 from voxpose_common.rotations import quaternion_to_matrix
@@ -170,6 +171,7 @@ def test_configuration_from_joints_puts_parts_on_the_bones() -> None:
     np.testing.assert_allclose(cfg.l[2, 2], 0.5 * np.linalg.norm(d))
 
 
+@pytest.mark.slow
 def test_fit_tracker_states_on_bad_input() -> None:
     from voxpose_common.voxel_conversions import Grid
     from voxpose_tracker.fit_tracker import FitTracker
