@@ -21,7 +21,7 @@ from voxpose_sim.studio import default_rig, make_view, render
 
 def _median_rate(fn, min_time: float = 1.0, min_runs: int = 5) -> tuple[float, float]:
     """(median ms per call, calls per second from the median), repeating for at least min_time."""
-    times = []
+    times: list[float] = []
     t_end = time.perf_counter() + min_time
     while len(times) < min_runs or time.perf_counter() < t_end:
         t0 = time.perf_counter()

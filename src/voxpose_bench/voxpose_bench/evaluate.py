@@ -52,7 +52,7 @@ def evaluate(pred_bag: Path, truth_bag: Path) -> dict:
     poses = pred.get("/voxpose/body_pose", {})
     stamps = sorted(t for t, m in gt.items() if m.tracking_state != STATE_NO_PERSON)
     preds, truths, hp, ht = [], [], [], []
-    states = defaultdict(int)
+    states: dict[str | int, int] = defaultdict(int)
     for t in stamps:
         p = poses.get(t)
         states["missing" if p is None else int(p.tracking_state)] += 1

@@ -71,11 +71,11 @@ def pcp_frame(pred: np.ndarray, truth: np.ndarray) -> dict[str, bool]:
 
 
 def evaluate_poses(preds: list[np.ndarray | None], truths: list[np.ndarray], head_pred: list[np.ndarray | None],
-                   head_truth: list[np.ndarray]) -> dict:
+                   head_truth: list[np.ndarray | None]) -> dict:
     """Metrics over frames with a person in view. preds[i] None = the system reported lost."""
     strict, tolerant, per_joint = [], [], []
-    pcp = {p: [] for p in PCP_PARTS}
-    pcp_tol = {p: [] for p in PCP_PARTS}
+    pcp: dict[str, list[bool]] = {p: [] for p in PCP_PARTS}
+    pcp_tol: dict[str, list[bool]] = {p: [] for p in PCP_PARTS}
     head_ok, lost = [], 0
     for pred, truth, hp, ht in zip(preds, truths, head_pred, head_truth, strict=True):
         if pred is None:
@@ -95,7 +95,7 @@ def evaluate_poses(preds: list[np.ndarray | None], truths: list[np.ndarray], hea
             pcp[p].append(ok)
         for p, ok in pcp_frame(sw, truth).items():
             pcp_tol[p].append(ok)
-        head_ok.append(hp is not None and bool(np.linalg.norm(hp - ht) <= 0.100))
+        head_ok.append(hp is not None and ht is not None and bool(np.linalg.norm(hp - ht) <= 0.100))
     pj = np.array(per_joint) if per_joint else np.full((0, len(JOINT_NAMES)), np.nan)
     with np.errstate(all="ignore"), warnings.catch_warnings():
         warnings.simplefilter("ignore", RuntimeWarning)  # nanmean of a joint never estimated: NaN

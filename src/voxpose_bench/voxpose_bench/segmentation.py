@@ -98,7 +98,7 @@ def speed(method: str, width: int, height: int, seconds: float = 1.0) -> float:
     seg.train(frames)
     test = frames[3].copy()
     test[height // 4: 3 * height // 4, width // 3: width // 2] = (200, 40, 40)
-    times = []
+    times: list[float] = []
     end = time.perf_counter() + seconds
     while len(times) < 20 or time.perf_counter() < end:
         t0 = time.perf_counter()

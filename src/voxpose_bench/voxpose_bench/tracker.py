@@ -82,10 +82,10 @@ def revealed(j: dict[str, np.ndarray]) -> dict[str, bool]:
         bend = _angle(j[f"elbow_{s}"] - j[f"shoulder_{s}"], j[f"wrist_{s}"] - j[f"elbow_{s}"])
         d = j[f"elbow_{s}"] - mid_hip
         away = np.linalg.norm(d - (d @ axis) * axis)
-        out[f"arm_{s}"] = bend >= MIN_BEND_DEG["arm"] and away >= MIN_AWAY_M["arm"]
+        out[f"arm_{s}"] = bool(bend >= MIN_BEND_DEG["arm"] and away >= MIN_AWAY_M["arm"])
     bends = [_angle(j[f"knee_{s}"] - j[f"hip_{s}"], j[f"ankle_{s}"] - j[f"knee_{s}"]) for s in ("left", "right")]
     apart = np.linalg.norm(j["ankle_left"] - j["ankle_right"])
-    out["legs"] = min(bends) >= MIN_BEND_DEG["leg"] and apart >= MIN_AWAY_M["leg"]
+    out["legs"] = bool(min(bends) >= MIN_BEND_DEG["leg"] and apart >= MIN_AWAY_M["leg"])
     return out
 
 
@@ -101,14 +101,19 @@ def acquisition_stats(frames: list[dict], params=None) -> dict:
     """Head located (contract section 5), parts found where the pose reveals them, median centroid
     error per part (left/right-tolerant: voxels alone cannot tell them apart), ms per frame."""
 
-    head_ok, all_found, part_found, errors, times, examples = [], [], {}, {n: [] for n in FULL_MODEL_PARTS}, [], []
+    head_ok: list[bool] = []
+    all_found: list[bool] = []
+    part_found: dict[str, list[bool]] = {}
+    errors: dict[str, list[float]] = {n: [] for n in FULL_MODEL_PARTS}
+    times: list[float] = []
+    examples: list = []
     for f in frames:
         if not f["person"]:
             continue
         t0 = time.perf_counter()
         a = acquire(f["grid"], params)
         times.append(time.perf_counter() - t0)
-        head_ok.append("head" in a.parts and np.linalg.norm(a.parts["head"].centroid - f["joints"]["head"]) <= 0.1)
+        head_ok.append(bool("head" in a.parts and np.linalg.norm(a.parts["head"].centroid - f["joints"]["head"]) <= 0.1))
         rev = revealed(f["joints"])
         if all(rev.values()):
             all_found.append(all(n in a.parts for n in FULL_MODEL_PARTS))
@@ -117,7 +122,7 @@ def acquisition_stats(frames: list[dict], params=None) -> dict:
             if limb is None or rev[limb]:
                 part_found.setdefault(n, []).append(n in a.parts)
             if n in a.parts:
-                e = min(np.linalg.norm(a.parts[n].centroid - f["parts"][k]) for k in (n, mirror_name(n)))
+                e = min(float(np.linalg.norm(a.parts[n].centroid - f["parts"][k])) for k in (n, mirror_name(n)))
                 errors[n].append(e)
         examples.append((f, a))
     pick = [examples[int(i)] for i in np.linspace(0, len(examples) - 1, min(4, len(examples)))] if examples else []
@@ -137,7 +142,14 @@ def tracking_stats(frames: list[dict], tracker=None) -> dict:
     """The tracker over a whole recording: contract section 5 metrics, states, ms per frame."""
 
     tracker = tracker or Tracker()
-    preds, truths, hp, ht, track_ms, init_ms, states, results = [], [], [], [], [], [], [], []
+    preds: list = []
+    truths: list = []
+    hp: list = []
+    ht: list = []
+    track_ms: list[float] = []
+    init_ms: list[float] = []
+    states: list = []
+    results: list = []
     for f in frames:
         t0 = time.perf_counter()
         r = tracker.process(f["grid"], f["stamp"] * 1e-9)

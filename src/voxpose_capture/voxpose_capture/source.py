@@ -85,7 +85,7 @@ class Actual:
 def open_capture(spec: SourceSpec, settings: CaptureSettings) -> cv2.VideoCapture:
     """An opened VideoCapture, or SourceError saying why not."""
     if spec.kind == "file":
-        if not Path(spec.target).is_file():
+        if not Path(str(spec.target)).is_file():
             raise SourceError("no such file")
         cap = cv2.VideoCapture(str(spec.target))
     elif spec.kind == "stream":
@@ -93,7 +93,7 @@ def open_capture(spec: SourceSpec, settings: CaptureSettings) -> cv2.VideoCaptur
     else:
         cap = cv2.VideoCapture(spec.target, cv2.CAP_V4L2)
         if settings.pixel_format:
-            cap.set(cv2.CAP_PROP_FOURCC, cv2.VideoWriter_fourcc(*settings.pixel_format[:4].ljust(4)))
+            cap.set(cv2.CAP_PROP_FOURCC, cv2.VideoWriter.fourcc(*settings.pixel_format[:4].ljust(4)))
         if settings.width > 0:
             cap.set(cv2.CAP_PROP_FRAME_WIDTH, settings.width)
         if settings.height > 0:

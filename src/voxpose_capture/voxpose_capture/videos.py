@@ -71,8 +71,9 @@ def bag_from_videos(rig: Rig, videos: list[Path], out: Path, rate: float = 0.0, 
             w.add_topic(cam.camera_info_topic, "sensor_msgs/msg/CameraInfo", reliable=False)
         iters = [it for _, _, it in opened]
         for i in range(last):
-            imgs = [next(it, None) for it in iters]
-            if any(im is None for im in imgs):
+            got = [next(it, None) for it in iters]
+            imgs = [im for im in got if im is not None]
+            if len(imgs) < len(got):
                 break
             if i < first:
                 continue

@@ -15,6 +15,7 @@ from collections.abc import Mapping, Sequence
 
 import cv2
 import numpy as np
+from numpy.typing import ArrayLike
 
 from voxpose_carving.lookup_table import LookupTable
 from voxpose_common.camera_models import CameraModel
@@ -33,7 +34,7 @@ class VoxelCarver:
     looked up. carve() reuses per-frame buffers: one carver per thread.
     """
 
-    def __init__(self, cameras: Sequence[CameraModel], room_min: Sequence[float], room_max: Sequence[float],
+    def __init__(self, cameras: Sequence[CameraModel], room_min: ArrayLike, room_max: ArrayLike,
                  voxel_size: float = 0.05, block: int = 4) -> None:
         if voxel_size <= 0:
             raise ValueError("voxel_size must be positive")
@@ -115,7 +116,8 @@ class VoxelCarver:
 
     # -- per frame set ----------------------------------------------------------------------
     def _bbox(self, sil: np.ndarray) -> tuple[int, int, int, int]:
-        return cv2.boundingRect(np.ascontiguousarray(sil, dtype=np.uint8))
+        x, y, w, h = cv2.boundingRect(np.ascontiguousarray(sil, dtype=np.uint8))
+        return x, y, w, h
 
     def bounding_blocks(self, silhouettes: Mapping[str, np.ndarray]) -> tuple[slice, slice, slice] | None:
         """Block sub-box of the person: blocks whose footprint meets every silhouette's bounding box."""
@@ -185,7 +187,7 @@ class VoxelCarver:
             li, lj, lk = np.unravel_index(local, sub)
             gflat = ((li + bsl[0].start) * self.nblocks[1] + (lj + bsl[1].start)) * self.nblocks[2] + (lk + bsl[2].start)
             # one gather for every used camera: (k, blocks, block^3) -> all cameras agree
-            out.reshape(-1, blk**3)[local] = np.all(sil_cat[self._pix_all[np.ix_(used, gflat)]], axis=0)
+            out.reshape(-1, blk**3)[local] = np.all(sil_cat[self._pix_all[np.ix_(np.asarray(used), gflat)]], axis=0)
         vox = out.reshape(sub + (blk, blk, blk)).transpose(0, 3, 1, 4, 2, 5).reshape(tuple(n * blk for n in sub))
         start = [s.start * blk for s in bsl]
         stop = [min(s.stop * blk, n) for s, n in zip(bsl, self.shape, strict=True)]

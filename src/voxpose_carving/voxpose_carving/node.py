@@ -141,6 +141,8 @@ class CarvingNode(Node):
             except ImageFormatError as exc:
                 self.drops.drop("bad_silhouette", f"{camera}: {exc}")
                 return
+        if self.carver is None:
+            return
         cam = self.carver.cameras[camera]
         if sil.shape != (cam.height, cam.width):
             self.drops.drop("wrong_size", f"{camera}: {sil.shape[1]}x{sil.shape[0]}, rig says {cam.width}x{cam.height}")
@@ -158,14 +160,14 @@ class CarvingNode(Node):
                 self.get_logger().info(f"{', '.join(back)} delivering again: carved again")
             self.live_cameras = live
         if self.sync.out_of_step.keys() != self.out_of_step:
-            for cam in sorted(self.sync.out_of_step.keys() - self.out_of_step):
+            for name in sorted(self.sync.out_of_step.keys() - self.out_of_step):
                 self.get_logger().warn(
-                    f"{cam}: stamps {self.sync.out_of_step[cam] / 1e9:+.3f} s off the other cameras' (modulo a "
+                    f"{name}: stamps {self.sync.out_of_step[name] / 1e9:+.3f} s off the other cameras' (modulo a "
                     f"frame period; slop "
                     f"{self.sync.slop_ns / 1e9:.3f} s): left out until they agree; are the hosts' clocks apart? "
                     "(README: Across hosts)")
-            for cam in sorted(self.out_of_step - self.sync.out_of_step.keys()):
-                self.get_logger().info(f"{cam}: stamps agree with the other cameras' again: carved again")
+            for name in sorted(self.out_of_step - self.sync.out_of_step.keys()):
+                self.get_logger().info(f"{name}: stamps agree with the other cameras' again: carved again")
             self.out_of_step = set(self.sync.out_of_step)
         if done is None:
             self._warn_if_sets_stopped(now)
@@ -198,6 +200,8 @@ class CarvingNode(Node):
                                "are the hosts' clocks apart? (README: Across hosts)", throttle_duration_sec=5.0)
 
     def carve_and_publish(self, done) -> None:
+        if self.carver is None:
+            return
         try:
             grid = self.carver.carve(done.messages, coarse_to_fine=self.coarse_to_fine)
         except ValueError as exc:
@@ -223,10 +227,14 @@ class CarvingNode(Node):
         except ValueError as exc:
             self.get_logger().error(f"{camera}: extrinsics ignored: {exc}")
             return
+        if self.carver is None:
+            return
         self.carver.set_extrinsics(camera, R, np.array([t.x, t.y, t.z]))
         self.get_logger().info(f"{camera}: new extrinsics")
 
     def on_camera_info(self, camera: str, msg: CameraInfo) -> None:
+        if self.carver is None:
+            return
         spec = self.rig.camera(camera)
         if msg.distortion_model not in ("plumb_bob", "") or msg.width != spec.width or msg.height != spec.height:
             self.drops.drop("bad_camera_info", f"{camera}: {msg.distortion_model} {msg.width}x{msg.height}")

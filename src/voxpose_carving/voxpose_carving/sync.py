@@ -75,7 +75,8 @@ class ApproximateTimeSync:
         self._last_check: int | None = None
         if self.min_streams is None:
             self.min_streams = len(self.names)
-        if not 1 <= self.min_streams <= len(self.names):
+        self.need: int = self.min_streams  # streams a set needs
+        if not 1 <= self.need <= len(self.names):
             raise ValueError(f"min_streams must be in 1..{len(self.names)}")
 
     def live(self, now_ns: int) -> list[str]:
@@ -130,7 +131,7 @@ class ApproximateTimeSync:
             group = [ref] + [n for n, o in off.items() if abs(o) < self.slop_ns]
             if len(group) > len(best):
                 best, offsets = group, off
-        if len(best) < self.min_streams:
+        if len(best) < self.need:
             return
         # a stream whose offset is unknown (too few stamps) keeps its state
         self.out_of_step = {n: o for n, o in {**self.out_of_step, **offsets}.items()
@@ -214,7 +215,7 @@ class ApproximateTimeSync:
         return out
 
     def _match(self, name: str, stamp_ns: int, live: list[str]) -> SyncedSet | None:
-        if name not in live or len(live) < self.min_streams:
+        if name not in live or len(live) < self.need:
             return None
         others = [n for n in live if n != name]
         candidates = []

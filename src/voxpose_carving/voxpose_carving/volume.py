@@ -6,6 +6,7 @@ from __future__ import annotations
 from collections.abc import Sequence
 
 import numpy as np
+from numpy.typing import ArrayLike
 
 from voxpose_common.camera_models import CameraModel
 
@@ -36,19 +37,19 @@ def overlap_volume(cameras: Sequence[CameraModel], step: float = 0.1, floor: flo
     return inside.min(axis=0) - step / 2, inside.max(axis=0) + step / 2
 
 
-def touches_faces(centres: np.ndarray, lo: Sequence[float], hi: Sequence[float], voxel_size: float) -> list[str]:
+def touches_faces(centres: np.ndarray, lo: ArrayLike, hi: ArrayLike, voxel_size: float) -> list[str]:
     """The faces of the volume lo..hi (x-, x+, y-, y+, z+; the floor z- is where feet belong) that
     an occupied voxel (its centre in `centres`, (N, 3)) lies against."""
     if len(centres) == 0:
         return []
-    lo, hi = np.asarray(lo, float), np.asarray(hi, float)
-    near_lo = centres.min(axis=0) < lo + voxel_size
-    near_hi = centres.max(axis=0) > hi - voxel_size
+    lo_a, hi_a = np.asarray(lo, float), np.asarray(hi, float)
+    near_lo = centres.min(axis=0) < lo_a + voxel_size
+    near_hi = centres.max(axis=0) > hi_a - voxel_size
     faces = [("x-", near_lo[0]), ("x+", near_hi[0]), ("y-", near_lo[1]), ("y+", near_hi[1]), ("z+", near_hi[2])]
     return [name for name, hit in faces if hit]
 
 
-def capture_volume(rig, cameras: Sequence[CameraModel], room_min: Sequence[float], room_max: Sequence[float]
+def capture_volume(rig, cameras: Sequence[CameraModel], room_min: ArrayLike, room_max: ArrayLike
                    ) -> tuple[np.ndarray, np.ndarray, str]:
     """The volume to carve: the parameters if set, else the rig's `volume`, else the cameras'
     common view above the floor; and where it came from."""

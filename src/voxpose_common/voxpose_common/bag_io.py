@@ -11,7 +11,7 @@ from collections import defaultdict
 from collections.abc import Callable
 from functools import lru_cache
 from pathlib import Path
-from typing import Any
+from typing import Any, Literal
 
 from rosbags.typesys import Stores, get_types_from_msg, get_typestore
 
@@ -19,7 +19,7 @@ from voxpose_common.stamps import stamp_to_ns
 
 MSG_PACKAGE = "voxpose_msgs"
 MSG_FILES = ("VoxelGrid", "BodyPart", "BodyPose")
-BAG_VERSION = 9  # rosbag2 metadata version written by Jazzy (rosbag2 0.26)
+BAG_VERSION: Literal[9] = 9  # rosbag2 metadata version written by Jazzy (rosbag2 0.26)
 
 
 def _msg_dir() -> Path:
@@ -103,7 +103,7 @@ class BagWriter:
         self._writer = Writer(Path(path), version=BAG_VERSION, storage_plugin=plugin)
         if compress and storage == "mcap":
             self._writer.set_compression(CompressionMode.STORAGE, CompressionFormat.ZSTD)
-        self._conns: dict[str, object] = {}
+        self._conns: dict[str, Any] = {}
         self._types: dict[str, str] = {}
 
     def __enter__(self) -> BagWriter:
@@ -183,7 +183,7 @@ def recompress_mcap(path: str | Path, chunk_size: int = 48 * 2**20) -> None:
         reader = make_reader(f_in)
         header = reader.get_header()
         saved = mw.zstandard
-        mw.zstandard = _LongRangeZstd()  # the writer calls zstandard.compress(chunk)
+        mw.zstandard = _LongRangeZstd()  # type: ignore[assignment]  # the writer calls zstandard.compress(chunk)
         try:
             w = mw.Writer(f_out, chunk_size=chunk_size, compression=mw.CompressionType.ZSTD)
             w.start(profile=header.profile, library=header.library)

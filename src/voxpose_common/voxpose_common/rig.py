@@ -140,7 +140,7 @@ def parse_camera(d: Any, index: int) -> CameraSpec:
         missing = [k for k in TSAI_KEYS if k not in d]
         if missing:
             raise RigError(f"{where}: Tsai model needs {', '.join(missing)}")
-        intr = {k: float(_floats(d[k], 1, f"{where}: {k}")[0]) for k in TSAI_KEYS}
+        intr: dict[str, Any] = {k: float(_floats(d[k], 1, f"{where}: {k}")[0]) for k in TSAI_KEYS}
         for k in ("f", "sx", "dx", "dy"):
             if intr[k] <= 0:
                 raise RigError(f"{where}: {k} must be positive, got {intr[k]}")

@@ -61,6 +61,13 @@ def declare(node: Node, name: str, default: Any, description: str, read_only: bo
     return node.declare_parameter(name, default, desc, ignore_override=True).value
 
 
+def _setter(obj: Any, name: str) -> Callable[[Any], None]:
+    def set_field(value: Any) -> None:
+        setattr(obj, name, value)
+
+    return set_field
+
+
 def declare_params(node: Node, cls: type, prefix: str = "", live: LiveParameters | None = None,
                    fallback: ParamInfo | None = None) -> Any:
     """Declare every parameter field of a core's parameter dataclass (voxpose_common.params) as
@@ -72,7 +79,7 @@ def declare_params(node: Node, cls: type, prefix: str = "", live: LiveParameters
         name = f"{prefix}.{field_name}" if prefix else field_name
         default = getattr(obj, field_name)
         if live is not None and info.live:
-            value = live.declare(name, default, info.description, lambda x, o=obj, n=field_name: setattr(o, n, x),
+            value = live.declare(name, default, info.description, _setter(obj, field_name),
                                  minimum=info.minimum, maximum=info.maximum, choices=info.choices)
         else:
             value = declare(node, name, default, info.description, dynamic_typing=info.dynamic_typing,
@@ -203,17 +210,22 @@ class StageTimer:
         print(self.summary(), file=sys.stderr, flush=True)  # printed: the context may be shut down
 
 
+def _type_name(msg_type: Any) -> str:
+    """pkg/Name of a message class."""
+    return f"{msg_type.__module__.split('.')[0]}/{msg_type.__name__}"
+
+
 def describe_node(node: Node) -> str:
     """What `--help` prints: the node's topics, services and parameters (from the declarations
     the node itself makes, with their defaults and descriptions)."""
     lines = [f"{node.get_fully_qualified_name()}: topics (relative names remap with --ros-args -r; a player's "
              "and a recorder's are their bag's):"]
     for sub in node.subscriptions:
-        lines.append(f"  subscribes {sub.topic_name}  [{sub.msg_type.__module__.split('.')[0]}/{sub.msg_type.__name__}]")
+        lines.append(f"  subscribes {sub.topic_name}  [{_type_name(sub.msg_type)}]")
     for pub in node.publishers:
         if pub.topic_name.endswith(("/rosout", "/parameter_events")):
             continue
-        lines.append(f"  publishes  {pub.topic_name}  [{pub.msg_type.__module__.split('.')[0]}/{pub.msg_type.__name__}]")
+        lines.append(f"  publishes  {pub.topic_name}  [{_type_name(pub.msg_type)}]")
     own = [s.srv_name for s in node.services if not s.srv_name.split("/")[-1].endswith(
         ("parameters", "parameters_atomically", "parameter_types", "get_type_description"))]
     if own:
@@ -235,9 +247,9 @@ def run_node(factory: Callable[[], Node], args: list[str] | None = None) -> int:
     if "-h" in argv or "--help" in argv:
         rclpy.init(args=[a for a in argv if a not in ("-h", "--help")])
         try:
-            node = factory()
-            print(describe_node(node))
-            node.destroy_node()
+            described = factory()
+            print(describe_node(described))
+            described.destroy_node()
         except Exception as exc:  # noqa: BLE001 - the help must not end in a traceback
             print(f"cannot describe the node: {exc}", file=sys.stderr)
             return 2
@@ -250,7 +262,7 @@ def run_node(factory: Callable[[], Node], args: list[str] | None = None) -> int:
         raise KeyboardInterrupt
 
     signal.signal(signal.SIGHUP, hang_up)
-    node = None
+    node: Node | None = None
     try:
         node = factory()
         rclpy.spin(node)

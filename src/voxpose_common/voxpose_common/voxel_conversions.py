@@ -123,7 +123,7 @@ def fill_point_cloud(msg: Any, point_field_cls: Any, xyz: np.ndarray, labels: np
     step = 16 if with_label else 12
     buf = np.zeros((n, step), np.uint8)
     buf[:, :12] = np.ascontiguousarray(xyz, dtype="<f4").view(np.uint8).reshape(n, 12)
-    if with_label:
+    if labels is not None:
         buf[:, 12] = labels
     msg.height, msg.width = 1, n
     msg.fields = [point_field_cls(name=nm, offset=off, datatype=dt, count=1) for nm, off, dt in points_cloud_fields(with_label)]

@@ -288,7 +288,7 @@ def clean_silhouette(fg: np.ndarray, p: CleanupParams) -> np.ndarray:
 
 def clean_whole_frame(fg: np.ndarray, p: CleanupParams) -> np.ndarray:
     """clean_silhouette on the whole frame."""
-    m = np.where(fg, 255, 0).astype(np.uint8)
+    m: np.ndarray = np.where(fg, 255, 0).astype(np.uint8)
     if p.open_size > 1:
         m = cv2.morphologyEx(m, cv2.MORPH_OPEN, cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (p.open_size,) * 2))
     if p.close_size > 1:

@@ -22,6 +22,7 @@ from pathlib import Path
 import cv2
 import numpy as np
 from rclpy.node import Node
+from rclpy.timer import Timer
 from sensor_msgs.msg import CompressedImage, Image
 from std_srvs.srv import Trigger
 
@@ -85,13 +86,13 @@ class SegmentationNode(Node):
         self.backlog: deque = deque(maxlen=None if self.input_qos is LOSSLESS_QOS else max(1, backlog))
         self._worker = ThreadPoolExecutor(max_workers=1, thread_name_prefix="training")
         self._training: Future | None = None
-        self._training_poll = None
+        self._training_poll: Timer | None = None
         self._generation = 0  # a retrain discards a training already running
         self.drops = DropCounter(self)
         self.timer = StageTimer(f"segmentation {self.get_namespace().strip('/') or ''}".strip())
         self.learned_model = self.settings.learned_model
         self.learned_threshold = self.settings.learned_threshold
-        self.segmenter = None
+        self.segmenter: LearnedSegmenter | HorprasertModel | Mog2Segmenter | None = None
         if self.method == "learned":
             try:
                 self.segmenter = LearnedSegmenter(self.learned_model or None, self.learned_threshold)
@@ -182,15 +183,19 @@ class SegmentationNode(Node):
             self._segment(msg, img)
 
     def _segment(self, msg: Image, img) -> None:
+        seg = self.segmenter
+        if seg is None:  # not learned yet: the frame waits in the backlog
+            return
         try:
-            if self.pub_classes is not None and hasattr(self.segmenter, "classify"):
-                classes = self.segmenter.classify(img)
+            classify = getattr(seg, "classify", None)  # the background model's classes (debug image)
+            if self.pub_classes is not None and classify is not None:
+                classes = classify(img)
                 fg = classes == 3
                 dbg = Image(header=msg.header)
                 fill_image(dbg, CLASS_COLOURS[classes], "rgb8")
                 self.pub_classes.publish(dbg)
             else:
-                fg = self.segmenter.foreground(img)
+                fg = seg.foreground(img)
         except ValueError as exc:
             self.drops.drop("model_mismatch", str(exc))
             return
@@ -221,7 +226,8 @@ class SegmentationNode(Node):
         if self._training is None or not self._training.done():
             return
         future, self._training = self._training, None
-        self.destroy_timer(self._training_poll)
+        if self._training_poll is not None:
+            self.destroy_timer(self._training_poll)
         if self._training_generation != self._generation:  # retrained meanwhile
             self.backlog.clear()
             return

@@ -10,6 +10,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -140,7 +141,7 @@ def to_world(p: np.ndarray) -> np.ndarray:
 
 # Joint names of the two skeletons the shared clips use, per contract joint ({S}: Left/Right or
 # L/R): CMU (cgspeed conversion) and Bandai-Namco Research Motion Dataset 2.
-SKELETONS = {
+SKELETONS: dict[str, dict[str, Any]] = {
     "cmu": {"hip": "{S}Hip", "knee": "{S}Knee", "ankle": "{S}Ankle", "toe": "{S}Toe", "shoulder": "{S}Shoulder",
             "elbow": "{S}Elbow", "wrist": "{S}Wrist", "hand": "{s}hand", "spine_top": "lowerneck", "head": "Head",
             "sides": (("Left", "l"), ("Right", "r"))},

@@ -45,7 +45,7 @@ def default_rig(n_cameras: int = 4, width: int = 320, height: int = 240, height_
         intr = {"f": 0.0030, "kappa1": 2500.0, "cx": width / 2 + 1.37 * (-1) ** i, "cy": height / 2 - 0.83,
                 "sx": 1.0, "dx": 1.6e-5 / scale, "dy": 1.6e-5 / scale}
         cams.append(CameraSpec(f"cam{i}", width, height, "tsai", intr, R, T))
-    return Rig("world", cams, volume=tuple(np.array(c) for c in STUDIO_VOLUME))
+    return Rig("world", cams, volume=(np.array(STUDIO_VOLUME[0]), np.array(STUDIO_VOLUME[1])))
 
 
 def _texture(p: np.ndarray, normal_axis: int) -> np.ndarray:
@@ -105,7 +105,7 @@ def ray_cast_capsules(origin: np.ndarray, d: np.ndarray, caps: list[Capsule]) ->
     best = np.full(n, np.inf)
     idx = np.full(n, -1)
     normal = np.zeros((n, 3))
-    w0 = origin - np.stack([c.a for c in caps]) if caps else None
+    w0 = origin - np.stack([c.a for c in caps]) if caps else np.zeros((0, 3))
     for i, c in enumerate(caps):
         ab = c.b - c.a
         B, C = d @ ab, float(ab @ ab) + 1e-12

@@ -11,6 +11,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 from functools import lru_cache
+from typing import Any
 
 import numpy as np
 
@@ -44,14 +45,14 @@ SEED_BASE = {"dev": 0, "check": 100_000}
 
 # Procedural poses, as bone directions in the body frame (x forward, y to the person's left, z
 # up) for the left side; the right side mirrors y. Blended with the clip's own directions.
-ARM_POSES = {
+ARM_POSES: dict[str, dict[str, Any]] = {
     "guard": {"upper_arm": (0.45, 0.15, -0.88), "forearm": (0.5, -0.3, 0.81)},  # a boxer's guard
     "hands_on_hips": {"upper_arm": (-0.3, 0.75, -0.6), "forearm": (0.3, -0.7, -0.65)},
     "arms_crossed": {"upper_arm": (0.35, 0.1, -0.93), "forearm": (0.3, -0.95, 0.1)},
     "arms_at_sides": {"upper_arm": (0.0, 0.05, -1.0), "forearm": (0.05, 0.02, -1.0)},
     "reach_forward": {"upper_arm": (0.95, 0.1, -0.3), "forearm": (1.0, 0.0, 0.0)},
 }
-LEG_POSES = {
+LEG_POSES: dict[str, dict[str, Any]] = {
     "wide_stance": {"left": {"thigh": (0.0, 0.45, -0.89), "shank": (0.0, 0.2, -0.98)}},
     "split_stance": {"left": {"thigh": (0.4, 0.1, -0.91), "shank": (0.0, 0.05, -1.0)},
                      "right": {"thigh": (-0.35, -0.1, -0.93), "shank": (-0.4, -0.05, -0.92)}},

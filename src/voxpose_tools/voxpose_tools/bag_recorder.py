@@ -87,6 +87,8 @@ class BagRecorder(Node):
                    else QoSProfile(depth=100, reliability=ReliabilityPolicy.BEST_EFFORT))
             try:
                 cls = message_class(typename)
+                if self.writer is None:
+                    return
                 self.writer.add_topic(topic, typename, reliable=reliable)
             except Exception as exc:  # noqa: BLE001 - unknown type: reported, others still recorded
                 self.drops.drop("unknown_type", f"{topic} [{typename}]: {exc}")
@@ -102,6 +104,8 @@ class BagRecorder(Node):
         self.status_pub.publish(msg)
 
     def _on_msg(self, topic: str, data: bytes) -> None:
+        if self.writer is None:  # closed: shutting down
+            return
         self.writer.write_raw(topic, self.get_clock().now().nanoseconds, data)
         self.counts[topic] += 1
 

@@ -250,7 +250,7 @@ def callers_paths(args, parser: argparse.ArgumentParser) -> None:
     cwd = os.environ.get("VOXPOSE_CALLER_CWD")
     if not cwd:
         return
-    sub = parser._subparsers._group_actions[0].choices[args.command]  # noqa: SLF001 - argparse has no public way
+    sub = parser._subparsers._group_actions[0].choices[args.command]  # type: ignore[union-attr,index]  # noqa: SLF001 - argparse has no public way
     for name in PATH_OPTIONS:
         value = getattr(args, name, None)
         if isinstance(value, str) and value and value != sub.get_default(name) and not Path(value).is_absolute():

@@ -95,7 +95,7 @@ def bench_videos(bag: Path, out_dir: Path, fps: float = 30.0, fourcc: str = "png
             img = np.frombuffer(m.data, np.uint8).reshape(m.height, m.width, 3)
             if c.topic not in writers:
                 writers[c.topic] = cv2.VideoWriter(str(out_dir / (c.topic.strip("/").replace("/", "_") + ".avi")),
-                                                   cv2.VideoWriter_fourcc(*fourcc), fps, (m.width, m.height))
+                                                   cv2.VideoWriter.fourcc(*fourcc), fps, (m.width, m.height))
             writers[c.topic].write(np.ascontiguousarray(img[:, :, ::-1]))
     for w in writers.values():
         w.release()
@@ -173,7 +173,7 @@ def run_rate(bag: Path, rate: float, domain_id: int, log_dir: Path, params: Path
     finally:
         graph.stop()
         watcher.close()
-    stages = {}
+    stages: dict[str, list[tuple[int, float, float]]] = {}
     for log in log_dir.glob("*.log"):
         for m in TIMING.finditer(log.read_text(errors="replace")):
             stages.setdefault(m["stage"], []).append((int(m["n"]), float(m["med"]), float(m["p95"])))
@@ -251,7 +251,7 @@ def run(bag: Path | None = None, domain_id: int = 91) -> list[dict]:
                 (Path(d) / capture.strip()).mkdir()
                 videos = bench_videos(bag, Path(d) / capture.strip(), 15.0 * rate, capture)
             # capture nodes deliver the videos' (JPEG-decoded) frames: their background is learned from those
-            seen = videos_bag(bag, videos, Path(d)) if capture else bag
+            seen = videos_bag(bag, videos, Path(d)) if videos is not None else bag
             params = saved_backgrounds(seen, Path(d)) if saved else None
             rows.append(run_rate(bag, rate, domain_id, Path(d), params, videos))
             if saved and not capture:  # the same with the silhouettes as 1-bit PNG (issue 18)

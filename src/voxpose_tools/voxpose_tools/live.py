@@ -70,7 +70,7 @@ def check_sources(rig: Rig, sources: list[str]) -> list:
             spec = parse_source(text)
         except SourceError as exc:
             raise ProcessError(f"source {i} ({cam.name}): {exc}") from exc
-        if spec.kind == "file" and not Path(spec.target).is_file():
+        if spec.kind == "file" and not Path(str(spec.target)).is_file():
             raise ProcessError(f"source {i} ({cam.name}): file {spec.target} not found")
         specs.append(spec)
     return specs

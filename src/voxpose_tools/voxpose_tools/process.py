@@ -55,7 +55,7 @@ def bag_info(path: Path) -> BagInfo:
     try:
         with open_reader(path) as r:
             topics = {c.topic: c.msgtype for c in r.connections}
-            counts = Counter()
+            counts: Counter[str] = Counter()
             for c in r.connections:
                 counts[c.topic] += c.msgcount
             return BagInfo(topics, dict(counts), (r.end_time - r.start_time) / 1e9)

@@ -20,6 +20,7 @@ import time
 from collections.abc import Callable
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -156,11 +157,14 @@ def run_soak(bag: Path, minutes: float, rate_hz: float, domain_id: int, log_dir:
     graph = Graph(bag / "rig.yaml", params, log_dir, domain_id=domain_id)
     watcher = GraphWatcher(domain_id)
     meter = LatencyMeter()
-    watcher.node.create_subscription(Image, graph.rig.cameras[-1].image_topic,
-                                     lambda m: meter.image(stamp_to_ns(m.header.stamp), time.monotonic()),
-                                     qos_profile_sensor_data)
-    watcher.node.create_subscription(BodyPose, "/voxpose/body_pose",
-                                     lambda m: meter.pose(stamp_to_ns(m.header.stamp), time.monotonic()), RESULT_QOS)
+    def on_image(m: Any) -> None:
+        meter.image(stamp_to_ns(m.header.stamp), time.monotonic())
+
+    def on_pose(m: Any) -> None:
+        meter.pose(stamp_to_ns(m.header.stamp), time.monotonic())
+
+    watcher.node.create_subscription(Image, graph.rig.cameras[-1].image_topic, on_image, qos_profile_sensor_data)
+    watcher.node.create_subscription(BodyPose, "/voxpose/body_pose", on_pose, RESULT_QOS)
     result = SoakResult(minutes, rate_hz, warmup_s, len(graph.rig.cameras))
     try:
         graph.start()

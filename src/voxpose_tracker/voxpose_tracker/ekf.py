@@ -78,8 +78,8 @@ class BodyEKF:
     def __init__(self, model: BodyModel, noise: NoiseParams | None = None) -> None:
         self.model = model
         self.noise = noise or NoiseParams()
-        self.x = np.zeros(N_STATE)
-        self.P = np.eye(N_STATE)
+        self.x: np.ndarray = np.zeros(N_STATE)
+        self.P: np.ndarray = np.eye(N_STATE)
         self.last_nis = 0.0
         self.last_dof = 0
         # optional pseudo-measurements of part half-lengths: part -> (axis, mean, sigma)
@@ -124,7 +124,10 @@ class BodyEKF:
         mu = self.model.centroids(cfg)
         Jc = self.model.centroid_jacobian(cfg)
         n = self.noise
-        z, h, rows, r = [], [], [], []
+        z: list[np.ndarray] = []
+        h: list[np.ndarray] = []
+        rows: list[np.ndarray] = []
+        r: list[np.ndarray] = []
         for i in sorted(obs):
             o = obs[i]
             qx = x[q_slice(i)]

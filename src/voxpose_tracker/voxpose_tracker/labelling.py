@@ -81,7 +81,8 @@ def set_aside_contested(labels: np.ndarray, d: np.ndarray, pairs: np.ndarray, ra
     if ratio <= 1.0 or len(labels) == 0:
         return labels
     best = np.argmin(d, axis=1)
-    idx = np.flatnonzero(pairs.any(axis=1)[best] & (labels != UNLABELLED))  # voxels of a part that can be contested
+    can = np.asarray(pairs.any(axis=1))
+    idx = np.flatnonzero(can[best] & (labels != UNLABELLED))  # voxels of a part that can be contested
     sub = d[idx].copy()
     first = sub[np.arange(len(idx)), best[idx]]
     sub[np.arange(len(idx)), best[idx]] = np.inf

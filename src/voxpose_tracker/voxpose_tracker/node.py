@@ -70,10 +70,9 @@ def pose_message(res: TrackResult, header, voxel_count: int, cameras_used: int) 
     msg.voxel_count = int(voxel_count)
     msg.unexplained_fraction = float(res.unexplained_fraction)
     msg.cameras_used = int(cameras_used)
-    cfg = res.config
-    if cfg is None or not res.joints:
+    cfg, centroids = res.config, res.centroids
+    if cfg is None or centroids is None or not res.joints:
         return msg
-    centroids = res.centroids
     levels = res.levels or dict.fromkeys(REGIONS, LEVEL_FULL)
     hidden = {i for region, parts in REGIONS.items() if levels[region] != LEVEL_FULL for i in parts}
     for i, name in enumerate(FULL_MODEL_PARTS):
@@ -154,6 +153,7 @@ class TrackerNode(Node):
         self.live = LiveParameters(self)
         groups = {prefix: declare_params(self, cls, prefix, self.live, TRACKER_PARAM)
                   for prefix, cls in PARAM_GROUPS + FIT_GROUPS}
+        self.tracker: FitTracker | Tracker
         if self.method == "fit":
             self.tracker = FitTracker(groups["fit_tracker"], groups["fit"], groups["acquisition"])
         else:
@@ -167,7 +167,7 @@ class TrackerNode(Node):
         self.pub_markers = self.create_publisher(MarkerArray, "voxpose/body_markers", self.output_qos)
         self.pub_labelled = self.create_publisher(PointCloud2, "voxpose/labelled_voxels", self.output_qos)
         self.sub = self.create_subscription(VoxelGrid, "voxpose/voxels", self.on_voxels, self.input_qos)
-        self.state = None
+        self.state: int | None = None
         self.states = {name: 0 for name in STATE_NAMES.values()}
         self.live.activate()
 

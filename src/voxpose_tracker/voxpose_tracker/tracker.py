@@ -243,11 +243,12 @@ class Tracker:
         """Re-initialise from acquisition and the prediction; keep it only if it explains the
         voxels better than the tracked model (acquisition's lateral axis can be wrong too, e.g.
         in a stride, where the body is widest front to back)."""
+        assert tracked.config is not None  # a TRACKING result has its configuration
         saved = (self.ekf.x.copy(), self.ekf.P.copy(), list(self.ekf.size_priors), self.regions.snapshot())
         before = self._fit(points, tracked.config)
         event = tracked.event
         new = self._initialize(grid, points, tracked.config, a)
-        if new.state == INITIALIZING and self._fit(points, new.config) < before:
+        if new.state == INITIALIZING and new.config is not None and self._fit(points, new.config) < before:
             self.counters["corrections"] += 1
             new.event = f"{event}; re-initialised"
             return new
