@@ -61,7 +61,6 @@ def test_never_invents_a_part_when_the_pose_hides_it() -> None:
 
 
 def _frames(name: str):
-
     return carved_frames(BAGS / name)
 
 

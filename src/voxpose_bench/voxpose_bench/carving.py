@@ -32,7 +32,6 @@ def _median_rate(fn, min_time: float = 1.0, min_runs: int = 5) -> tuple[float, f
 
 
 def run(frames: int = 8) -> list[dict]:
-
     rig = default_rig()
     cams = [make_camera(c) for c in rig.cameras]
     views = [make_view(c) for c in rig.cameras]
@@ -79,7 +78,6 @@ if __name__ == "__main__":
 def accuracy(bags_dir: str = "bags", voxel_size: float = 0.05) -> list[dict]:
     """Voxel IoU of carving the ground-truth silhouettes against the studio's true occupancy."""
     from pathlib import Path
-
 
     rows = []
     for bag in sorted(p for p in Path(bags_dir).iterdir() if (p / "rig.yaml").exists()):

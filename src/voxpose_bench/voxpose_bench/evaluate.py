@@ -94,7 +94,6 @@ def evaluate(pred_bag: Path, truth_bag: Path) -> dict:
     grids = pred.get("/voxpose/voxels", {})
     if grids:
         try:
-
             spec = spec_from_rig(load_rig(truth_bag / "rig.yaml"))
             ious = []
             for t, m in sorted(grids.items()):

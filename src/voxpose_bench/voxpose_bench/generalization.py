@@ -45,14 +45,12 @@ EMPTY_FRAMES = 20
 
 
 def _make_tracker(method: str):
-
     if method == "paper":
         return Tracker(TrackerParams(multilevel=False, verify_nis=0.0, leg_bend_prior=0.0, arm_bend_prior=0.0))
     if method == "voxpose":
         return Tracker()
     base, _, rest = method.partition("+")
     if base in ("fit", "fit_sil"):
-
         return FitTracker(*_overrides(rest, (FitTrackerParams, FitParams)))
     raise ValueError(f"unknown method {method!r} (one of {', '.join(METHODS)})")
 
@@ -99,7 +97,6 @@ def sequence_frames(spec, silhouettes: str = "truth", voxel_size: float = 0.05) 
     rng = np.random.default_rng(spec.seed + 17)
     models = None
     if silhouettes == "computed":
-
         models = []
         for v in views:
             empty = [render(v, [], gain=1.0 + 0.01 * rng.standard_normal(),
@@ -113,7 +110,6 @@ def sequence_frames(spec, silhouettes: str = "truth", voxel_size: float = 0.05) 
         if models is None:
             sils = {c.name: person_silhouette(v, f.caps) for c, v in zip(rig.cameras, views, strict=True)}
         else:
-
             sils = {}
             for c, v, m in zip(rig.cameras, views, models, strict=True):
                 img, _, _ = render(v, f.caps, gain=1.0 + 0.01 * rng.standard_normal(),
@@ -162,7 +158,6 @@ def track_sequence(frames: list[dict], method: str) -> dict:
             state = 2 if joints else NO_PERSON
         else:
             if method.startswith("fit_sil"):
-
                 cams = Cameras(f["cameras"], [f["silhouettes"][c.spec.name] for c in f["cameras"]])
                 r = tracker.process(f["grid"], f["stamp"] * 1e-9, cams)
             else:
@@ -304,7 +299,6 @@ def worst_figure(rows: list[dict], method: str, path: Path, k: int = 3) -> None:
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
-
 
     worst = sorted(rows, key=lambda r: -np.nan_to_num(r["methods"][method]["mpjpe_swap_tolerant_mm"], nan=1e9))[:k]
     fig, axes = plt.subplots(3, len(worst), figsize=(4.2 * len(worst), 11), squeeze=False)

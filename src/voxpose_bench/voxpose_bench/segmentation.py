@@ -25,7 +25,6 @@ from voxpose_sim.recordings import COMMITTED
 
 def make_segmenter(method: str, params: HorprasertParams | None = None):
     if method == "learned":
-
         return LearnedSegmenter()
     return HorprasertModel(params) if method == "horprasert" else Mog2Segmenter()
 
@@ -111,7 +110,6 @@ def run(bags_dir: str = "bags") -> str:
     """Committed recordings, plus two rendered now with fresh sensor noise every frame (sigma 2)
     instead of the committed bags' pool of 4 noise fields, which a background model learns exactly."""
     import tempfile
-
 
     tmp = Path(tempfile.mkdtemp(prefix="voxpose_seg_bench_"))
     fresh = [record(replace(COMMITTED[n], name=f"{n}_fresh_noise", noise_pool=0, noise_sigma=2.0), tmp, progress=False)

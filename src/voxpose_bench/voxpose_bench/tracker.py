@@ -51,7 +51,6 @@ def carved_frames(bag: Path, voxel_size: float = 0.05, silhouettes: str = "truth
         sils = {cam: {t: image_to_array(m, ("mono8",)) for t, m in topics[topic].items()}
                 for cam, topic in sil_topics.items()}
     else:
-
         learned = learned_backgrounds({cam: topics[topic] for cam, topic in sil_topics.items()}, training_frames)
         sils = {cam: {t: clean_silhouette(model.foreground(img), CleanupParams()) for t, img in later.items()}
                 for cam, (model, later) in learned.items()}

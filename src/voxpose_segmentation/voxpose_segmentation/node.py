@@ -251,7 +251,6 @@ class SegmentationNode(Node):
         while self.backlog and self._training is None:
             self._handle(*self.backlog.popleft())
 
-
     def destroy_node(self) -> None:
         self._worker.shutdown(wait=True, cancel_futures=True)
         self.timer.print_summary()

@@ -104,7 +104,6 @@ def make_subject(spec: RecordingSpec) -> Subject:
 
 @lru_cache(maxsize=8)
 def _clip_joints(clip: str, start_s: float, rate_hz: float, height_m: float, girth: float):
-
     subject = Subject(height=height_m, girth=girth)
     return retarget(load_clip(clip_path(clip)), subject, rate_hz, start_s=start_s).joints
 

@@ -186,14 +186,12 @@ def suite(half: str = "dev", n: int = 30) -> list[SequenceSpec]:
 
 @lru_cache(maxsize=32)
 def _clip_seconds(path: str) -> float:
-
     m = load_clip(path)
     return (m.frames.shape[0] - 1) * m.frame_time
 
 
 @lru_cache(maxsize=8)
 def _retargeted(clip: str, rate_hz: float, subject_key: tuple) -> list[dict[str, np.ndarray]]:
-
     height, girth = subject_key
     return retarget(load_clip(clip_path(clip)), Subject(height=height, girth=girth), rate_hz, centre=False).joints
 
@@ -346,7 +344,6 @@ def placed(spec: SequenceSpec, rig_cams, tries: int = 12) -> tuple[SequenceSpec,
     """The spec, moved towards the centre (and its rig's distance grown) until the person is in
     view in at least 90 % of the frames (walk-in sequences: of the frames after entering)."""
     import dataclasses
-
 
     cur = spec
     frames: list[Frame] = []
