@@ -9,6 +9,8 @@ from rclpy.qos import (
     qos_profile_sensor_data,
 )
 
+from voxpose_common.ros_node import declare
+
 # Camera input: best effort (as qos_profile_sensor_data), so both sensor-data and reliable
 # publishers connect; depth 10 rather than 5 absorbs the burst of a frame set on a busy machine.
 SENSOR_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=10, reliability=ReliabilityPolicy.BEST_EFFORT,
@@ -30,8 +32,6 @@ LOSSLESS_QOS = QoSProfile(history=HistoryPolicy.KEEP_ALL, reliability=Reliabilit
 
 def stage_qos(node, default_input: QoSProfile) -> tuple[QoSProfile, QoSProfile]:
     """(input QoS, output QoS) of a stage node, from its `lossless` parameter."""
-    from voxpose_common.ros_node import declare
-
     lossless = declare(node, "lossless", False,
                        "offline processing: reliable KEEP_ALL in and out, no frame lost (needs reliable publishers)")
     return (LOSSLESS_QOS, LOSSLESS_QOS) if lossless else (default_input, RESULT_QOS)

@@ -9,9 +9,17 @@ from pathlib import Path
 
 import numpy as np
 
+from voxpose_bench.evaluate import evaluate, format_table, plot_errors, pose_joints
+from voxpose_bench.figures import PART_COLOURS, SKELETON, labelled_voxels_figure
+from voxpose_common.bag_io import read_topics
+from voxpose_common.camera_models import make_camera
+from voxpose_common.dds import claim_domain
 from voxpose_common.image_conversions import image_to_array
+from voxpose_common.rig import load_rig
 from voxpose_common.rotations import quaternion_from_msg, quaternion_to_matrix
+from voxpose_sim.recordings import DEFAULT
 from voxpose_tools.process import ProcessError, run_process
+from voxpose_tools.supervisor import Stop, raise_on_signals
 
 
 def repo_root() -> Path:
@@ -30,8 +38,6 @@ def silhouette_figure(pred_bag: Path, truth_bag: Path, path: Path) -> None:
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
     from matplotlib.patches import Patch
-
-    from voxpose_common.bag_io import read_topics
 
     truth = read_topics(truth_bag, lambda t: t.endswith("/image_raw") or t.endswith("/silhouette_truth"))
     pred = read_topics(pred_bag, lambda t: t.endswith("/silhouette"))
@@ -76,9 +82,6 @@ def _pick_frames(stamps: list[int], n: int = 4) -> list[int]:
 def voxel_figure(pred_bag: Path, truth_bag: Path, path: Path) -> None:
     """The voxels coloured by the part they were labelled to (Mahalanobis labelling), with the
     fitted model's skeleton (solid) and the ground truth (dotted), front and side views."""
-    from voxpose_bench.evaluate import pose_joints
-    from voxpose_bench.figures import labelled_voxels_figure
-    from voxpose_common.bag_io import read_topics
 
     topics = read_topics(pred_bag, lambda t: t in ("/voxpose/labelled_voxels", "/voxpose/body_pose"))
     clouds, poses = topics.get("/voxpose/labelled_voxels", {}), topics.get("/voxpose/body_pose", {})
@@ -120,12 +123,6 @@ def reprojection_figure(pred_bag: Path, input_bag: Path, rig_path: Path, path: P
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
-
-    from voxpose_bench.evaluate import pose_joints
-    from voxpose_bench.figures import PART_COLOURS, SKELETON
-    from voxpose_common.bag_io import read_topics
-    from voxpose_common.camera_models import make_camera
-    from voxpose_common.rig import load_rig
 
     rig = load_rig(rig_path)
     poses = read_topics(pred_bag, lambda t: t == "/voxpose/body_pose").get("/voxpose/body_pose", {})
@@ -174,18 +171,13 @@ def reprojection_figure(pred_bag: Path, input_bag: Path, rig_path: Path, path: P
 
 
 def main_demo(args) -> int:
-    from voxpose_bench.evaluate import evaluate, format_table, plot_errors
-    from voxpose_sim.recordings import DEFAULT
-
     root = repo_root()
     bag = Path(args.bag) if args.bag else root / "bags" / DEFAULT
     report = Path(args.out) if args.out else root / "out" / time.strftime("demo-%Y%m%d-%H%M%S")
     rig = bag / "rig.yaml"
     print(f"voxpose demo: {bag.name} -> {report}")
     t0 = time.monotonic()
-    from voxpose_common.dds import claim_domain
     from voxpose_tools.process import check_recording, requested_domain
-    from voxpose_tools.supervisor import Stop, raise_on_signals
 
     raise_on_signals()
     try:

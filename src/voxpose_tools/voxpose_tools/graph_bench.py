@@ -25,7 +25,13 @@ from pathlib import Path
 
 import numpy as np
 
+from voxpose_bench.segmentation import COMPRESSED_PARAMS, learned_backgrounds
+from voxpose_capture.videos import bag_from_videos
+from voxpose_common.bag_io import compress_images, open_reader, read_topics
+from voxpose_common.image_conversions import compressed_to_array
+from voxpose_common.rig import load_rig
 from voxpose_common.stamps import stamp_to_ns
+from voxpose_sim.record import RecordingSpec, record
 from voxpose_tools.supervisor import Graph, GraphWatcher, NodeSpec, executable
 
 BACKGROUND_FRAMES = 20  # the recording's empty-scene frames, which the segmentation nodes learn from
@@ -40,8 +46,6 @@ def _subscribe(watcher: GraphWatcher, topic: str, cls, qos, sink: dict) -> None:
 
 
 def _stamps(bag: Path):
-    from voxpose_common.bag_io import open_reader
-
     with open_reader(bag) as r:
         conns = [c for c in r.connections if c.topic in ("/cam0/image_raw", "/cam0/image_raw/compressed")][:1]
         for _c, t, _raw in r.messages(connections=conns):
@@ -52,17 +56,12 @@ def saved_backgrounds(bag: Path, out_dir: Path, frames: int = BACKGROUND_FRAMES,
     """Learn every camera's background from the bag's first frames, save the models (.npz) and
     return a parameters file that makes each segmentation node load its own (a deployment learns
     once, with `save_background_model`, and loads it at every start)."""
-    from voxpose_bench.segmentation import learned_backgrounds
-    from voxpose_common.bag_io import read_topics
-    from voxpose_common.rig import load_rig
 
     rig = load_rig(bag / "rig.yaml")
     suffix = "/compressed" if compressed else ""
     topics = read_topics(bag, lambda t: t in {c.image_topic + suffix for c in rig.cameras})
     images = {c.name: topics[c.image_topic + suffix] for c in rig.cameras}
     if compressed:  # the compressed frames, decoded, with the parameters for compressed input
-        from voxpose_bench.segmentation import COMPRESSED_PARAMS
-        from voxpose_common.image_conversions import compressed_to_array
 
         models = learned_backgrounds(images, frames, COMPRESSED_PARAMS, decode=compressed_to_array)
     else:
@@ -85,8 +84,6 @@ def bench_videos(bag: Path, out_dir: Path, fps: float = 30.0, fourcc: str = "png
     (0.6 ms, but up to 31 grey levels off)."""
     import cv2
 
-    from voxpose_common.bag_io import open_reader
-
     writers: dict[str, cv2.VideoWriter] = {}
     with open_reader(bag) as r:
         conns = [c for c in r.connections if c.topic.endswith("/image_raw")]
@@ -99,7 +96,6 @@ def bench_videos(bag: Path, out_dir: Path, fps: float = 30.0, fourcc: str = "png
             writers[c.topic].write(np.ascontiguousarray(img[:, :, ::-1]))
     for w in writers.values():
         w.release()
-    from voxpose_common.rig import load_rig
 
     return [out_dir / (c.image_topic.strip("/").replace("/", "_") + ".avi") for c in load_rig(bag / "rig.yaml").cameras]
 
@@ -107,9 +103,6 @@ def bench_videos(bag: Path, out_dir: Path, fps: float = 30.0, fourcc: str = "png
 def videos_bag(bag: Path, videos: list[Path], out_dir: Path) -> Path:
     """The videos' frames as a bag (what the capture nodes publish), with the recording's rig."""
     import shutil
-
-    from voxpose_capture.videos import bag_from_videos
-    from voxpose_common.rig import load_rig
 
     out = out_dir / "from-videos"
     bag_from_videos(load_rig(bag / "rig.yaml"), videos, out)
@@ -217,7 +210,6 @@ def run_rate(bag: Path, rate: float, domain_id: int, log_dir: Path, params: Path
 
 def bench_recording(out: Path = Path("out/bench")) -> Path:
     """The benchmark's input recording, rendered once (about 20 s) and reused."""
-    from voxpose_sim.record import RecordingSpec, record
 
     spec = RecordingSpec("graph-recording-v3", motion="slow", frames=180, seed=11, noise_sigma=1.5, noise_pool=4)
     bag = out / spec.name
@@ -238,7 +230,6 @@ def run(bag: Path | None = None, domain_id: int = 91) -> list[dict]:
                   f"{f', capture nodes playing {capture.strip()} files in front' if capture else ''} ...", flush=True)
             videos = None
             if capture.startswith("bag:"):  # the player replays image_raw/compressed
-                from voxpose_common.bag_io import compress_images
 
                 codec = capture[4:]
                 cbag = Path(d) / f"{codec} compressed"

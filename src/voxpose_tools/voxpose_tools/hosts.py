@@ -21,13 +21,16 @@ import subprocess
 from dataclasses import dataclass, field
 from pathlib import Path
 
+from voxpose_common.dds import apply_defaults, find_profile
+from voxpose_common.stamps import stamp_to_ns
+from voxpose_tools.supervisor import GraphWatcher, NodeSpec, executable
+
 HOSTS_PROFILE = "fastdds_hosts.xml"
 PREFIX = "vxp"
 
 
 def hosts_profile() -> Path | None:
     """The Fast DDS profile for graphs across hosts, shipped beside the localhost one."""
-    from voxpose_common.dds import find_profile
 
     local = find_profile()
     return local.parent / HOSTS_PROFILE if local is not None and (local.parent / HOSTS_PROFILE).is_file() else None
@@ -169,7 +172,6 @@ def graph_specs(graph, layout: HostLayout, net: HostNet, bag: Path, out: Path, p
     """The supervisor graph's nodes, each on its host (prefix and environment), the robot's
     subscriber (writing `out`), and one player per camera host (its cameras' image topics);
     returns (stage specs, player specs)."""
-    from voxpose_tools.supervisor import NodeSpec, executable
 
     where = {f"/{cam}/segmentation": host for host, cams in layout.cameras.items() for cam in cams}
     stages = []
@@ -204,7 +206,6 @@ def robot(out: Path) -> int:
     import rclpy
     from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
 
-    from voxpose_common.stamps import stamp_to_ns
     from voxpose_msgs.msg import BodyPose
 
     rclpy.init()
@@ -238,8 +239,6 @@ def robot_spec(net: HostNet, out: Path):
     """The robot host's subscriber (see robot())."""
     import sys
 
-    from voxpose_tools.supervisor import NodeSpec
-
     return NodeSpec("/robot", net.prefix(ROBOT_HOST) + [sys.executable, "-m", "voxpose_tools.hosts", "robot",
                                                         "--out", str(out)], net.env(ROBOT_HOST))
 
@@ -257,9 +256,6 @@ def main(argv: list[str] | None = None) -> int:
     """`python -m voxpose_tools.hosts wait --nodes N... --subscribed T...` or `robot --out F`
     (each run inside a host)."""
     import argparse
-
-    from voxpose_common.dds import apply_defaults
-    from voxpose_tools.supervisor import GraphWatcher
 
     ap = argparse.ArgumentParser(prog="voxpose_tools.hosts")
     ap.add_argument("what", choices=["wait", "robot"])

@@ -18,13 +18,14 @@ from pathlib import Path
 
 import numpy as np
 
+from voxpose_common.bag_io import read_topics
+from voxpose_common.image_conversions import compressed_to_array, fill_image, image_to_array, silhouette_to_compressed
+
 BAGS = ("slow", "walk", "arms", "turn", "hard")
 
 
 def truth_silhouettes(bags_dir: Path = Path("bags")) -> list[np.ndarray]:
     """Every camera's exact silhouette in the frames with the person, over the committed bags."""
-    from voxpose_common.bag_io import read_topics
-    from voxpose_common.image_conversions import image_to_array
 
     out = []
     for name in BAGS:
@@ -49,13 +50,6 @@ def transport_rows(silhouettes: list[np.ndarray]) -> list[dict]:
     import cv2
     from rclpy.serialization import deserialize_message, serialize_message
     from sensor_msgs.msg import CompressedImage, Image
-
-    from voxpose_common.image_conversions import (
-        compressed_to_array,
-        fill_image,
-        image_to_array,
-        silhouette_to_compressed,
-    )
 
     rows = []
     for scale in (1, 2):

@@ -8,6 +8,8 @@ import time
 from dataclasses import dataclass
 from pathlib import Path
 
+from voxpose_capture.source import CaptureSettings, SourceError, actual_settings, open_capture, parse_source
+from voxpose_common.dds import claim_domain
 from voxpose_common.rig import Rig, RigError, load_rig
 from voxpose_tools.process import (
     OUTPUT_TOPICS,
@@ -59,7 +61,6 @@ class LiveOptions:
 
 def check_sources(rig: Rig, sources: list[str]) -> list:
     """One source per camera of the rig, each parseable; files must exist. ProcessError in one line."""
-    from voxpose_capture.source import SourceError, parse_source
 
     if len(sources) != len(rig.cameras):
         raise ProcessError(f"the rig has {len(rig.cameras)} cameras ({', '.join(rig.names)}), "
@@ -78,7 +79,6 @@ def check_sources(rig: Rig, sources: list[str]) -> list:
 
 def file_frames(specs: list) -> int:
     """Frames of the shortest file source (0 when a source is live)."""
-    from voxpose_capture.source import CaptureSettings, SourceError, actual_settings, open_capture
 
     counts = []
     for spec in specs:
@@ -185,7 +185,6 @@ def run_live(opts: LiveOptions, domain_id: int | None = None) -> dict[str, int]:
 
 
 def main_live(args) -> int:
-    from voxpose_common.dds import claim_domain
     from voxpose_tools.process import requested_domain
 
     opts = LiveOptions(rig=Path(args.rig), sources=list(args.sources), params=Path(args.params) if args.params else None,

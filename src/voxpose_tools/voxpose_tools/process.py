@@ -10,8 +10,13 @@ from dataclasses import dataclass
 from functools import partial
 from pathlib import Path
 
+from voxpose_carving.volume import capture_volume, touches_faces
 from voxpose_common.bag_io import open_reader
+from voxpose_common.camera_models import make_camera
+from voxpose_common.dds import claim_domain
 from voxpose_common.rig import Rig, RigError, load_rig
+from voxpose_common.stamps import stamp_to_ns
+from voxpose_common.voxel_conversions import msg_to_grid
 from voxpose_tools.supervisor import (
     Graph,
     GraphWatcher,
@@ -288,8 +293,6 @@ def requested_domain(args) -> int | None:
 def check_recording(bag: Path, out: Path) -> None:
     """The recording holds only what was played: one pose per input frame set at most, each with
     a stamp of the input (another graph on the same domain would add its own)."""
-    from voxpose_common.bag_io import open_reader
-    from voxpose_common.stamps import stamp_to_ns
 
     def stamps(path: Path, keep) -> dict[str, list[int]]:
         out_: dict[str, list[int]] = {}
@@ -316,8 +319,6 @@ def check_recording(bag: Path, out: Path) -> None:
 
 def volume_of(rig_path: Path, params: Path | None) -> tuple:
     """(min, max, where it comes from) of the volume carving will carve, as the carving node decides it."""
-    from voxpose_carving.volume import capture_volume
-    from voxpose_common.camera_models import make_camera
 
     rig = load_rig(rig_path)
     room_min = room_max = [0.0, 0.0, 0.0]
@@ -347,8 +348,6 @@ def describe_volume(volume: tuple) -> str:
 def check_volume_faces(out: Path, volume: tuple) -> str | None:
     """A warning when the recorded voxels touch the volume's sides or top (a limb cut off), with
     the frame count; None when they never do."""
-    from voxpose_carving.volume import touches_faces
-    from voxpose_common.voxel_conversions import msg_to_grid
 
     touched, frames, faces = 0, 0, set()
     with open_reader(out) as r:
@@ -367,8 +366,6 @@ def check_volume_faces(out: Path, volume: tuple) -> str | None:
 
 
 def main_process(args) -> int:
-    from voxpose_common.dds import claim_domain
-
     raise_on_signals()  # SIGTERM and SIGHUP too take the graph down (run_process's finally)
     try:
         with claim_domain(requested_domain(args)) as lease:

@@ -24,6 +24,7 @@ from typing import Any
 
 import numpy as np
 
+from voxpose_common.stamps import stamp_to_ns
 from voxpose_tools.supervisor import Graph, GraphWatcher, NodeSpec, executable
 
 STAMP_WINDOW_S = 10.0  # image stamps older than this (by arrival) can no longer get a latency
@@ -151,7 +152,6 @@ def run_soak(bag: Path, minutes: float, rate_hz: float, domain_id: int, log_dir:
     from sensor_msgs.msg import Image
 
     from voxpose_common.qos import RESULT_QOS
-    from voxpose_common.stamps import stamp_to_ns
     from voxpose_msgs.msg import BodyPose
 
     graph = Graph(bag / "rig.yaml", params, log_dir, domain_id=domain_id)
