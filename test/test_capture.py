@@ -144,11 +144,15 @@ def test_a_stream_that_ends_is_reported_and_retried(tmp_path, domain_id, probe, 
                            "-p", f"source:={url}", "-p", f"rig_file:={RIG}", "-p", "lossless:=true",
                            "-p", "publish_compressed:=true"], domain_id, "capture")
         assert probe.spin_until(lambda: len(images) > 90 and len(jpegs) > 90, timeout=60), node.output()
-        # the JPEG decodes to the frame it was made from (same stamp; lossy, so within a few levels)
-        first = cv2.imdecode(np.frombuffer(bytes(jpegs[30].data), np.uint8), cv2.IMREAD_COLOR)
-        assert jpegs[30].format == "bgr8; jpeg compressed bgr8" and first.shape == (240, 320, 3)
-        assert stamp_to_ns(jpegs[30].header.stamp) == images[30]
-        assert abs(float(first.mean()) - float(raw_means[30])) < 2.0
+        # the JPEG decodes to the frame it was made from (same stamp; lossy, so within a few levels).
+        # Matched by stamp: either topic can lose its first frames to discovery on a busy machine
+        jpeg_at = {stamp_to_ns(j.header.stamp): j for j in jpegs}
+        both = [k for k, t in enumerate(images) if t in jpeg_at]
+        assert len(both) > 80, (len(images), len(jpegs), len(both))
+        k = both[30]
+        first = cv2.imdecode(np.frombuffer(bytes(jpeg_at[images[k]].data), np.uint8), cv2.IMREAD_COLOR)
+        assert jpeg_at[images[k]].format == "bgr8; jpeg compressed bgr8" and first.shape == (240, 320, 3)
+        assert abs(float(first.mean()) - float(raw_means[k])) < 2.0
         out = node.output()
         assert "stopped delivering after 60 frames; reconnecting in 0.5 s" in out, out
         assert out.count(f"opened stream {url}: 320x240 at 15 fps") >= 2, out
