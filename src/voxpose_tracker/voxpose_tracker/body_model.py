@@ -46,7 +46,7 @@ CHAIN_ORDER = (0, 1, 2, 3, 6, 7, 4, 5, 8, 9)
 class ModelParams:
     """Constants of the joint positions (Figure 5) and of the end joints."""
 
-    # defaults: the anthropometry notes with l0 = (0.06, 0.10, 0.17) H (tracker.PRIOR_HALF):
+    # defaults: the anthropometry notes with l0 = (0.06, 0.10, 0.17) H (initialization.PRIOR_HALF):
     # shoulders 0.052 H below the neck and 0.106 H to the side, hips 0.05 H to the side
     d_S: float = 0.694  # shoulder height on the torso axis, as a fraction of l0z
     w_S: float = 1.06  # shoulder distance from the axis, as a fraction of l0y
