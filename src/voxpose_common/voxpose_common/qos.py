@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from dataclasses import dataclass
+
 from rclpy.qos import (
     HistoryPolicy,
     QoSProfile,
@@ -9,7 +11,8 @@ from rclpy.qos import (
     qos_profile_sensor_data,
 )
 
-from voxpose_common.ros_node import declare
+from voxpose_common.params import param
+from voxpose_common.ros_node import declare_params
 
 # Camera input: best effort (as qos_profile_sensor_data), so both sensor-data and reliable
 # publishers connect; depth 10 rather than 5 absorbs the burst of a frame set on a busy machine.
@@ -30,8 +33,15 @@ STAGE_INPUT_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=30, reliabil
 LOSSLESS_QOS = QoSProfile(history=HistoryPolicy.KEEP_ALL, reliability=ReliabilityPolicy.RELIABLE)
 
 
+@dataclass
+class StageQoSParams:
+    """The parameter every stage node has for its QoS."""
+
+    lossless: bool = param(False, "offline processing: reliable KEEP_ALL in and out, no frame lost (needs reliable "
+                                  "publishers)")
+
+
 def stage_qos(node, default_input: QoSProfile) -> tuple[QoSProfile, QoSProfile]:
     """(input QoS, output QoS) of a stage node, from its `lossless` parameter."""
-    lossless = declare(node, "lossless", False,
-                       "offline processing: reliable KEEP_ALL in and out, no frame lost (needs reliable publishers)")
+    lossless = declare_params(node, StageQoSParams).lossless
     return (LOSSLESS_QOS, LOSSLESS_QOS) if lossless else (default_input, RESULT_QOS)
