@@ -4,7 +4,8 @@ differ in motion (real clips blended with procedural poses), subject and camera 
 Each sequence is rendered in memory (voxpose_sim.variation), carved at 50 mm over the benchmarks'
 volume and tracked. Silhouettes "truth": the exact ones (the tracker alone); "computed": the graph's
 stages without DDS: each camera's Horprasert model learned from 20 empty frames with fresh sensor
-noise, the default clean-up, then carving. Methods, side by side on the same grids:
+noise, the default clean-up, then carving; "jpeg": the same from JPEG q90 frames (training frames
+too), with the parameters for compressed input. Methods, side by side on the same grids:
 
 - `fit`: the whole-body fit tracker (`FitTracker`, the node's `method: fit`), voxels only;
 - `fit_sil`: the same with the silhouettes as well (not in the node yet);
@@ -23,14 +24,17 @@ import dataclasses
 import sys
 import time
 from pathlib import Path
+from types import SimpleNamespace
 
 import numpy as np
 
 from voxpose_bench.figures import draw_labelled
 from voxpose_bench.metrics import evaluate_poses
+from voxpose_bench.segmentation import COMPRESSED_PARAMS
 from voxpose_carving.carve import VoxelCarver
 from voxpose_common.body import JOINT_NAMES
 from voxpose_common.camera_models import make_camera
+from voxpose_common.image_conversions import array_to_compressed, compressed_to_array
 from voxpose_common.rig import STUDIO_VOLUME
 from voxpose_segmentation.horprasert import CleanupParams, HorprasertModel, clean_silhouette
 from voxpose_sim.body import PoseParams, Subject, skeleton
@@ -83,6 +87,14 @@ ABLATION = {
 }
 
 
+JPEG_QUALITY = 90
+
+
+def jpeg_round_trip(rgb: np.ndarray, quality: int) -> np.ndarray:
+    """An RGB frame as a camera's JPEG stream delivers it (encoded and decoded as the graph does)."""
+    return compressed_to_array(array_to_compressed(SimpleNamespace(), rgb, "jpeg", quality))
+
+
 def sequence_frames(spec, silhouettes: str = "truth", voxel_size: float = 0.05) -> tuple[object, list[dict]]:
     """(the placed spec, frames): per frame the stamp, the carved grid, whether the person is wholly
     in view, the true joints, and the silhouettes used."""
@@ -96,13 +108,15 @@ def sequence_frames(spec, silhouettes: str = "truth", voxel_size: float = 0.05) 
     views = [make_view(c, room_half) for c in rig.cameras]
     rng = np.random.default_rng(spec.seed + 17)
     models = None
-    if silhouettes == "computed":
+    codec = (lambda img: jpeg_round_trip(img, JPEG_QUALITY)) if silhouettes == "jpeg" else (lambda img: img)
+    params = COMPRESSED_PARAMS if silhouettes == "jpeg" else None  # the README's settings for compressed input
+    if silhouettes in ("computed", "jpeg"):
         models = []
         for v in views:
-            empty = [render(v, [], gain=1.0 + 0.01 * rng.standard_normal(),
-                            noise=rng.normal(0, 2.0, v.background.shape).astype(np.float32))[0]
+            empty = [codec(render(v, [], gain=1.0 + 0.01 * rng.standard_normal(),
+                                  noise=rng.normal(0, 2.0, v.background.shape).astype(np.float32))[0])
                      for _ in range(EMPTY_FRAMES)]
-            m = HorprasertModel()
+            m = HorprasertModel(params)
             m.train(np.stack(empty))
             models.append(m)
     out = []
@@ -114,7 +128,7 @@ def sequence_frames(spec, silhouettes: str = "truth", voxel_size: float = 0.05) 
             for c, v, m in zip(rig.cameras, views, models, strict=True):
                 img, _, _ = render(v, f.caps, gain=1.0 + 0.01 * rng.standard_normal(),
                                    noise=rng.normal(0, 2.0, v.background.shape).astype(np.float32))
-                sils[c.name] = clean_silhouette(m.foreground(img), CleanupParams())
+                sils[c.name] = clean_silhouette(m.foreground(codec(img)), CleanupParams())
         out.append({"stamp": f.stamp_ns, "grid": carver.carve(sils, coarse_to_fine=True), "person": f.present,
                     "joints": f.joints, "silhouettes": sils, "cameras": cams})
     return spec, out

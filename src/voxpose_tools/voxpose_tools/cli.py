@@ -80,8 +80,9 @@ def build_parser() -> argparse.ArgumentParser:
     b.add_argument("--half", choices=["dev", "check", "both"], default="both",
                    help="generalization: the tuning half, the held-out half (never tuned on), or both")
     b.add_argument("--sequences", type=int, default=30, help="generalization: sequences per half")
-    b.add_argument("--silhouettes", choices=["truth", "computed", "both"], default="both",
-                   help="generalization: exact silhouettes (the tracker alone) or the graph's stages offline")
+    b.add_argument("--silhouettes", choices=["truth", "computed", "both", "jpeg"], default="both",
+                   help="generalization: exact silhouettes (the tracker alone) or the graph's stages offline "
+                        "(both: the two; jpeg: the stages on JPEG q90 frames, with the compressed-input settings)")
     b.add_argument("--methods", default="fit,voxpose,paper,standing",
                    help="generalization: comma-separated methods: fit (whole-body fit), fit_sil (the same with "
                         "the silhouettes, slow), voxpose (the default tracker), paper, standing (no tracker)")
@@ -208,7 +209,7 @@ def bench_generalization(args) -> str:
         for half in halves:
             rows = run(half, args.sequences, kind, methods, workers=args.workers, only=only)
             title = (f"### {half} half ({'tuning' if half == 'dev' else 'held out, never tuned on'}), "
-                     f"{'true' if kind == 'truth' else 'computed'} silhouettes, 50 mm voxels")
+                     f"{SILHOUETTE_KINDS[kind]} silhouettes, 50 mm voxels")
             parts.append(format_rows(rows, methods, title))
             for m in methods:
                 worst_figure(rows, m, figures / f"worst_{half}_{kind}_{m.replace('+', '_').replace('=', '')}.png")
@@ -237,6 +238,7 @@ def main_sim(args) -> int:
     return 0
 
 
+SILHOUETTE_KINDS = {"truth": "true", "computed": "computed", "jpeg": "computed (JPEG q90 input)"}
 PATH_OPTIONS = ("bag", "rig", "out", "params", "pred", "truth", "json", "figures", "record", "extrinsics")
 
 
