@@ -210,3 +210,17 @@ def test_out_of_step_needs_k_of_n_and_offsets_are_measured() -> None:
         s2.add("a", (1000 + 67 * i) * MS, "a")
         s2.add("b", (1000 + 67 * i + 30) * MS, "b")
     assert s2.offsets("a") == {"b": 30 * MS} and s2.offsets("b") == {"a": -30 * MS}
+
+
+def test_offsets_only_from_the_stretch_both_streams_cover() -> None:
+    """A stream whose recent stamps run ahead of the reference's window (it stalled, then caught
+    up, or the other lagged) is measured on the stamps both windows span: 30 ms, not the distance
+    to the end of the reference's window (seen as +0.200 s in a loaded run)."""
+    sync = ApproximateTimeSync(["a", "b"], slop_ns=20 * MS, queue_size=30)
+    for i in range(30):
+        sync.recent["a"].append((1000 + 67 * i) * MS)
+        sync.recent["b"].append((1000 + 67 * (i + 20) + 30) * MS)  # 20 frames ahead, +30 ms
+    assert sync.offsets("a") == {"b": 30 * MS}
+    sync.recent["b"].clear()
+    sync.recent["b"].extend((1000 + 67 * (i + 29) + 30) * MS for i in range(30))  # 1 stamp in common
+    assert sync.offsets("a") == {}  # too few to say

@@ -92,8 +92,10 @@ class ApproximateTimeSync:
     def offsets(self, ref: str, names: list[str] | None = None) -> dict[str, int]:
         """Each stream's offset from `ref` (ns): the median, over its recent stamps (the last
         queue_size, stale ones too), of the distance to the nearest recent stamp of ref, with the
-        sign most of them have; streams with fewer than 3 left out. Stamps show an offset only
-        modulo the frame period."""
+        sign most of them have; streams with fewer than 3 left out. Only stamps within the span of
+        ref's count: a stream whose recent stamps are from another stretch of time (one that stalled,
+        or ran ahead) would otherwise be matched to the end of ref's window, a wrong offset. Stamps
+        show an offset only modulo the frame period."""
         import numpy as np
 
         r = np.array(sorted(self.recent[ref]), dtype=np.int64)
@@ -102,6 +104,7 @@ class ApproximateTimeSync:
             return out
         for n in names if names is not None else self.names:
             s = np.array(sorted(self.recent[n]), dtype=np.int64)
+            s = s[(s >= r[0]) & (s <= r[-1])]
             if n == ref or len(s) < 3:
                 continue
             i = np.clip(np.searchsorted(r, s), 1, len(r) - 1)
