@@ -72,12 +72,13 @@ def test_every_part_has_its_own_colour() -> None:
 def test_jpeg_kind_round_trips_frames_as_a_camera_stream_would() -> None:
     """The "jpeg" silhouettes see each frame encoded and decoded at q90: close to the frame (lossy,
     a few grey levels), in the same channel order (a red patch stays red), never the frame itself."""
-    from voxpose_bench.generalization import JPEG_QUALITY, jpeg_round_trip
+    from voxpose_bench.generalization import JPEG_QUALITY
+    from voxpose_bench.segmentation import codec_round_trip
 
     rng = np.random.default_rng(3)
     img = np.clip(rng.normal(120, 2.0, (240, 320, 3)), 0, 255).astype(np.uint8)
     img[60:180, 100:200] = (200, 40, 40)
-    out = jpeg_round_trip(img, JPEG_QUALITY)
+    out = codec_round_trip("jpeg", JPEG_QUALITY)(img)
     assert out.shape == img.shape and out.dtype == np.uint8
     diff = np.abs(out.astype(int) - img.astype(int))
     assert 0.1 < diff.mean() < 4.0, diff.mean()

@@ -34,7 +34,6 @@ EXPECT = {
 def test_acquisition_on_the_studio_recordings(name, tmp_path) -> None:
     """Head located in >= 98 % of the frames with a person (contract section 5); all 10 parts in
     >= 95 % of the frames whose pose reveals them; median centroid errors; the Figure 4 PNG."""
-
     st = acquisition_stats(carved_frames(BAGS / name))
     e = EXPECT[name]
     assert st["frames"] == 40 and st["head_located_percent"] >= 97.5  # 199 of the 200 frames: >= 98 % overall
@@ -51,7 +50,6 @@ def test_acquisition_on_the_studio_recordings(name, tmp_path) -> None:
 def test_never_invents_a_part_when_the_pose_hides_it() -> None:
     """Arms against the body and legs together ('hard', before its turn): no part beyond what the
     voxels separate; the head and torso are found."""
-
     frames = [f for f in carved_frames(BAGS / "hard") if f["person"]][:8]
     for f in frames:
         assert not any(revealed(f["joints"]).values())
@@ -60,20 +58,15 @@ def test_never_invents_a_part_when_the_pose_hides_it() -> None:
         assert not ({"thigh_left", "thigh_right"} <= set(a.parts))  # legs together: not two legs
 
 
-def _frames(name: str):
-    return carved_frames(BAGS / name)
-
-
 @pytest.fixture(scope="module")
 def slow_frames():
-    return _frames("slow")
+    return carved_frames(BAGS / "slow")
 
 
 @pytest.mark.slow
 def test_contested_voxels_set_aside_pull_the_legs_apart(slow_frames) -> None:
     """The hull fills the space between the legs apart of `slow`; measured without those voxels
     the knees and ankles come out (mean error 61 -> 38 mm from true silhouettes)."""
-
     def leg_error(ratio: float) -> float:
         m = tracking_stats(slow_frames, Tracker(TrackerParams(contested_ratio=ratio)))
         names = ("knee_left", "knee_right", "ankle_left", "ankle_right")
@@ -86,7 +79,6 @@ def test_contested_voxels_set_aside_pull_the_legs_apart(slow_frames) -> None:
 def test_tracking_the_slow_recording(slow_frames) -> None:
     """Acquisition in the first frame with a person, then tracking every frame: no lost frame,
     swap-tolerant MPJPE and PCP thresholds (measured 33 mm / 100 % from true silhouettes)."""
-
     m = tracking_stats(slow_frames)
     assert m["lost_frames"] == 0
     assert m["states"].get(str(INITIALIZING)) == 1 and m["states"].get(str(TRACKING)) == 39
@@ -156,7 +148,6 @@ def test_fast_half_turn_is_corrected() -> None:
     """'hard': arms against the body, legs together, then half a turn in 1.25 s. Mahalanobis
     labelling alone does not follow; the innovation check re-initialises from acquisition and the
     prediction, and the model ends the turn facing the right way (strict MPJPE)."""
-
     frames = carved_frames(BAGS / "hard")
 
     def final_error(params: TrackerParams) -> tuple[float, Tracker]:

@@ -24,17 +24,15 @@ import dataclasses
 import sys
 import time
 from pathlib import Path
-from types import SimpleNamespace
 
 import numpy as np
 
 from voxpose_bench.figures import draw_labelled
 from voxpose_bench.metrics import evaluate_poses
-from voxpose_bench.segmentation import COMPRESSED_PARAMS
+from voxpose_bench.segmentation import COMPRESSED_PARAMS, codec_round_trip
 from voxpose_carving.carve import VoxelCarver
 from voxpose_common.body import JOINT_NAMES
 from voxpose_common.camera_models import make_camera
-from voxpose_common.image_conversions import array_to_compressed, compressed_to_array
 from voxpose_common.rig import STUDIO_VOLUME
 from voxpose_segmentation.horprasert import CleanupParams, HorprasertModel, clean_silhouette
 from voxpose_sim.body import PoseParams, Subject, skeleton
@@ -90,15 +88,9 @@ ABLATION = {
 JPEG_QUALITY = 90
 
 
-def jpeg_round_trip(rgb: np.ndarray, quality: int) -> np.ndarray:
-    """An RGB frame as a camera's JPEG stream delivers it (encoded and decoded as the graph does)."""
-    return compressed_to_array(array_to_compressed(SimpleNamespace(), rgb, "jpeg", quality))
-
-
 def sequence_frames(spec, silhouettes: str = "truth", voxel_size: float = 0.05) -> tuple[object, list[dict]]:
     """(the placed spec, frames): per frame the stamp, the carved grid, whether the person is wholly
     in view, the true joints, and the silhouettes used."""
-
     rig = layout_rig(spec.layout)
     spec, frames = placed(spec, [make_camera(c) for c in rig.cameras])
     rig = layout_rig(spec.layout)
@@ -108,7 +100,7 @@ def sequence_frames(spec, silhouettes: str = "truth", voxel_size: float = 0.05) 
     views = [make_view(c, room_half) for c in rig.cameras]
     rng = np.random.default_rng(spec.seed + 17)
     models = None
-    codec = (lambda img: jpeg_round_trip(img, JPEG_QUALITY)) if silhouettes == "jpeg" else (lambda img: img)
+    codec = codec_round_trip("jpeg", JPEG_QUALITY) if silhouettes == "jpeg" else (lambda img: img)
     params = COMPRESSED_PARAMS if silhouettes == "jpeg" else None  # the README's settings for compressed input
     if silhouettes in ("computed", "jpeg"):
         models = []
@@ -137,7 +129,6 @@ def sequence_frames(spec, silhouettes: str = "truth", voxel_size: float = 0.05) 
 def standing_skeleton(points: np.ndarray, voxel_size: float) -> dict[str, np.ndarray]:
     """The yardstick: an average standing skeleton in the hull (feet on its floor, head at its top,
     its shoulders along the widest horizontal axis; arms hanging)."""
-
     top, floor = points[:, 2].max() + 0.5 * voxel_size, points[:, 2].min() - 0.5 * voxel_size
     height = float(np.clip(top - floor, 1.0, 2.2))
     xy = points[:, :2]
@@ -161,7 +152,6 @@ def longest_run(flags: list[bool]) -> int:
 def track_sequence(frames: list[dict], method: str) -> dict:
     """One method over one sequence's frames: contract metrics over the frames with the person in
     view, the longest run of lost frames, ms per frame, and per-frame results for the figures."""
-
     tracker = None if method == "standing" else _make_tracker(method)
     preds, truths, hp, ht, ms, lost_flags, per_frame = [], [], [], [], [], [], []
     for f in frames:

@@ -36,7 +36,6 @@ def learned_backgrounds(images: dict[str, dict[int, object]], training_frames: i
     `training_frames` images, {stamp: image} of the later ones), from each camera's Image
     messages by stamp (decode: message -> array, default image_to_array; compressed_to_array
     for CompressedImage)."""
-
     decode = decode or image_to_array
     out = {}
     for cam, msgs in images.items():
@@ -49,7 +48,6 @@ def learned_backgrounds(images: dict[str, dict[int, object]], training_frames: i
 
 def read_camera_streams(bag: Path) -> dict[str, dict[str, list[np.ndarray]]]:
     """camera -> {"image": [...], "truth": [...], "shadow": [...]} in stamp order."""
-
     topics = read_topics(bag, lambda t: t.endswith(("/image_raw", "/silhouette_truth", "/shadow_truth")))
     cams = sorted({t.strip("/").split("/")[0] for t in topics})
     out = {}
@@ -142,13 +140,11 @@ class _CompressedMsg:
 
 def codec_round_trip(codec: str, quality: int = 90):
     """image -> CompressedImage -> image, as a camera's compressed stream reaches segmentation."""
-
     return lambda img: compressed_to_array(array_to_compressed(_CompressedMsg(), img, codec, quality))
 
 
 def decode_ms(codec: str, width: int, height: int, quality: int = 90, repeats: int = 50) -> float:
     """Median ms to decode one studio-like frame (a smooth scene with noise) of that size."""
-
     rng = np.random.default_rng(0)
     yy, xx = np.mgrid[0:height, 0:width]
     img = np.stack([90 + 60 * np.sin(xx / 40.0), 110 + 40 * np.cos(yy / 30.0), 100 + 0 * xx], axis=-1)

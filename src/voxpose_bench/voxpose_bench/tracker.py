@@ -41,7 +41,6 @@ def carved_frames(bag: Path, voxel_size: float = 0.05, silhouettes: str = "truth
     silhouettes "truth": carved from the recording's true silhouettes. "computed": what the graph
     computes, offline: each camera's Horprasert model learned from the first `training_frames`
     images and the default clean-up (those frames then give no grid, as in the graph)."""
-
     rig = load_rig(bag / "rig.yaml")
     carver = VoxelCarver([make_camera(c) for c in rig.cameras], *STUDIO_VOLUME, voxel_size=voxel_size)
     sil_topics = {c.name: f"/{c.name}/silhouette_truth" if silhouettes == "truth" else c.image_topic for c in rig.cameras}
@@ -99,7 +98,6 @@ def _limb_of(part: str) -> str | None:
 def acquisition_stats(frames: list[dict], params=None) -> dict:
     """Head located (contract section 5), parts found where the pose reveals them, median centroid
     error per part (left/right-tolerant: voxels alone cannot tell them apart), ms per frame."""
-
     head_ok: list[bool] = []
     all_found: list[bool] = []
     part_found: dict[str, list[bool]] = {}
@@ -139,7 +137,6 @@ def acquisition_stats(frames: list[dict], params=None) -> dict:
 
 def tracking_stats(frames: list[dict], tracker=None) -> dict:
     """The tracker over a whole recording: contract section 5 metrics, states, ms per frame."""
-
     tracker = tracker or Tracker()
     preds: list = []
     truths: list = []
@@ -174,7 +171,6 @@ def tracking_stats(frames: list[dict], tracker=None) -> dict:
 
 def acquisition_figure(name: str, stats: dict, path: Path) -> None:
     """Voxels coloured by the part acquisition gave them (the paper's Figure 4, last panel)."""
-
     frames = []
     for f, a in stats["examples"]:
         g: Grid = f["grid"]
@@ -186,7 +182,6 @@ def acquisition_figure(name: str, stats: dict, path: Path) -> None:
 
 def tracking_figure(name: str, stats: dict, path: Path) -> None:
     """Voxels labelled by Mahalanobis distance, the tracked model and the truth, over the recording."""
-
     res = stats["results"]
     frames = []
     for i in np.linspace(0, len(res) - 1, min(5, len(res))).astype(int):

@@ -46,7 +46,6 @@ def bag_from_videos(rig: Rig, videos: list[Path], out: Path, rate: float = 0.0, 
     shortest video's end); stamps count from the first frame written.
     Raises SourceError naming the camera when a video cannot be read, its size is not the rig's,
     or the videos' lengths differ by more than one frame."""
-
     if len(videos) != len(rig.cameras):
         raise SourceError(f"the rig has {len(rig.cameras)} cameras, {len(videos)} videos given")
     offsets_s = offsets_s or [0.0] * len(videos)

@@ -125,9 +125,10 @@ def main() -> None:
     """`python3 dds.py`: the defaults the environment lacks, as shell exports (for the wrapper)."""
     import shlex
 
-    for key, value in {**process_defaults(), "PYTHONUNBUFFERED": "1"}.items():
-        if key not in os.environ or key == "PYTHONUNBUFFERED":
+    for key, value in process_defaults().items():
+        if key not in os.environ:
             print(f"export {key}={shlex.quote(value)}")
+    print("export PYTHONUNBUFFERED=1")
 
 
 if __name__ == "__main__":

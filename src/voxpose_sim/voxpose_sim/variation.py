@@ -157,7 +157,6 @@ def random_layout(rng: np.random.Generator, seed: int) -> LayoutSpec:
 
 def suite(half: str = "dev", n: int = 30) -> list[SequenceSpec]:
     """A fixed, seeded list of n sequences, each differing in motion, subject and rig."""
-
     out = []
     clips = CLIPS[half]
     for i in range(n):

@@ -82,7 +82,6 @@ def _pick_frames(stamps: list[int], n: int = 4) -> list[int]:
 def voxel_figure(pred_bag: Path, truth_bag: Path, path: Path) -> None:
     """The voxels coloured by the part they were labelled to (Mahalanobis labelling), with the
     fitted model's skeleton (solid) and the ground truth (dotted), front and side views."""
-
     topics = read_topics(pred_bag, lambda t: t in ("/voxpose/labelled_voxels", "/voxpose/body_pose"))
     clouds, poses = topics.get("/voxpose/labelled_voxels", {}), topics.get("/voxpose/body_pose", {})
     truth = read_topics(truth_bag, lambda t: t == "/ground_truth/body_pose").get("/ground_truth/body_pose", {})
@@ -103,7 +102,6 @@ def voxel_figure(pred_bag: Path, truth_bag: Path, path: Path) -> None:
 
 def part_surface(part, n: int = 24) -> np.ndarray:
     """Points on the surface of a BodyPart (ellipsoid or cylinder of half-lengths l), world frame."""
-
     o = part.pose.orientation
     R = quaternion_to_matrix(quaternion_from_msg(o))
     l = np.array([part.half_lengths.x, part.half_lengths.y, part.half_lengths.z])  # noqa: E741

@@ -56,7 +56,6 @@ def saved_backgrounds(bag: Path, out_dir: Path, frames: int = BACKGROUND_FRAMES,
     """Learn every camera's background from the bag's first frames, save the models (.npz) and
     return a parameters file that makes each segmentation node load its own (a deployment learns
     once, with `save_background_model`, and loads it at every start)."""
-
     rig = load_rig(bag / "rig.yaml")
     suffix = "/compressed" if compressed else ""
     topics = read_topics(bag, lambda t: t in {c.image_topic + suffix for c in rig.cameras})
@@ -210,7 +209,6 @@ def run_rate(bag: Path, rate: float, domain_id: int, log_dir: Path, params: Path
 
 def bench_recording(out: Path = Path("out/bench")) -> Path:
     """The benchmark's input recording, rendered once (about 20 s) and reused."""
-
     spec = RecordingSpec("graph-recording-v3", motion="slow", frames=180, seed=11, noise_sigma=1.5, noise_pool=4)
     bag = out / spec.name
     if not (bag / "rig.yaml").exists():

@@ -31,7 +31,6 @@ PREFIX = "vxp"
 
 def hosts_profile() -> Path | None:
     """The Fast DDS profile for graphs across hosts, shipped beside the localhost one."""
-
     local = find_profile()
     return local.parent / HOSTS_PROFILE if local is not None and (local.parent / HOSTS_PROFILE).is_file() else None
 
@@ -172,7 +171,6 @@ def graph_specs(graph, layout: HostLayout, net: HostNet, bag: Path, out: Path, p
     """The supervisor graph's nodes, each on its host (prefix and environment), the robot's
     subscriber (writing `out`), and one player per camera host (its cameras' image topics);
     returns (stage specs, player specs)."""
-
     where = {f"/{cam}/segmentation": host for host, cams in layout.cameras.items() for cam in cams}
     stages = []
     for spec in graph.specs():

@@ -26,7 +26,6 @@ BAGS = ("slow", "walk", "arms", "turn", "hard")
 
 def truth_silhouettes(bags_dir: Path = Path("bags")) -> list[np.ndarray]:
     """Every camera's exact silhouette in the frames with the person, over the committed bags."""
-
     out = []
     for name in BAGS:
         topics = read_topics(bags_dir / name, lambda t: t.endswith("/silhouette_truth"))

@@ -61,7 +61,6 @@ class LiveOptions:
 
 def check_sources(rig: Rig, sources: list[str]) -> list:
     """One source per camera of the rig, each parseable; files must exist. ProcessError in one line."""
-
     if len(sources) != len(rig.cameras):
         raise ProcessError(f"the rig has {len(rig.cameras)} cameras ({', '.join(rig.names)}), "
                            f"{len(sources)} sources given: give one per camera, in the rig's order")
@@ -79,7 +78,6 @@ def check_sources(rig: Rig, sources: list[str]) -> list:
 
 def file_frames(specs: list) -> int:
     """Frames of the shortest file source (0 when a source is live)."""
-
     counts = []
     for spec in specs:
         if spec.live:

@@ -293,7 +293,6 @@ def requested_domain(args) -> int | None:
 def check_recording(bag: Path, out: Path) -> None:
     """The recording holds only what was played: one pose per input frame set at most, each with
     a stamp of the input (another graph on the same domain would add its own)."""
-
     def stamps(path: Path, keep) -> dict[str, list[int]]:
         out_: dict[str, list[int]] = {}
         with open_reader(path) as r:
@@ -319,7 +318,6 @@ def check_recording(bag: Path, out: Path) -> None:
 
 def volume_of(rig_path: Path, params: Path | None) -> tuple:
     """(min, max, where it comes from) of the volume carving will carve, as the carving node decides it."""
-
     rig = load_rig(rig_path)
     room_min = room_max = [0.0, 0.0, 0.0]
     if params is not None and params.is_file():  # a missing or bad file is reported by the run itself
@@ -348,7 +346,6 @@ def describe_volume(volume: tuple) -> str:
 def check_volume_faces(out: Path, volume: tuple) -> str | None:
     """A warning when the recorded voxels touch the volume's sides or top (a limb cut off), with
     the frame count; None when they never do."""
-
     touched, frames, faces = 0, 0, set()
     with open_reader(out) as r:
         conns = [c for c in r.connections if c.topic == "/voxpose/voxels"]

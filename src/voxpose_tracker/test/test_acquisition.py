@@ -3,8 +3,6 @@ found by the crust template on carved studio bodies."""
 
 from __future__ import annotations
 
-from pathlib import Path
-
 import numpy as np
 import pytest
 
@@ -51,26 +49,14 @@ def test_blob_takes_its_axis_from_the_joint() -> None:
 @pytest.mark.slow
 @pytest.mark.parametrize("motion", ["slow", "arms", "hard"])
 def test_head_located_on_carved_studio_bodies(motion) -> None:
-    from voxpose_carving.carve import VoxelCarver
-    from voxpose_common.camera_models import make_camera
-    from voxpose_sim.record import RecordingSpec, body_at
-    from voxpose_sim.studio import default_rig, make_view, render
-
-    rig = default_rig()
-    views = [make_view(c) for c in rig.cameras]
-    carver = VoxelCarver([make_camera(c) for c in rig.cameras], *STUDIO_VOLUME, 0.05)
-    spec = RecordingSpec("t", motion=motion, frames=40, empty_frames=0)
+    frames = _carved_studio_frames(motion)
     located = 0
-    frames = range(0, 40, 8)
-    for k in frames:
-        _, joints, caps = body_at(spec, k)
-        grid = carver.carve({c.name: render(v, caps)[1] for c, v in zip(rig.cameras, views, strict=True)})
-        a = acquire(grid)
+    for _, joints, v in frames:
+        a = acquire(v.grid)
         located += a.accepted and "head" in a.parts and np.linalg.norm(a.parts["head"].centroid - joints["head"]) < 0.1
-    assert located == len(frames)
+    assert located == len(frames) == 5
 
 
-BAGS = Path(__file__).resolve().parents[3] / "bags"
 
 
 def test_crust_score_at_one_centre_equals_the_full_correlation() -> None:

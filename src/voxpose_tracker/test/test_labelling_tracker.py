@@ -3,8 +3,6 @@ tracking a studio recording, and loss and re-acquisition."""
 
 from __future__ import annotations
 
-from pathlib import Path
-
 import numpy as np
 
 from voxpose_common.rotations import quaternion_to_matrix
@@ -19,8 +17,6 @@ from voxpose_tracker.labelling import (
     part_sigmas,
     set_aside_contested,
 )
-
-BAGS = Path(__file__).resolve().parents[3] / "bags"
 
 
 def _standing() -> Configuration:

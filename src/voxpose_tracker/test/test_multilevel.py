@@ -3,16 +3,12 @@ part and becomes two as the elbow bends; the fast half turn of 'hard' is caught 
 
 from __future__ import annotations
 
-from pathlib import Path
-
 import numpy as np
 import pytest
 
 from voxpose_common.rig import STUDIO_VOLUME
 from voxpose_tracker.multilevel import LEVEL_FULL, LEVEL_INTERMEDIATE
 from voxpose_tracker.tracker import Tracker
-
-BAGS = Path(__file__).resolve().parents[3] / "bags"
 
 
 def _render_sequence(elbows: list[float]):

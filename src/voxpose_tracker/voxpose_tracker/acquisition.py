@@ -17,6 +17,7 @@ continuous over time).
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from functools import cached_property
 
 import numpy as np
 from scipy import ndimage, signal
@@ -238,9 +239,9 @@ class Occupied:
     def vs(self) -> float:
         return self.grid.voxel_size
 
-    @property
+    @cached_property
     def height(self) -> float:
-        """Vertical extent of the body, m."""
+        """Vertical extent of the body, m (the torso's growth and each limb's split read it)."""
         return float(self.centres[:, 2].max() - self.centres[:, 2].min() + self.vs)
 
 
