@@ -51,8 +51,9 @@ def test_recording_through_the_graph(name, tmp_path) -> None:
 
 @pytest.mark.slow
 def test_fit_method_through_the_graph(tmp_path) -> None:
-    """The tracker node with `method: fit` (issue 14) in the real graph: one pose per frame set,
-    never lost, and the same poses as the FitTracker called on the same stages without DDS."""
+    """The tracker node with `method: fit` (issue 14) in the real graph, fitting the hull and the
+    silhouettes (its default): one pose per frame set, never lost, and the same poses as the
+    FitTracker called on the same stages' grids and silhouettes without DDS."""
     bag = ROOT / "bags" / "slow"
     params = tmp_path / "params.yaml"
     params.write_text("/tracker:\n  ros__parameters:\n    method: fit\n")
@@ -60,10 +61,10 @@ def test_fit_method_through_the_graph(tmp_path) -> None:
                          domain_id=next_domain_id(), quiet=True)
     assert counts["/voxpose/body_pose"] == COMMITTED["slow"].frames
     r = evaluate(tmp_path / "out", bag)
-    # measured: 143 mm swap-tolerant (341 strict: front and back exchanged), head located 100 %;
-    # the default tracker (ekf) gives 32 mm here: the fit is not the default
+    # measured: 44 mm swap-tolerant and strict, head located 100 % (the hull alone: 143 / 341 mm,
+    # front and back exchanged); the default tracker (ekf) gives 32 mm here
     assert r["lost_frames"] == 0 and r["head_located_percent"] >= 95.0
-    assert r["mpjpe_swap_tolerant_mm"] < 160.0
+    assert r["mpjpe_swap_tolerant_mm"] < 60.0 and r["mpjpe_mm"] < 60.0
     from voxpose_bench.tracker import carved_frames, tracking_stats
     from voxpose_tracker.fit_tracker import FitTracker
 

@@ -1,10 +1,11 @@
 """Tracking on sequences unlike the committed recordings (issue 14): three sequences of the
 generalisation suite's tuning half, each of another motion, body and camera layout, rendered and
-carved in memory from their exact silhouettes. The whole-body fit (`method: fit`) must hold
-thresholds that the default tracker (`method: ekf`) fails, and the test checks that it does.
+carved in memory from their exact silhouettes. The whole-body fit (`method: fit`, hull and
+silhouettes) must hold thresholds that the default tracker (`method: ekf`) fails, and the test
+checks that it does.
 
-Measured (swap-tolerant MPJPE, head located): dev05 fit 61 mm / 100 %, ekf 569 mm / 26 %; dev11
-fit 44 / 100, ekf 134 / 100; dev17 fit 102 / 96, ekf 283 / 28.
+Measured (swap-tolerant MPJPE): dev05 fit 33 mm (the hull alone 61), ekf 569 mm / head located 26 %;
+dev11 fit 32 (44), ekf 134; dev17 fit 51 (102), ekf 283 / 28 %.
 """
 
 from __future__ import annotations
@@ -12,9 +13,9 @@ from __future__ import annotations
 import pytest
 
 CASES = {  # sequence: (swap-tolerant MPJPE at most, mm; head located at least, %)
-    "dev05": (90.0, 95.0),  # walk, reach forward + split stance, 1.52 m, 6 wall cameras, strong distortion
-    "dev11": (80.0, 95.0),  # raise both hands, guard + lifted knee, 1.56 m, 5 wall cameras, 15 Hz
-    "dev17": (130.0, 90.0),  # walk, reach forward + lifted knee, 1.83 m, 4 wall cameras, low
+    "dev05": (60.0, 95.0),  # walk, reach forward + split stance, 1.52 m, 6 wall cameras, strong distortion
+    "dev11": (60.0, 95.0),  # raise both hands, guard + lifted knee, 1.56 m, 5 wall cameras, 15 Hz
+    "dev17": (80.0, 90.0),  # walk, reach forward + lifted knee, 1.83 m, 4 wall cameras, low
 }
 
 

@@ -198,3 +198,72 @@ def test_parameters_apply_live_or_are_refused(domain_id) -> None:
             seg.destroy_node()
     finally:
         rclpy.shutdown()
+
+
+def test_tracker_node_fits_the_silhouettes_of_the_grids_set(domain_id) -> None:
+    """`method: fit` with `silhouettes: true` (the default) and the rig: every grid is fitted with
+    the silhouettes of its set, a grid waits (silhouette_wait) for those still on their way, a bad
+    silhouette is counted and dropped, and without a rig the hull alone is fitted."""
+    import numpy as np
+    import rclpy
+    from sensor_msgs.msg import Image
+
+    from voxpose_common.image_conversions import fill_image
+    from voxpose_common.rig import load_rig
+    from voxpose_common.voxel_conversions import Grid, grid_to_msg
+    from voxpose_msgs.msg import VoxelGrid
+    from voxpose_tracker.node import TrackerNode
+
+    rig_file = ROOT / "bags" / "slow" / "rig.yaml"
+    rig = load_rig(rig_file)
+    rclpy.init(args=["test", "--ros-args", "-p", "method:=fit", "-p", f"rig_file:={rig_file}"], domain_id=domain_id)
+    try:
+        node = TrackerNode()
+        calls: list = []  # the cameras each grid was fitted with
+        original = node.tracker.process
+        node.tracker.process = lambda grid, stamp, cameras=None: calls.append(cameras) or original(grid, stamp, cameras)
+        try:
+            def silhouette(cam, sec: int, shape=None) -> Image:
+                msg = fill_image(Image(), np.zeros(shape or (cam.height, cam.width), np.uint8), "mono8")
+                msg.header.stamp.sec = sec
+                return msg
+
+            def grid(sec: int) -> VoxelGrid:
+                g = Grid(np.zeros((4, 4, 4), bool), np.zeros(3), 0.05, cameras_used=list(rig.names))
+                msg = grid_to_msg(g, VoxelGrid())
+                msg.header.stamp.sec = sec
+                return msg
+
+            node.on_silhouette("cam0", silhouette(rig.cameras[0], 1, shape=(10, 10)))
+            assert node.drops.counts["bad_silhouette"] == 1
+            for cam in rig.cameras:
+                node.on_silhouette(cam.name, silhouette(cam, 1))
+            node.on_voxels(grid(1))
+            assert len(calls) == 1 and len(calls[0].models) == len(rig.cameras)
+            for cam in rig.cameras[:-1]:  # the last camera's silhouette is late
+                node.on_silhouette(cam.name, silhouette(cam, 2))
+            node.on_voxels(grid(2))
+            assert len(calls) == 1 and node.pending is not None  # waits
+            node.on_silhouette(rig.cameras[-1].name, silhouette(rig.cameras[-1], 2))
+            assert len(calls) == 2 and node.pending is None  # fitted once its set was complete
+            for cam in rig.cameras[:2]:
+                node.on_silhouette(cam.name, silhouette(cam, 3))
+            node.on_voxels(grid(3))
+            node._flush_pending()  # silhouette_wait not yet passed: still waiting
+            assert len(calls) == 2
+            node.pending_since -= 1.0
+            node._flush_pending()  # passed: fitted with the cameras that came
+            assert len(calls) == 3 and len(calls[2].models) == 2
+        finally:
+            node.destroy_node()
+    finally:
+        rclpy.shutdown()
+    rclpy.init(args=["test", "--ros-args", "-p", "method:=fit"], domain_id=domain_id)
+    try:
+        node = TrackerNode()
+        try:
+            assert node.silhouettes is None
+        finally:
+            node.destroy_node()
+    finally:
+        rclpy.shutdown()

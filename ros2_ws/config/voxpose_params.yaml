@@ -10,6 +10,7 @@
 /tracker:
   ros__parameters:
     method: ekf             # ekf (the paper's tracker) | fit (whole-body skeleton fit); read-only
+    silhouettes: true       # method fit: fit the silhouettes too (rig_file comes from voxpose process / launch)
     fit_tracker:            # voxpose_tracker.fit_tracker.FitTrackerParams (method fit)
       headings: 8
       limb_search: false

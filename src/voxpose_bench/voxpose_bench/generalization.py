@@ -7,8 +7,9 @@ stages without DDS: each camera's Horprasert model learned from 20 empty frames 
 noise, the default clean-up, then carving; "jpeg": the same from JPEG q90 frames (training frames
 too), with the parameters for compressed input. Methods, side by side on the same grids:
 
-- `fit`: the whole-body fit tracker (`FitTracker`, the node's `method: fit`), voxels only;
-- `fit_sil`: the same with the silhouettes as well (not in the node yet);
+- `fit`: the whole-body fit tracker (`FitTracker`, the node's `method: fit`) on the hull and the
+  silhouettes it was carved from (the node's default `silhouettes: true`);
+- `fit_hull`: the same on the hull alone (`silhouettes: false`);
 - `voxpose`: the tracker at its defaults (`Tracker()`, the node's `method: ekf`);
 - `paper`: the paper's tracker alone (10-part model, no innovation check, no straight-limb priors);
 - `standing`: no tracker at all, a yardstick: a standing skeleton of average proportions, arms
@@ -30,6 +31,7 @@ import numpy as np
 from voxpose_bench.figures import draw_labelled
 from voxpose_bench.metrics import evaluate_poses
 from voxpose_bench.segmentation import COMPRESSED_PARAMS, codec_round_trip
+from voxpose_bench.tracker import frame_cameras
 from voxpose_carving.carve import VoxelCarver
 from voxpose_common.body import JOINT_NAMES
 from voxpose_common.camera_models import make_camera
@@ -39,10 +41,10 @@ from voxpose_sim.body import PoseParams, Subject, skeleton
 from voxpose_sim.studio import make_view, person_silhouette, render
 from voxpose_sim.variation import layout_rig, placed, suite
 from voxpose_tracker.fit_tracker import FitTracker, FitTrackerParams
-from voxpose_tracker.skeleton_fit import Cameras, FitParams
+from voxpose_tracker.skeleton_fit import FitParams
 from voxpose_tracker.tracker import LOST, NO_PERSON, Tracker, TrackerParams
 
-METHODS = ("fit", "fit_sil", "voxpose", "paper", "standing")
+METHODS = ("fit", "fit_hull", "voxpose", "paper", "standing")
 EMPTY_FRAMES = 20
 
 
@@ -52,7 +54,7 @@ def _make_tracker(method: str):
     if method == "voxpose":
         return Tracker()
     base, _, rest = method.partition("+")
-    if base in ("fit", "fit_sil"):
+    if base in ("fit", "fit_hull"):
         return FitTracker(*_overrides(rest, (FitTrackerParams, FitParams)))
     raise ValueError(f"unknown method {method!r} (one of {', '.join(METHODS)})")
 
@@ -77,6 +79,7 @@ def _overrides(spec: str, classes: tuple) -> list:
 # Ablation of the whole-body fit: what each of its parts gives (`bench generalization --ablation`).
 ABLATION = {
     "fit": "the whole-body fit at its defaults",
+    "fit_hull": "the hull alone (no silhouettes)",
     "fit+limb_search=true": "with the limb search (acquisition and tracking)",
     "fit+reacquire_every=0": "no periodic fresh whole-body fit",
     "fit+check_every=0": "no mirrored / limb-swapped alternatives",
@@ -161,9 +164,8 @@ def track_sequence(frames: list[dict], method: str) -> dict:
             joints = standing_skeleton(pts, f["grid"].voxel_size) if len(pts) >= 20 else {}
             state = 2 if joints else NO_PERSON
         else:
-            if method.startswith("fit_sil"):
-                cams = Cameras(f["cameras"], [f["silhouettes"][c.spec.name] for c in f["cameras"]])
-                r = tracker.process(f["grid"], f["stamp"] * 1e-9, cams)
+            if method == "fit" or method.startswith("fit+"):
+                r = tracker.process(f["grid"], f["stamp"] * 1e-9, frame_cameras(f))
             else:
                 r = tracker.process(f["grid"], f["stamp"] * 1e-9)
             joints, state = (r.joints if r.state != LOST else {}), r.state

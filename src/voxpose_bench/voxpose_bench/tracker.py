@@ -25,6 +25,8 @@ from voxpose_common.rig import STUDIO_VOLUME, load_rig
 from voxpose_common.voxel_conversions import Grid
 from voxpose_segmentation.horprasert import CleanupParams, clean_silhouette
 from voxpose_tracker.acquisition import acquire
+from voxpose_tracker.fit_tracker import FitTracker
+from voxpose_tracker.skeleton_fit import Cameras
 from voxpose_tracker.tracker import INITIALIZING, LOST, STATE_NAMES, TRACKING, Tracker, TrackerParams
 
 # a limb "reveals" its two parts (paper section 5: "at least a slight angle in the knees and
@@ -42,7 +44,8 @@ def carved_frames(bag: Path, voxel_size: float = 0.05, silhouettes: str = "truth
     computes, offline: each camera's Horprasert model learned from the first `training_frames`
     images and the default clean-up (those frames then give no grid, as in the graph)."""
     rig = load_rig(bag / "rig.yaml")
-    carver = VoxelCarver([make_camera(c) for c in rig.cameras], *STUDIO_VOLUME, voxel_size=voxel_size)
+    cameras = [make_camera(c) for c in rig.cameras]
+    carver = VoxelCarver(cameras, *STUDIO_VOLUME, voxel_size=voxel_size)
     sil_topics = {c.name: f"/{c.name}/silhouette_truth" if silhouettes == "truth" else c.image_topic for c in rig.cameras}
     topics = read_topics(bag, lambda t: t in sil_topics.values() or t == "/ground_truth/body_pose")
     truth = topics["/ground_truth/body_pose"]
@@ -58,13 +61,20 @@ def carved_frames(bag: Path, voxel_size: float = 0.05, silhouettes: str = "truth
         if not all(t in sils[c.name] for c in rig.cameras):
             continue
         m = truth[t]
+        frame_sils = {c.name: sils[c.name][t] for c in rig.cameras}
         frames.append({
-            "stamp": t, "grid": carver.carve({c.name: sils[c.name][t] for c in rig.cameras}, coarse_to_fine=True),
+            "stamp": t, "grid": carver.carve(frame_sils, coarse_to_fine=True),
+            "silhouettes": frame_sils, "cameras": cameras,
             "person": m.tracking_state != 0,
             "joints": pose_joints(m),
             "parts": {p.name: np.array([p.pose.position.x, p.pose.position.y, p.pose.position.z]) for p in m.parts},
         })
     return frames
+
+
+def frame_cameras(frame: dict) -> Cameras:
+    """The whole-body fit's image terms for one frame: its cameras and their silhouettes."""
+    return Cameras(frame["cameras"], [frame["silhouettes"][c.spec.name] for c in frame["cameras"]])
 
 
 def _angle(a: np.ndarray, b: np.ndarray) -> float:
@@ -135,8 +145,9 @@ def acquisition_stats(frames: list[dict], params=None) -> dict:
     }
 
 
-def tracking_stats(frames: list[dict], tracker=None) -> dict:
-    """The tracker over a whole recording: contract section 5 metrics, states, ms per frame."""
+def tracking_stats(frames: list[dict], tracker=None, silhouettes: bool = True) -> dict:
+    """The tracker over a whole recording: contract section 5 metrics, states, ms per frame. A
+    FitTracker is given the frames' silhouettes as well, as the node's default (`silhouettes`)."""
     tracker = tracker or Tracker()
     preds: list = []
     truths: list = []
@@ -148,7 +159,10 @@ def tracking_stats(frames: list[dict], tracker=None) -> dict:
     results: list = []
     for f in frames:
         t0 = time.perf_counter()
-        r = tracker.process(f["grid"], f["stamp"] * 1e-9)
+        if isinstance(tracker, FitTracker) and silhouettes:  # as the node: the hull and its silhouettes
+            r = tracker.process(f["grid"], f["stamp"] * 1e-9, frame_cameras(f))
+        else:
+            r = tracker.process(f["grid"], f["stamp"] * 1e-9)
         dt = time.perf_counter() - t0
         (track_ms if r.state == TRACKING else init_ms if r.state == INITIALIZING else []).append(dt * 1000)
         if not f["person"]:

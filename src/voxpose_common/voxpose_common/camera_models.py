@@ -70,9 +70,13 @@ class TsaiCamera(CameraModel):
         ru = np.hypot(xu, yu)
         rd = ru.copy()
         k = self.kappa1
+        tol = 1e-14 * (1.0 + float(np.max(ru, initial=0.0)))  # m: 1e-9 px; Newton converges quadratically
         for _ in range(20):
             g = rd * (1 + k * rd * rd) - ru
-            rd = rd - g / (1 + 3 * k * rd * rd)
+            step = g / (1 + 3 * k * rd * rd)
+            rd = rd - step
+            if not np.any(np.abs(step) > tol):  # (NaN steps, points at infinity, stop too)
+                break
         with np.errstate(divide="ignore", invalid="ignore"):
             s = np.where(ru > 0, rd / ru, 1.0)
         return xu * s, yu * s

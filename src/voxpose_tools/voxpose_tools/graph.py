@@ -36,7 +36,8 @@ class GraphNode:
 def graph_nodes(rig: Rig, rig_path: str | Path, segmentation: bool = True, image_transport: str = "raw",
                 silhouette_transport: str = "raw") -> list[GraphNode]:
     """One segmentation node per camera of the rig (in the camera's namespace, its image and
-    silhouette topics remapped to the rig's, /compressed alike), then carving, then the tracker."""
+    silhouette topics remapped to the rig's, /compressed alike), then carving, then the tracker
+    (both given the rig file and the silhouettes' transport)."""
     for what, value in (("image_transport", image_transport), ("silhouette_transport", silhouette_transport)):
         if value not in TRANSPORTS:
             raise ValueError(f"{what} must be one of {', '.join(TRANSPORTS)}, not {value!r}")
@@ -52,7 +53,8 @@ def graph_nodes(rig: Rig, rig_path: str | Path, segmentation: bool = True, image
     if silhouette_transport == "compressed":
         carving["silhouette_transport"] = "compressed"
     nodes.append(GraphNode("voxpose_carving", "carving_node", "carving", parameters=carving))
-    nodes.append(GraphNode("voxpose_tracker", "tracker_node", "tracker"))
+    # the tracker hears the same silhouettes (the whole-body fit's image terms, method fit)
+    nodes.append(GraphNode("voxpose_tracker", "tracker_node", "tracker", parameters=dict(carving)))
     return nodes
 
 

@@ -80,6 +80,8 @@ class FitTrackerParams:
     height_sigma_acquire: float = 0.12  # m, body height prior at acquisition (from the hull)
     height_sigma_track: float = 0.002  # m, afterwards (about the running value: nearly fixed)
     girth_sigma_track: float = 0.002  # girth factors while tracking (likewise)
+    camera_hypotheses: int = 4  # with silhouettes: the hypotheses are fitted to the hull, and this many
+    #                             of the best are fitted again with the silhouettes to choose among them
 
 
 def template(neck: np.ndarray, up: np.ndarray, fwd: np.ndarray, H: float, arm_abd: float = 0.15,
@@ -310,8 +312,12 @@ class FitTracker:
         g0 = (1.0, 1.0) if keep is None else self.girth
         hs = self.p.height_sigma_acquire if keep is None else self.p.height_sigma_track
         gs = None if keep is None else self.p.girth_sigma_track
-        results = [self.fitter.fit(X, H0, pts, field, vs, cameras, iterations=self.p.acquire_iterations,
+        results = [self.fitter.fit(X, H0, pts, field, vs, None, iterations=self.p.acquire_iterations,
                                    height_sigma=hs, girth0=g0, girth_sigma=gs) for X in cands]
+        if cameras is not None:  # the silhouettes (slower) decide among the hull's best few
+            results = sorted(results, key=lambda r: r.cost)[:max(1, self.p.camera_hypotheses)]
+            results = [self.fitter.fit(r.X, r.height, pts, field, vs, cameras, iterations=self.p.acquire_iterations,
+                                       height_sigma=hs, girth0=g0, girth_sigma=gs) for r in results]
         best = min(results, key=lambda r: r.cost)
         X = best.X.copy()
         if self.p.limb_search:

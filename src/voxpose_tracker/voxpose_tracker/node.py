@@ -14,17 +14,22 @@ from voxpose_common.dds import limit_blas_threads
 limit_blas_threads()  # before numpy: threaded BLAS is slower here
 
 import sys  # noqa: E402
+import time  # noqa: E402
 from dataclasses import dataclass  # noqa: E402
+from functools import partial  # noqa: E402
 
 import numpy as np  # noqa: E402
 from geometry_msgs.msg import Point  # noqa: E402
 from rclpy.node import Node  # noqa: E402
-from sensor_msgs.msg import PointCloud2, PointField  # noqa: E402
+from sensor_msgs.msg import CompressedImage, Image, PointCloud2, PointField  # noqa: E402
 from visualization_msgs.msg import Marker, MarkerArray  # noqa: E402
 
 from voxpose_common.body import FULL_MODEL_PARTS, JOINT_NAMES, PART_COLOURS_RGB, REGION_NAMES, SKELETON  # noqa: E402
+from voxpose_common.camera_models import make_camera  # noqa: E402
+from voxpose_common.image_conversions import ImageFormatError, compressed_to_array, image_to_array  # noqa: E402
 from voxpose_common.params import ParamInfo, param  # noqa: E402
 from voxpose_common.qos import STAGE_INPUT_QOS, stage_qos  # noqa: E402
+from voxpose_common.rig import RigError, load_rig  # noqa: E402
 from voxpose_common.ros_node import DropCounter, LiveParameters, StageTimer, declare_params, run_node  # noqa: E402
 from voxpose_common.rotations import quaternion_to_msg  # noqa: E402
 from voxpose_common.stamps import stamp_to_ns  # noqa: E402
@@ -35,7 +40,8 @@ from voxpose_tracker.body_model import SHAPES, ModelParams  # noqa: E402
 from voxpose_tracker.ekf import NoiseParams  # noqa: E402
 from voxpose_tracker.fit_tracker import FitTracker, FitTrackerParams  # noqa: E402
 from voxpose_tracker.multilevel import LEVEL_FULL, LEVEL_INTERMEDIATE, REGION_PART, REGIONS  # noqa: E402
-from voxpose_tracker.skeleton_fit import FitParams  # noqa: E402
+from voxpose_tracker.silhouette_set import SilhouetteBuffer  # noqa: E402
+from voxpose_tracker.skeleton_fit import Cameras, FitParams  # noqa: E402
 from voxpose_tracker.tracker import LOST, STATE_NAMES, TRACKING, Tracker, TrackerParams, TrackResult  # noqa: E402
 
 PARAM_GROUPS = (("tracker", TrackerParams), ("acquisition", AcquisitionParams), ("model", ModelParams),
@@ -54,6 +60,15 @@ class TrackerSettings:
                                "multilevel model) or 'fit' (whole-body skeleton fit, issue 14)", choices=METHODS)
     publish_labelled_voxels: bool = param(True, "also publish voxpose/labelled_voxels (PointCloud2 with a label "
                                                 "field)")
+    silhouettes: bool = param(True, "method 'fit': fit the model to every camera's silhouette (<camera>/silhouette, "
+                                    "what carving carves) as well as to the hull; needs rig_file")
+    rig_file: str = param("", "rig calibration file (contract section 2): the cameras of the silhouettes")
+    silhouette_transport: str = param("raw", "raw: sensor_msgs/Image (mono8) on each camera's silhouette topic; "
+                                             "compressed: its /compressed (as carving's)", choices=("raw", "compressed"))
+    silhouette_slop: float = param(0.02, "seconds between a grid's stamp and a silhouette's for it to be fitted",
+                                   minimum=0.0)
+    silhouette_wait: float = param(0.1, "seconds a grid waits for the silhouettes of its set still on their way",
+                                   minimum=0.0)
 
 
 TRACKER_PARAM = ParamInfo("{cls}.{field} (voxpose_tracker, see README)", minimum=0, live=True)
@@ -167,11 +182,75 @@ class TrackerNode(Node):
         self.pub_markers = self.create_publisher(MarkerArray, "voxpose/body_markers", self.output_qos)
         self.pub_labelled = self.create_publisher(PointCloud2, "voxpose/labelled_voxels", self.output_qos)
         self.sub = self.create_subscription(VoxelGrid, "voxpose/voxels", self.on_voxels, self.input_qos)
+        self.silhouettes: SilhouetteBuffer | None = None
+        self.pending: VoxelGrid | None = None  # a grid waiting for its set's silhouettes
+        self.pending_since = 0.0  # time.monotonic() when it began to wait
+        self.slop_ns, self.wait = int(settings.silhouette_slop * 1e9), settings.silhouette_wait
+        if self.method == "fit" and settings.silhouettes:
+            self.silhouettes = self._subscribe_silhouettes(settings)
+            self.create_timer(max(0.5 * self.wait, 0.005), self._flush_pending)
         self.state: int | None = None
         self.states = {name: 0 for name in STATE_NAMES.values()}
         self.live.activate()
 
-    def on_voxels(self, msg: VoxelGrid) -> None:
+    def _subscribe_silhouettes(self, s: TrackerSettings) -> SilhouetteBuffer | None:
+        """Every rig camera's silhouette topic, as carving subscribes them."""
+        if not s.rig_file:
+            self.get_logger().warn("method fit with silhouettes needs rig_file: fitting the hull only")
+            return None
+        try:
+            rig = load_rig(s.rig_file)
+            buffer = SilhouetteBuffer({c.name: make_camera(c) for c in rig.cameras})
+        except (RigError, ValueError) as exc:
+            self.get_logger().error(f"cannot use rig_file for the silhouettes: {exc}; fitting the hull only")
+            return None
+        for c in rig.cameras:
+            topic = c.silhouette_topic.lstrip("/")
+            if s.silhouette_transport == "compressed":
+                self.create_subscription(CompressedImage, topic + "/compressed", partial(self.on_silhouette, c.name),
+                                         self.input_qos)
+            else:
+                self.create_subscription(Image, topic, partial(self.on_silhouette, c.name), self.input_qos)
+        self.get_logger().info(f"fitting the silhouettes of {', '.join(rig.names)} as well as the hull")
+        return buffer
+
+    def on_silhouette(self, camera: str, msg: Image | CompressedImage) -> None:
+        if self.silhouettes is None:
+            return
+        try:
+            sil = compressed_to_array(msg) if isinstance(msg, CompressedImage) else image_to_array(msg, ("mono8",))
+        except ImageFormatError as exc:
+            self.drops.drop("bad_silhouette", f"{camera}: {exc}")
+            return
+        why = "colour, not mono8" if sil.ndim != 2 else self.silhouettes.add(camera, stamp_to_ns(msg.header.stamp), sil)
+        if why:
+            self.drops.drop("bad_silhouette", f"{camera}: {why}")
+            return
+        if self.pending is not None and self._set_complete(self.pending):
+            self.on_voxels(self._take_pending())
+
+    def _set_complete(self, msg: VoxelGrid) -> bool:
+        assert self.silhouettes is not None
+        have = self.silhouettes.matching(stamp_to_ns(msg.header.stamp), self.slop_ns)
+        return all(name in have for name in msg.cameras_used if name in self.silhouettes.recent)
+
+    def _take_pending(self) -> VoxelGrid:
+        msg, self.pending = self.pending, None
+        assert msg is not None
+        return msg
+
+    def _flush_pending(self) -> None:
+        """A grid whose silhouettes did not all come within silhouette_wait: fitted with those that did."""
+        if self.pending is not None and time.monotonic() - self.pending_since >= self.wait:
+            self.on_voxels(self._take_pending(), waited=True)
+
+    def on_voxels(self, msg: VoxelGrid, waited: bool = False) -> None:
+        if self.silhouettes is not None and not waited:
+            if self.pending is not None:  # the next grid is here: the waiting one goes with what it has
+                self.on_voxels(self._take_pending(), waited=True)
+            if not self._set_complete(msg):
+                self.pending, self.pending_since = msg, time.monotonic()  # its silhouettes are on their way
+                return
         with self.timer.measure():
             self._on_voxels(msg)
 
@@ -183,8 +262,17 @@ class TrackerNode(Node):
             return
         stamp = stamp_to_ns(msg.header.stamp) * 1e-9
         jumps = self.tracker.counters["clock_jumps"]
+        cameras: Cameras | None = None
+        if self.silhouettes is not None:
+            cameras = self.silhouettes.cameras_for(stamp_to_ns(msg.header.stamp), self.slop_ns)
+            if cameras is None:
+                self.drops.drop("silhouettes_missing", "fewer than 2 cameras' silhouettes match the grid's stamp: "
+                                                       "the hull alone fitted in this frame")
         try:
-            res = self.tracker.process(grid, stamp)
+            if isinstance(self.tracker, FitTracker) and cameras is not None:
+                res = self.tracker.process(grid, stamp, cameras)
+            else:
+                res = self.tracker.process(grid, stamp)
         except Exception as exc:  # noqa: BLE001 - a bad frame must not take the node down
             self.drops.drop("tracker_error", f"{type(exc).__name__}: {exc}; model reset")
             self.tracker.reset()

@@ -201,6 +201,17 @@ def body_forward(X: np.ndarray) -> np.ndarray:
     return f / (np.linalg.norm(f) + 1e-9)
 
 
+def _project_with_jacobian(cam, pts: np.ndarray, eps: float) -> tuple[np.ndarray, np.ndarray]:
+    """Pixels (n, 2) of world points and d(pixel)/d(point) (n, 2, 3) by forward differences, in
+    one projection call."""
+    n = len(pts)
+    stacked = np.concatenate([pts] + [pts + eps * np.eye(3)[k] for k in range(3)])
+    uv_all, _ = cam.project(stacked)
+    uv = uv_all[:n]
+    duv = np.stack([(uv_all[(k + 1) * n:(k + 2) * n] - uv) / eps for k in range(3)], axis=2)
+    return uv, duv
+
+
 def point_segment(p: np.ndarray, a: np.ndarray, b: np.ndarray):
     """For points p (N, d) and segments (S, d): t (N, S) in [0, 1], the nearest points (N, S, d)."""
     ab = b - a
@@ -317,8 +328,7 @@ class SkeletonFitter:
         rs, Js, cost, cover = [], [], 0.0, []
         eps = 1e-3
         for cam, edt, samp in zip(cams.models, cams.outside_edt, cams.samples, strict=True):
-            uv, z = cam.project(pts)
-            duv = np.stack([(cam.project(pts + eps * np.eye(3)[k])[0] - uv) / eps for k in range(3)], axis=2)  # (n,2,3)
+            uv, duv = _project_with_jacobian(cam, pts, eps)
             h, w = edt.shape
             u = np.clip(uv[:, 0], 0, w - 1.001)
             v = np.clip(uv[:, 1], 0, h - 1.001)
@@ -341,10 +351,8 @@ class SkeletonFitter:
             # coverage: every sampled silhouette pixel near some projected capsule
             if len(samp) == 0:
                 continue
-            ua, _ = cam.project(a)
-            ub, _ = cam.project(b)
-            Pa = np.stack([(cam.project(a + eps * np.eye(3)[k])[0] - ua) / eps for k in range(3)], axis=2)
-            Pb = np.stack([(cam.project(b + eps * np.eye(3)[k])[0] - ub) / eps for k in range(3)], axis=2)
+            uab, Pab = _project_with_jacobian(cam, np.concatenate([a, b]), eps)
+            ua, ub, Pa, Pb = uab[:len(a)], uab[len(a):], Pab[:len(a)], Pab[len(a):]
             mpa = 1.0 / np.maximum(np.linalg.norm(Pa[:, 0, :], axis=1), 1e-9)
             mpb = 1.0 / np.maximum(np.linalg.norm(Pb[:, 0, :], axis=1), 1e-9)
             t, near = point_segment(samp, ua, ub)
