@@ -80,6 +80,8 @@ class FitTrackerParams:
     height_sigma_acquire: float = 0.12  # m, body height prior at acquisition (from the hull)
     height_sigma_track: float = 0.002  # m, afterwards (about the running value: nearly fixed)
     girth_sigma_track: float = 0.002  # girth factors while tracking (likewise)
+    min_coverage: float = 0.95  # with silhouettes: a fresh whole-body fit at once when fewer of the sampled
+    #                            silhouette pixels than this are near the tracked model (0: only every reacquire_every)
     camera_hypotheses: int = 4  # with silhouettes: the hypotheses are fitted to the hull, and this many
     #                             of the best are fitted again with the silhouettes to choose among them
 
@@ -246,7 +248,8 @@ class FitTracker:
                    f"head score {head_score:.2f}")
             return self._acquire(grid, pts, field, vs, cameras, f"lost: {why}", keep=r, all_pts=all_pts)
         self.since_acquire += 1
-        if self.p.reacquire_every > 0 and self.since_acquire >= self.p.reacquire_every:
+        poorly_covered = cameras is not None and r.coverage < self.p.min_coverage
+        if (self.p.reacquire_every > 0 and self.since_acquire >= self.p.reacquire_every) or poorly_covered:
             # a whole-body fit from scratch, preferred to a drifting model when it explains more
             self.since_acquire = 0
             fresh = self._hypotheses(grid, pts, field, vs, cameras, keep=r)

@@ -4,7 +4,9 @@ One BodyPose per VoxelGrid, with the grid's stamp and frame: NO_PERSON for an (a
 INITIALIZING when the model was (re-)acquired in this frame (paper section 3, then the EKF's
 first-frame adjustment), TRACKING, or LOST when the frame was skipped (head not accepted, model
 lost and not re-acquired, stamp not after the previous one). Parameters are the fields of the
-core's parameter classes under the prefixes tracker., acquisition., model. and noise.
+core's parameter classes under the prefixes tracker., acquisition., model. and noise. (fit_tracker.
+and fit. for `method: fit`, which with `silhouettes: true` also hears every rig camera's
+<camera>/silhouette and fits each grid to its set's silhouettes as well as to the hull).
 """
 
 from __future__ import annotations
