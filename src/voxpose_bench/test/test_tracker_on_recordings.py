@@ -163,3 +163,22 @@ def test_fast_half_turn_is_corrected() -> None:
     without, _ = final_error(TrackerParams(verify_nis=0.0))
     assert tr.counters["corrections"] >= 1
     assert with_check < 0.12 and without > 0.15
+
+
+def test_the_silhouettes_keep_a_limb_out_of_a_ghost_volume(slow_frames) -> None:
+    """On `slow`'s first frame with the person (arms out, four cameras) the whole-body fit on the
+    hull alone puts the left wrist on the chest, in a ghost volume, at a lower cost than the true
+    pose's; with the frame's silhouettes (FitTracker given Cameras) it puts it where it is."""
+    from voxpose_bench.tracker import frame_cameras
+    from voxpose_tracker.fit_tracker import FitTracker
+
+    f = next(f for f in slow_frames if f["person"])
+    truth = np.array([f["joints"][n] for n in JOINT_NAMES])
+    hull = FitTracker().process(f["grid"], f["stamp"] * 1e-9)
+    both = FitTracker().process(f["grid"], f["stamp"] * 1e-9, frame_cameras(f))
+    err = {k: np.linalg.norm(np.array([r.joints[n] for n in JOINT_NAMES]) - truth, axis=1)
+           for k, r in (("hull", hull), ("both", both))}
+    w = JOINT_NAMES.index("wrist_left")
+    # measured: hull alone wrist 551 mm off, mean 115 mm; with the silhouettes 36 mm, mean 53 mm
+    assert err["hull"][w] > 0.3
+    assert err["both"][w] < 0.1 and err["both"].mean() < 0.075, err["both"].round(3)

@@ -199,3 +199,44 @@ def test_fit_tracker_states_on_bad_input() -> None:
     jumped = tr.process(grid, 1.0)
     assert jumped.state == INITIALIZING and "jumped back by 2.100 s" in jumped.event
     assert tr.counters["clock_jumps"] == 1 and tr.process(grid, 1.1).state == TRACKING
+
+
+@pytest.mark.slow
+def test_fit_tracker_fits_afresh_when_the_silhouettes_are_poorly_covered() -> None:
+    """min_coverage: silhouette pixels far from the tracked model (a limb it lost) start a fresh
+    whole-body fit in that very frame; silhouettes the model covers do not."""
+    from voxpose_common.camera_models import make_camera
+    from voxpose_common.rig import CameraSpec
+    from voxpose_common.voxel_conversions import Grid
+    from voxpose_sim.studio import look_at
+    from voxpose_tracker.fit_tracker import FitTracker, FitTrackerParams
+
+    X = _pose()
+    occ, origin = _hull(X, vs=0.05, pad=0.0)
+    grid = Grid(occ, origin, 0.05)
+    fine, lo = _hull(X, vs=0.01, pad=0.0)
+    surface = lo + (np.argwhere(fine) + 0.5) * 0.01
+    models, sils = [], []
+    for eye in ([3.0, 1.0, 2.2], [-1.0, 3.0, 2.0], [-2.5, -2.0, 1.8]):
+        R, T = look_at(np.array(eye), np.array([0.0, 0.0, 1.0]))
+        cam = make_camera(CameraSpec("c", 320, 240, "pinhole", {"K": [300, 0, 160, 0, 300, 120, 0, 0, 1],
+                                                                 "D": [0, 0, 0, 0, 0]}, R, T))
+        uv, _ = cam.project(surface)
+        sil = np.zeros((240, 320), np.uint8)
+        ok = (uv[:, 0] >= 0) & (uv[:, 0] < 319) & (uv[:, 1] >= 0) & (uv[:, 1] < 239)
+        sil[np.round(uv[ok, 1]).astype(int), np.round(uv[ok, 0]).astype(int)] = 255
+        models.append(cam)
+        sils.append(sil)
+    tr = FitTracker(FitTrackerParams(reacquire_every=0, check_every=0))
+    fresh = []
+    original = tr._hypotheses
+    tr._hypotheses = lambda *a, **k: fresh.append(1) or original(*a, **k)
+    tr.process(grid, 1.0, Cameras(models, sils))
+    assert len(fresh) == 1  # the acquisition
+    r = tr.process(grid, 1.1, Cameras(models, sils))
+    assert r.joints and len(fresh) == 1, "a covered model fitted afresh"
+    blob = [s.copy() for s in sils]
+    for s in blob:
+        s[:60, :80] = 255  # pixels no capsule is near
+    tr.process(grid, 1.2, Cameras(models, blob))
+    assert len(fresh) == 2, "poorly covered silhouettes did not start a fresh fit"
