@@ -267,3 +267,30 @@ def test_tracker_node_fits_the_silhouettes_of_the_grids_set(domain_id) -> None:
             node.destroy_node()
     finally:
         rclpy.shutdown()
+
+
+def test_a_sigint_while_a_node_starts_is_a_clean_stop(domain_id, monkeypatch) -> None:
+    """run_node: rclpy's SIGINT handler shuts the context down under a node still declaring its
+    parameters (seen in a loaded CI run: exit 1 with an RCLError); that is a clean stop (0). An
+    error with the context still up is not swallowed."""
+    import rclpy
+    from rclpy.node import Node
+
+    from voxpose_common.ros_node import run_node
+
+    def interrupted() -> Node:
+        node = Node("starting")
+        rclpy.try_shutdown()  # what the SIGINT handler does
+        node.declare_parameter("x", 1.0)  # raises: the context is gone
+        return node
+
+    args = ["test", "--ros-args", "-p", "unused:=1"]
+    monkeypatch.setenv("ROS_DOMAIN_ID", str(domain_id))
+    assert run_node(interrupted, args) == 0
+
+    def broken() -> Node:
+        raise ValueError("a real error")
+
+    with pytest.raises(ValueError):
+        run_node(broken, args)
+    assert not rclpy.ok()

@@ -268,6 +268,11 @@ def run_node(factory: Callable[[], Node], args: list[str] | None = None) -> int:
         rclpy.spin(node)
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
+    except Exception:
+        if rclpy.ok():  # a real error
+            raise
+        # a SIGINT while the node was starting: rclpy's handler shut the context down under it (a
+        # parameter being declared, the executor being made then fail): the same clean stop
     finally:
         for sig in (signal.SIGINT, signal.SIGTERM, signal.SIGHUP):  # nothing may interrupt the cleanup ...
             signal.signal(sig, signal.SIG_IGN)
