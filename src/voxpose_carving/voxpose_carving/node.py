@@ -24,7 +24,7 @@ from voxpose_carving.carve import VoxelCarver
 from voxpose_carving.sync import ApproximateTimeSync
 from voxpose_carving.volume import capture_volume
 from voxpose_common.camera_models import make_camera
-from voxpose_common.image_conversions import ImageFormatError, compressed_to_array, image_to_array
+from voxpose_common.image_conversions import ImageFormatError, silhouette_to_array
 from voxpose_common.params import param
 from voxpose_common.qos import STAGE_INPUT_QOS, stage_qos
 from voxpose_common.rig import CameraSpec, RigError, load_rig
@@ -110,7 +110,7 @@ class CarvingNode(Node):
         for c in self.rig.cameras:
             if self.transport == "compressed":
                 self.subs.append(self.create_subscription(CompressedImage, c.silhouette_topic.lstrip("/") + "/compressed",
-                                                          partial(self.on_compressed, c.name), self.input_qos))
+                                                          partial(self.on_silhouette, c.name), self.input_qos))
             else:
                 self.subs.append(self.create_subscription(Image, c.silhouette_topic.lstrip("/"),
                                                           partial(self.on_silhouette, c.name), self.input_qos))
@@ -123,24 +123,12 @@ class CarvingNode(Node):
         self.get_logger().info(f"carving {n} cameras ({', '.join(self.rig.names)}), {k} needed, "
                                f"{voxel_size * 1000:.0f} mm voxels, grid {self.carver.shape}")
 
-    def on_compressed(self, camera: str, msg: CompressedImage) -> None:
+    def on_silhouette(self, camera: str, msg: Image | CompressedImage) -> None:
         try:
-            sil = compressed_to_array(msg)
+            sil = silhouette_to_array(msg)
         except ImageFormatError as exc:
             self.drops.drop("bad_silhouette", f"{camera}: {exc}")
             return
-        if sil.ndim != 2:
-            self.drops.drop("bad_silhouette", f"{camera}: compressed silhouette is colour, not mono8")
-            return
-        self.on_silhouette(camera, msg, sil)
-
-    def on_silhouette(self, camera: str, msg: Image | CompressedImage, sil: np.ndarray | None = None) -> None:
-        if sil is None:
-            try:
-                sil = image_to_array(msg, encodings=("mono8",))
-            except ImageFormatError as exc:
-                self.drops.drop("bad_silhouette", f"{camera}: {exc}")
-                return
         if self.carver is None:
             return
         cam = self.carver.cameras[camera]

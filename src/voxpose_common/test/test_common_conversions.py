@@ -141,3 +141,20 @@ def test_compressed_silhouettes_are_lossless_small_pngs() -> None:
     # foreground is anything > 0: the mask is 0 / 255 whatever the input's levels
     msg = silhouette_to_compressed(SimpleNamespace(data=b"", format=""), np.eye(8, dtype=np.uint8) * 3)
     np.testing.assert_array_equal(compressed_to_array(msg), np.eye(8, dtype=np.uint8) * 255)
+
+
+def test_silhouette_messages_of_either_transport_decode_to_one_channel() -> None:
+    """silhouette_to_array (carving's and the tracker's input): a mono8 Image, or a CompressedImage
+    (1-bit PNG) giving the same mask; colour in either form is refused with the reason."""
+    from voxpose_common.image_conversions import array_to_compressed, silhouette_to_array, silhouette_to_compressed
+
+    sil = np.zeros((6, 8), np.uint8)
+    sil[1:4, 2:6] = 255
+    raw = SimpleNamespace(encoding="mono8", width=8, height=6, step=8, data=sil.tobytes())
+    packed = silhouette_to_compressed(SimpleNamespace(data=b"", format=""), sil)
+    np.testing.assert_array_equal(silhouette_to_array(raw), sil)
+    np.testing.assert_array_equal(silhouette_to_array(packed), sil)
+    with pytest.raises(ImageFormatError, match="colour, not mono8"):
+        silhouette_to_array(array_to_compressed(SimpleNamespace(data=b"", format=""), np.zeros((6, 8, 3), np.uint8), "png"))
+    with pytest.raises(ImageFormatError):
+        silhouette_to_array(_img("rgb8", 8, 6, 24, 144))

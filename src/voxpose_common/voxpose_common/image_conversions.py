@@ -116,6 +116,17 @@ def array_to_compressed(msg: Any, arr: np.ndarray, codec: str = "jpeg", quality:
     return msg
 
 
+def silhouette_to_array(msg: Any) -> np.ndarray:
+    """A silhouette message as (H, W): a mono8 Image, or a CompressedImage (has `format`; the 1-bit
+    PNG of silhouette_to_compressed) that decodes to one channel; ImageFormatError otherwise."""
+    if hasattr(msg, "format"):
+        sil = compressed_to_array(msg)
+        if sil.ndim != 2:
+            raise ImageFormatError("compressed silhouette is colour, not mono8")
+        return sil
+    return image_to_array(msg, encodings=("mono8",))
+
+
 def silhouette_to_compressed(msg: Any, sil: np.ndarray) -> Any:
     """A silhouette (H, W; foreground > 0) as a 1-bit PNG in a CompressedImage, format
     "mono8; png compressed mono8" as image_transport's compressed plugin names it: about 0.5 kB a

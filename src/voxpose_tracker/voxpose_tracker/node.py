@@ -28,7 +28,7 @@ from visualization_msgs.msg import Marker, MarkerArray  # noqa: E402
 
 from voxpose_common.body import FULL_MODEL_PARTS, JOINT_NAMES, PART_COLOURS_RGB, REGION_NAMES, SKELETON  # noqa: E402
 from voxpose_common.camera_models import make_camera  # noqa: E402
-from voxpose_common.image_conversions import ImageFormatError, compressed_to_array, image_to_array  # noqa: E402
+from voxpose_common.image_conversions import ImageFormatError, silhouette_to_array  # noqa: E402
 from voxpose_common.params import ParamInfo, param  # noqa: E402
 from voxpose_common.qos import STAGE_INPUT_QOS, stage_qos  # noqa: E402
 from voxpose_common.rig import RigError, load_rig  # noqa: E402
@@ -190,7 +190,8 @@ class TrackerNode(Node):
         self.slop_ns, self.wait = int(settings.silhouette_slop * 1e9), settings.silhouette_wait
         if self.method == "fit" and settings.silhouettes:
             self.silhouettes = self._subscribe_silhouettes(settings)
-            self.create_timer(max(0.5 * self.wait, 0.005), self._flush_pending)
+            if self.silhouettes is not None:
+                self.create_timer(max(0.5 * self.wait, 0.005), self._flush_pending)
         self.state: int | None = None
         self.states = {name: 0 for name in STATE_NAMES.values()}
         self.live.activate()
@@ -220,11 +221,11 @@ class TrackerNode(Node):
         if self.silhouettes is None:
             return
         try:
-            sil = compressed_to_array(msg) if isinstance(msg, CompressedImage) else image_to_array(msg, ("mono8",))
+            sil = silhouette_to_array(msg)
         except ImageFormatError as exc:
             self.drops.drop("bad_silhouette", f"{camera}: {exc}")
             return
-        why = "colour, not mono8" if sil.ndim != 2 else self.silhouettes.add(camera, stamp_to_ns(msg.header.stamp), sil)
+        why = self.silhouettes.add(camera, stamp_to_ns(msg.header.stamp), sil)
         if why:
             self.drops.drop("bad_silhouette", f"{camera}: {why}")
             return
@@ -262,11 +263,12 @@ class TrackerNode(Node):
         except ValueError as exc:
             self.drops.drop("bad_grid", str(exc))
             return
-        stamp = stamp_to_ns(msg.header.stamp) * 1e-9
+        stamp_ns = stamp_to_ns(msg.header.stamp)
+        stamp = stamp_ns * 1e-9
         jumps = self.tracker.counters["clock_jumps"]
         cameras: Cameras | None = None
         if self.silhouettes is not None:
-            cameras = self.silhouettes.cameras_for(stamp_to_ns(msg.header.stamp), self.slop_ns)
+            cameras = self.silhouettes.cameras_for(stamp_ns, self.slop_ns)
             if cameras is None:
                 self.drops.drop("silhouettes_missing", "fewer than 2 cameras' silhouettes match the grid's stamp: "
                                                        "the hull alone fitted in this frame")
