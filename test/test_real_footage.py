@@ -83,6 +83,50 @@ def test_segmentation_node_on_compressed_input(domain_id, probe, start_node) -> 
 
 
 @pytest.mark.slow
+def test_segmentation_node_takes_the_settings_for_jpeg_input(domain_id, probe, start_node) -> None:
+    """lossy_input auto: JPEG frames get the background model's settings for compressed input,
+    except a parameter set by hand (sigma_floor here), and the silhouettes are the core's with
+    those settings on the same decoded frames."""
+    from rclpy.qos import QoSProfile, ReliabilityPolicy
+    from sensor_msgs.msg import CompressedImage, Image
+
+    from voxpose_segmentation.horprasert import (
+        CleanupParams,
+        HorprasertModel,
+        HorprasertParams,
+        clean_silhouette,
+        for_lossy_input,
+    )
+
+    node = start_node([executable("voxpose_segmentation", "segmentation_node"), "--ros-args", "-r", "__ns:=/cam0",
+                       "-p", "lossless:=true", "-p", "image_transport:=compressed", "-p", "sigma_floor:=2.5"],
+                      domain_id, "seg")
+    got: list = []
+    qos = QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE)
+    probe.node.create_subscription(Image, "/cam0/silhouette", got.append, qos)
+    pub = probe.node.create_publisher(CompressedImage, "/cam0/image_raw/compressed", qos)
+    assert probe.spin_until(lambda: pub.get_subscription_count() > 0, 20), node.output()
+    rng = np.random.default_rng(0)
+    sent = []
+    for k in range(25):
+        m = array_to_compressed(CompressedImage(), _frame(rng, k >= 20), "jpeg", 90)
+        m.header.stamp.sec = k
+        sent.append(compressed_to_array(m))
+        pub.publish(m)
+        probe.spin_until(lambda: False, 0.02)
+    assert probe.spin_until(lambda: len(got) >= 5, 15), node.output()
+    params = for_lossy_input(HorprasertParams(sigma_floor=2.5))
+    assert params.sigma_floor == 2.5 and params.chroma_bleed_px > 0
+    model = HorprasertModel(params)
+    model.train(np.stack(sent[:20]))
+    for msg, img in zip(got, sent[20:], strict=True):
+        expected = clean_silhouette(model.foreground(img), CleanupParams())
+        assert np.array_equal(np.frombuffer(bytes(msg.data), np.uint8).reshape(48, 64), expected)
+    assert "lossy (JPEG) input: the settings for compressed input" in node.output()
+    assert "chroma_bleed_px 4" in node.output() and "sigma_floor" not in node.output()
+
+
+@pytest.mark.slow
 def test_process_on_a_png_compressed_bag_gives_the_raw_bags_poses(tmp_path) -> None:
     """`voxpose bag compress --codec png` then `process`: segmentation decodes what was recorded,
     so the poses are the raw bag's (lossless), through the whole graph."""
@@ -110,6 +154,37 @@ def test_process_on_a_png_compressed_bag_gives_the_raw_bags_poses(tmp_path) -> N
     alone = tracking_stats(carved_frames(BAG, silhouettes="computed"))
     assert abs(alone["mpjpe_mm"] - got["mpjpe_mm"]) < 0.5, (alone["mpjpe_mm"], got["mpjpe_mm"])
     assert "[decode cam0] timing: 60 frames" in (tmp_path / "out_logs" / "cam0_segmentation.log").read_text()
+
+
+@pytest.mark.slow
+def test_process_on_a_jpeg_compressed_bag_tracks(tmp_path) -> None:
+    """`voxpose bag compress --codec jpeg --quality 90` then `process`: every segmentation node
+    takes the settings for compressed input by itself, and the graph's poses are those of the
+    same stages run offline on the same JPEG frames (bench.tracker's "jpeg" silhouettes). Measured:
+    128 mm swap-tolerant MPJPE, head located 95 % (raw frames: 36 mm; before the settings were
+    automatic and had chroma_bleed_px: 587 mm, head located 0 %)."""
+    import subprocess
+
+    from voxpose_bench.evaluate import evaluate
+    from voxpose_bench.tracker import carved_frames, tracking_stats
+    from voxpose_common.dds import ros_env
+
+    env = ros_env(next_domain_id())
+    wrapper = str(ROOT / "ros2_ws" / "voxpose")
+    r = subprocess.run([wrapper, "bag", "compress", "--bag", str(BAG), "--codec", "jpeg", "--quality", "90",
+                        "--out", str(tmp_path / "jpeg")], capture_output=True, text=True, env=env, timeout=300)
+    assert r.returncode == 0, r.stderr
+    r = subprocess.run([wrapper, "process", "--bag", str(tmp_path / "jpeg"), "--rig", str(tmp_path / "jpeg" / "rig.yaml"),
+                        "--out", str(tmp_path / "out"), "--rate", "2"], capture_output=True, text=True, env=env,
+                       timeout=300)
+    assert r.returncode == 0, r.stderr
+    got = evaluate(tmp_path / "out", tmp_path / "jpeg")
+    assert got["pose_messages"] == 40
+    assert got["mpjpe_swap_tolerant_mm"] < 160 and got["head_located_percent"] >= 90, got
+    alone = tracking_stats(carved_frames(BAG, silhouettes="jpeg"))
+    assert abs(alone["mpjpe_mm"] - got["mpjpe_mm"]) < 0.5, (alone["mpjpe_mm"], got["mpjpe_mm"])
+    for k in range(4):
+        assert "lossy (JPEG) input" in (tmp_path / "out_logs" / f"cam{k}_segmentation.log").read_text()
 
 
 @pytest.mark.slow

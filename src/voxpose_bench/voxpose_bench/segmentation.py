@@ -12,6 +12,7 @@ import numpy as np
 from voxpose_common.bag_io import read_topics
 from voxpose_common.image_conversions import array_to_compressed, compressed_to_array, image_to_array
 from voxpose_segmentation.horprasert import (
+    COMPRESSED_INPUT,
     CleanupParams,
     HorprasertModel,
     HorprasertParams,
@@ -126,9 +127,8 @@ def run(bags_dir: str = "bags") -> str:
     return "\n".join(rows)
 
 
-# Horprasert parameters for compressed input: floors on sigma and on the training distortions,
-# so that a codec's changes near the person (which it never showed in training) are not foreground
-COMPRESSED_PARAMS = HorprasertParams(sigma_floor=3.0, a_floor=0.02, b_floor=1.0, shadow_cd_factor=2.0)
+# Horprasert parameters for compressed input (horprasert.COMPRESSED_INPUT)
+COMPRESSED_PARAMS = HorprasertParams(**COMPRESSED_INPUT)  # type: ignore[arg-type]
 
 
 class _CompressedMsg:

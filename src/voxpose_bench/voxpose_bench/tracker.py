@@ -15,7 +15,7 @@ import numpy as np
 from voxpose_bench.evaluate import pose_joints
 from voxpose_bench.figures import labelled_voxels_figure
 from voxpose_bench.metrics import evaluate_poses
-from voxpose_bench.segmentation import learned_backgrounds
+from voxpose_bench.segmentation import COMPRESSED_PARAMS, codec_round_trip, learned_backgrounds
 from voxpose_carving.carve import VoxelCarver
 from voxpose_common.bag_io import read_topics
 from voxpose_common.body import FULL_MODEL_PARTS, JOINT_NAMES, mirror_name
@@ -42,7 +42,9 @@ def carved_frames(bag: Path, voxel_size: float = 0.05, silhouettes: str = "truth
 
     silhouettes "truth": carved from the recording's true silhouettes. "computed": what the graph
     computes, offline: each camera's Horprasert model learned from the first `training_frames`
-    images and the default clean-up (those frames then give no grid, as in the graph)."""
+    images and the default clean-up (those frames then give no grid, as in the graph). "jpeg": the
+    same from every image through JPEG q90 (as `voxpose bag compress` makes it), with the
+    parameters for compressed input (what the segmentation node takes for JPEG frames)."""
     rig = load_rig(bag / "rig.yaml")
     cameras = [make_camera(c) for c in rig.cameras]
     carver = VoxelCarver(cameras, *STUDIO_VOLUME, voxel_size=voxel_size)
@@ -53,7 +55,10 @@ def carved_frames(bag: Path, voxel_size: float = 0.05, silhouettes: str = "truth
         sils = {cam: {t: image_to_array(m, ("mono8",)) for t, m in topics[topic].items()}
                 for cam, topic in sil_topics.items()}
     else:
-        learned = learned_backgrounds({cam: topics[topic] for cam, topic in sil_topics.items()}, training_frames)
+        jpeg = codec_round_trip("jpeg", 90) if silhouettes == "jpeg" else None
+        learned = learned_backgrounds({cam: topics[topic] for cam, topic in sil_topics.items()}, training_frames,
+                                      COMPRESSED_PARAMS if jpeg else None,
+                                      (lambda m: jpeg(image_to_array(m))) if jpeg else None)
         sils = {cam: {t: clean_silhouette(model.foreground(img), CleanupParams()) for t, img in later.items()}
                 for cam, (model, later) in learned.items()}
     frames = []

@@ -176,3 +176,55 @@ def test_cleanup_in_the_bounding_box_equals_the_whole_frame() -> None:
         for p in params:
             np.testing.assert_array_equal(clean_silhouette(fg, p), clean_whole_frame(fg, p))
     assert not clean_silhouette(np.zeros((20, 30), bool), CleanupParams()).any()
+
+
+def _jpeg(img: np.ndarray, quality: int = 90) -> np.ndarray:
+    """The image through JPEG (OpenCV's encoder: 4:2:0, as cameras and image_transport send it)."""
+    import cv2
+
+    ok, buf = cv2.imencode(".jpg", np.ascontiguousarray(img[..., ::-1]), [cv2.IMWRITE_JPEG_QUALITY, quality])
+    assert ok
+    return cv2.imdecode(buf, cv2.IMREAD_COLOR)[..., ::-1]
+
+
+@pytest.mark.parametrize(("colour", "min_recall"), [((60, 50, 130), 0.99), ((200, 180, 90), 0.99),
+                                                   ((190, 70, 60), 0.96)])
+def test_chroma_bleed_of_jpeg_is_taken_off_and_only_that(colour, min_recall) -> None:
+    """A body and an arm of one colour on a shaded background, through JPEG q90: the codec smears
+    their chromaticity a few pixels past the outline at the background's brightness, which the
+    settings for compressed input without chroma_bleed_px call foreground (precision 0.79-0.83
+    against the true outline). chroma_bleed_px takes that rim off (precision up by at least 0.07)
+    and keeps the person (recall >= 0.99); a patch of another hue at the background's brightness
+    (no brightness change near it) is kept whole. (190, 70, 60) is itself at the background's
+    brightness over much of its outline: there the rim next to a brightness change goes too
+    (recall 0.97)."""
+    from voxpose_segmentation.horprasert import COMPRESSED_INPUT
+
+    rng = np.random.default_rng(4)
+    yy, xx = np.mgrid[0:240, 0:320]
+    bg = np.stack([110 + 30 * np.sin(xx / 25.0), 110 + 20 * np.cos(yy / 19.0), 100 + 10 * np.sin((xx + yy) / 31.0)], -1)
+
+    def frame() -> np.ndarray:
+        return np.clip(np.round(bg + rng.normal(0, 2.0, bg.shape)), 0, 255).astype(np.uint8)
+
+    empty = np.stack([_jpeg(frame()) for _ in range(20)])
+    person = np.zeros((240, 320), bool)
+    person[40:200, 60:95] = True
+    person[60:70, 95:170] = True
+    hue = np.zeros((240, 320), bool)
+    hue[50:90, 230:280] = True
+    img = frame().astype(float)
+    img[person] = colour
+    img[hue] += (30, -30, 0)
+    img = _jpeg(np.clip(img, 0, 255).astype(np.uint8))
+    scores = []
+    for bleed in (0, COMPRESSED_INPUT["chroma_bleed_px"]):
+        m = HorprasertModel(HorprasertParams(**{**COMPRESSED_INPUT, "chroma_bleed_px": bleed}))
+        m.train(empty)
+        sil = clean_silhouette(m.foreground(img), CleanupParams()) > 0
+        assert np.array_equal(m.classify(img) == FOREGROUND, m.foreground(img))
+        body, truth = sil[:, :200], person[:, :200]
+        scores.append(((body & truth).sum() / body.sum(), (body & truth).sum() / truth.sum(), sil[hue].mean()))
+    (p0, r0, h0), (p1, r1, h1) = scores
+    assert p0 < 0.85 and r0 > 0.99 and h0 > 0.99, scores  # the rim the plain test keeps
+    assert p1 > p0 + 0.07 and r1 > min_recall and h1 > 0.98, scores

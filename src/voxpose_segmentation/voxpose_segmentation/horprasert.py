@@ -27,6 +27,7 @@ and CD^2 = x . x - alpha^2 (m . m), so a frame costs a few vectorised passes.
 
 from __future__ import annotations
 
+import dataclasses
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -60,6 +61,30 @@ class HorprasertParams:
     # chromaticity threshold: a codec changes a shadow's chromaticity a little (1: Horprasert's test)
     shadow_cd_factor: float = param(1.0, "a darker pixel is foreground only beyond this many times the "
                                          "chromaticity threshold (compressed input: 2.0)")
+    # JPEG (and most video codecs) keep brightness at full resolution but halve the chromaticity
+    # (4:2:0), which the decoder's upsampling and the 16 px blocks smear a few pixels past the
+    # person's outline: a band of changed chromaticity at the background's brightness
+    chroma_bleed_px: int = param(0, "a foreground pixel at the background's brightness this close (px) to one "
+                                    "whose brightness changed is codec chroma bleed: background (0: off; "
+                                    "compressed input: 4)", minimum=0)
+    chroma_bleed_band: float = param(2.0, "at the background's brightness, for chroma_bleed_px: within this many "
+                                          "times the background's brightness band (tau_alpha)", minimum=0.0)
+
+
+# The parameters for compressed (lossy) input: floors on sigma and on the training distortions, so
+# that what a codec changes near the person (which it never showed in training) is not foreground,
+# a looser chromaticity test for darker pixels (a codec moves a shadow's chromaticity), and the
+# removal of chroma bleed. Tuned on JPEG q90 frames of the benchmarks' tuning half.
+COMPRESSED_INPUT: dict[str, float | int] = {"sigma_floor": 3.0, "a_floor": 0.02, "b_floor": 1.0,
+                                            "shadow_cd_factor": 2.0, "chroma_bleed_px": 4}
+
+
+def for_lossy_input(params: HorprasertParams) -> HorprasertParams:
+    """params with COMPRESSED_INPUT's value for each parameter still at its default (a value
+    somebody chose is kept)."""
+    default = HorprasertParams()
+    return dataclasses.replace(params, **{k: v for k, v in COMPRESSED_INPUT.items()
+                                          if getattr(params, k) == getattr(default, k)})
 
 
 class HorprasertModel:
@@ -108,6 +133,14 @@ class HorprasertModel:
         self._thresholds()
         self.trained = True
 
+    def set_params(self, params: HorprasertParams) -> None:
+        """New parameters for a trained model: the classification's apply from the next frame; the
+        training's (the floors on sigma, a and b) stay those the model was learned with."""
+        self.p = params
+        if self.trained:
+            self._derive()
+            self._thresholds()
+
     def _derive(self) -> None:
         self.inv_sigma = (1.0 / self.sigma).astype(np.float32)
         self.m = (self.mu * self.inv_sigma).astype(np.float32)  # mu_c / sigma_c
@@ -125,6 +158,9 @@ class HorprasertModel:
         if self.channels == 3:
             self.cd2_max = ((self.tau_cd * self.b) ** 2).astype(np.float32)
             self.cd2_max_dark = (self.cd2_max * self.p.shadow_cd_factor ** 2).astype(np.float32)
+        w = self.p.chroma_bleed_band  # the brightness band that counts as the background's, for chroma bleed
+        self.bleed_lo = (1 + w * (self.alpha_lo - 1)).astype(np.float32)
+        self.bleed_hi = (1 + w * (self.alpha_hi - 1)).astype(np.float32)
 
     # -- classification ---------------------------------------------------------------------
     def _frame_distortions(self, image: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -154,17 +190,48 @@ class HorprasertModel:
         """Boolean foreground mask (the silhouette before clean-up): the fast path for the node."""
         img = self._check(image)
         alpha, cd2 = self._frame_distortions(img)
+        fg = self._foreground(img, alpha, cd2)
+        if self.p.update_rate > 0:
+            self.update(img.astype(np.float32) if img.ndim == 3 else img.astype(np.float32)[..., None],
+                        ~fg & (alpha > self.alpha_lo) & (alpha < self.alpha_hi))
+        return fg
+
+    def _foreground(self, img: np.ndarray, alpha: np.ndarray, cd2: np.ndarray) -> np.ndarray:
         fg = alpha < self.p.alpha_min
         if self.channels == 3:
             fg |= self._chroma_foreground(alpha, cd2)
             if self.dark.any():
                 self._judge_dark(img, fg)
+            if self.p.chroma_bleed_px > 0:
+                fg = self._without_chroma_bleed(fg, alpha)
         else:
             fg |= alpha > self.p.highlight_max
-        if self.p.update_rate > 0:
-            self.update(img.astype(np.float32) if img.ndim == 3 else img.astype(np.float32)[..., None],
-                        ~fg & (alpha > self.alpha_lo) & (alpha < self.alpha_hi))
         return fg
+
+    def _without_chroma_bleed(self, fg: np.ndarray, alpha: np.ndarray) -> np.ndarray:
+        """The foreground without the codec's chroma bleed: after a 3 px closing (which gives back
+        outline pixels the codec darkened into shadow), the pixels at the background's brightness
+        (within chroma_bleed_band times its band; not the dark ones, judged on intensity) that lie
+        within chroma_bleed_px both of a foreground pixel whose brightness changed and of the
+        background: the rim between the two. Brightness survives the codec at full resolution, so
+        the outline is where brightness changed; a region at the background's brightness but of
+        another chromaticity keeps its inside (and, away from brightness changes, its rim)."""
+        x, y, w, h = cv2.boundingRect(fg.astype(np.uint8))
+        if w == 0:
+            return fg
+        r = self.p.chroma_bleed_px
+        pad = r + 2  # the closing and the dilation reach at most r + 1 px
+        x0, y0 = max(x - pad, 0), max(y - pad, 0)
+        x1, y1 = min(x + w + pad, fg.shape[1]), min(y + h + pad, fg.shape[0])
+        box = (slice(y0, y1), slice(x0, x1))
+        m = cv2.morphologyEx(fg[box].astype(np.uint8), cv2.MORPH_CLOSE, _disc(3)) > 0
+        a = alpha[box]
+        quiet = (a > self.bleed_lo[box]) & (a < self.bleed_hi[box]) & ~self.dark[box]
+        near_change = cv2.dilate((m & ~quiet).astype(np.uint8), _disc(2 * r + 1)) > 0
+        near_outside = cv2.dilate((~m).astype(np.uint8), _disc(2 * r + 1)) > 0
+        out = np.zeros_like(fg)
+        out[box] = m & ~(quiet & near_change & near_outside)
+        return out
 
     def _chroma_foreground(self, alpha: np.ndarray, cd2: np.ndarray) -> np.ndarray:
         """CD^2 beyond the pixel's threshold (eq. of the chromaticity test), looser where darker."""
@@ -181,12 +248,7 @@ class HorprasertModel:
         img = self._check(image)
         alpha, cd2 = self._frame_distortions(img)
         f = img.astype(np.float32) if img.ndim == 3 else img.astype(np.float32)[..., None]
-        if self.channels == 3:
-            fg = self._chroma_foreground(alpha, cd2) | (alpha < self.p.alpha_min)
-            if self.dark.any():
-                self._judge_dark(img, fg)
-        else:
-            fg = (alpha < self.p.alpha_min) | (alpha > self.p.highlight_max)
+        fg = self._foreground(img, alpha, cd2)
         bg = (alpha > self.alpha_lo) & (alpha < self.alpha_hi)
         out = np.full(self.shape, HIGHLIGHT, np.uint8)
         out[alpha < 1] = SHADOW
@@ -229,6 +291,10 @@ class HorprasertModel:
         m._thresholds()
         m.trained = True
         return m
+
+
+def _disc(size: int) -> np.ndarray:
+    return cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (size, size))
 
 
 @dataclass

@@ -38,11 +38,13 @@ from voxpose_common.qos import LOSSLESS_QOS, SENSOR_QOS, stage_qos
 from voxpose_common.ros_node import DropCounter, LiveParameters, StageTimer, declare_params, run_node
 from voxpose_segmentation.horprasert import (
     CLASS_COLOURS,
+    COMPRESSED_INPUT,
     CleanupParams,
     HorprasertModel,
     HorprasertParams,
     Mog2Segmenter,
     clean_silhouette,
+    for_lossy_input,
 )
 from voxpose_segmentation.learned import LearnedSegmenter
 
@@ -65,6 +67,10 @@ class SegmentationSettings:
     learned_threshold: float = param(0.5, "learned: person probability threshold")
     image_transport: str = param("raw", "raw: sensor_msgs/Image on image_raw; compressed: sensor_msgs/CompressedImage "
                                         "(JPEG or PNG) on image_raw/compressed", choices=("raw", "compressed"))
+    lossy_input: str = param("auto", "the background model's settings for lossy input (COMPRESSED_INPUT, for each of "
+                                     "its parameters left at the default): auto: when the frames arrive as JPEG; "
+                                     "true: always (a camera whose driver decoded MJPG, say); false: never",
+                             choices=("auto", "true", "false"))
 
 
 class SegmentationNode(Node):
@@ -76,6 +82,10 @@ class SegmentationNode(Node):
         self.method = self.settings.method
         self.training_frames = max(2, self.settings.training_frames)
         self.params = declare_params(self, HorprasertParams)
+        self.lossy_params = for_lossy_input(self.params)
+        self.lossy_mode = self.settings.lossy_input
+        self.input_lossy = self.lossy_mode == "true"  # the latest frame's, as lossy_input says
+        self.model_lossy: bool | None = None  # the settings the background model has (None: its own)
         self.live = LiveParameters(self)
         self.cleanup = declare_params(self, CleanupParams, live=self.live)
         self.model_file = self.settings.background_model
@@ -143,6 +153,8 @@ class SegmentationNode(Node):
         except ImageFormatError as exc:
             self.drops.drop("bad_compressed_image", str(exc))
             return
+        if self.lossy_mode == "auto":
+            self.input_lossy = bytes(msg.data[:2]) == b"\xff\xd8"  # JPEG's start-of-image marker
         self.on_image(msg, img)
 
     def on_image(self, msg: Image | CompressedImage, img: np.ndarray | None = None) -> None:
@@ -178,9 +190,23 @@ class SegmentationNode(Node):
             self.get_logger().warn("image encoding changed: learning the background again")
             self.segmenter, self.training, self.layout = None, [img], layout
             return
+        if isinstance(self.segmenter, HorprasertModel) and self.model_lossy != self.input_lossy:
+            self._use_settings(self.segmenter, self.input_lossy)
         self.frames += 1
         with self.timer.measure():
             self._segment(msg, img)
+
+    def _use_settings(self, model: HorprasertModel, lossy: bool) -> None:
+        """The parameters for lossy input or the declared ones (a loaded model, or input whose kind
+        changed: the classification's part; a model learned here had them from the start)."""
+        if lossy:
+            changed = {k: getattr(self.lossy_params, k) for k in COMPRESSED_INPUT
+                       if getattr(self.lossy_params, k) != getattr(self.params, k)}
+            self.get_logger().info("lossy (JPEG) input: the settings for compressed input"
+                                   + (f" ({', '.join(f'{k} {v}' for k, v in changed.items())})" if changed else ""))
+        if model.p is not (self.lossy_params if lossy else self.params):
+            model.set_params(self.lossy_params if lossy else self.params)
+        self.model_lossy = lossy
 
     def _segment(self, msg: Image, img) -> None:
         seg = self.segmenter
@@ -206,10 +232,11 @@ class SegmentationNode(Node):
         if self.pub_compressed.get_subscription_count() > 0:
             self.pub_compressed.publish(silhouette_to_compressed(CompressedImage(header=msg.header), sil))
 
-    def _learn(self, frames: np.ndarray):
+    def _learn(self, frames: np.ndarray, lossy: bool):
         """The background model of frames (runs in the worker thread; numpy releases the GIL)."""
         t0 = time.perf_counter()
-        seg = HorprasertModel(self.params) if self.method == "horprasert" else Mog2Segmenter()
+        seg = HorprasertModel(self.lossy_params if lossy else self.params) if self.method == "horprasert" \
+            else Mog2Segmenter()
         seg.train(frames)
         self._training_ms = 1000.0 * (time.perf_counter() - t0)
         return seg
@@ -217,7 +244,7 @@ class SegmentationNode(Node):
     def _start_training(self) -> None:
         frames = np.stack(self.training)
         self.training = []
-        self._training = self._worker.submit(self._learn, frames)
+        self._training = self._worker.submit(self._learn, frames, self.input_lossy)
         self._training_generation = self._generation
         self._training_frames = len(frames)
         self._training_poll = self.create_timer(0.005, self._poll_training)
@@ -238,7 +265,7 @@ class SegmentationNode(Node):
             self.layout = None
             self.backlog.clear()
             return
-        self.segmenter = seg
+        self.segmenter, self.model_lossy = seg, None
         self.get_logger().info(f"background learned from {self._training_frames} frames ({self.method}) in "
                                f"{self._training_ms:.0f} ms; {len(self.backlog)} frames waited")
         if self.save_file and isinstance(seg, HorprasertModel):
