@@ -183,6 +183,7 @@ def track_sequence(frames: list[dict], method: str) -> dict:
     m["longest_lost_run"] = longest_run(lost_flags)
     m["ms_median"] = float(np.median(ms)) if ms else float("nan")
     m["ms_p95"] = float(np.percentile(ms, 95)) if ms else float("nan")
+    m["ms_mean"] = float(np.mean(ms)) if ms else float("nan")
     m["per_frame_joints"] = per_frame
     return m
 
