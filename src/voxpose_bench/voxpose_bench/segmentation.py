@@ -128,7 +128,7 @@ def run(bags_dir: str = "bags") -> str:
 
 
 # Horprasert parameters for compressed input (horprasert.COMPRESSED_INPUT)
-COMPRESSED_PARAMS = HorprasertParams(**COMPRESSED_INPUT)  # type: ignore[arg-type]
+COMPRESSED_PARAMS = HorprasertParams(**COMPRESSED_INPUT)
 
 
 class _CompressedMsg:

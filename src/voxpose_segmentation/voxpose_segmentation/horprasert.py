@@ -17,6 +17,11 @@ channel means), chromaticity is meaningless; such pixels are judged by the norma
 distance sqrt(sum_c ((I_c - mu_c)/sigma_c)^2) alone (threshold from training the same way), and
 are never called shadow or highlight.
 
+Compressed input (COMPRESSED_INPUT, chroma_bleed_px): JPEG keeps brightness at full resolution but
+halves the chromaticity (4:2:0) and smears it a few pixels past the person's outline. Foreground
+pixels at the background's brightness that lie between a pixel whose brightness changed and the
+background are that bleed, and are taken for background.
+
 mono8 (intensity-only fallback): CD does not exist; alpha = I / mu. Foreground when alpha is below
 alpha_min or above `highlight_max`, shadow / highlight when alpha_hat is outside the background
 band but within those limits, background otherwise.
@@ -30,6 +35,7 @@ from __future__ import annotations
 import dataclasses
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Any
 
 import cv2
 import numpy as np
@@ -75,8 +81,8 @@ class HorprasertParams:
 # that what a codec changes near the person (which it never showed in training) is not foreground,
 # a looser chromaticity test for darker pixels (a codec moves a shadow's chromaticity), and the
 # removal of chroma bleed. Tuned on JPEG q90 frames of the benchmarks' tuning half.
-COMPRESSED_INPUT: dict[str, float | int] = {"sigma_floor": 3.0, "a_floor": 0.02, "b_floor": 1.0,
-                                            "shadow_cd_factor": 2.0, "chroma_bleed_px": 4}
+COMPRESSED_INPUT: dict[str, Any] = {"sigma_floor": 3.0, "a_floor": 0.02, "b_floor": 1.0,
+                                    "shadow_cd_factor": 2.0, "chroma_bleed_px": 4}
 
 
 def for_lossy_input(params: HorprasertParams) -> HorprasertParams:

@@ -4,7 +4,8 @@ Learns the empty scene from the first `training_frames` frames (or loads a saved
 model), then classifies every pixel as background, shadow, highlight or foreground (Horprasert et
 al.); foreground, cleaned up, is the silhouette. `method: opencv_mog2` uses OpenCV's MOG2 instead,
 for comparison. ~/retrain (std_srvs/Trigger) learns the background again from the next frames; a
-change of image size or encoding does so automatically.
+change of image size or encoding does so automatically. JPEG frames (image_transport compressed)
+get the background model's settings for compressed input (`lossy_input`).
 
 Learning takes a few hundred ms (four cameras at once stall two cores): it runs in a worker thread,
 and the frames that arrive meanwhile wait in a backlog (`training_backlog` frames; unbounded when
@@ -204,6 +205,8 @@ class SegmentationNode(Node):
                        if getattr(self.lossy_params, k) != getattr(self.params, k)}
             self.get_logger().info("lossy (JPEG) input: the settings for compressed input"
                                    + (f" ({', '.join(f'{k} {v}' for k, v in changed.items())})" if changed else ""))
+        elif self.model_lossy:
+            self.get_logger().info("lossless input: the declared settings")
         if model.p is not (self.lossy_params if lossy else self.params):
             model.set_params(self.lossy_params if lossy else self.params)
         self.model_lossy = lossy
