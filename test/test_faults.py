@@ -65,7 +65,9 @@ def test_segmentation_node_killed_and_restarted(tmp_path) -> None:
 
         # the pose keeps coming (15 Hz: 15 poses in a second on a quiet machine): wait on that with
         # a generous bound rather than counting over a fixed window (a loaded machine is slower)
-        assert wait_for(lambda: len(after_kill()) >= 15, 30), poses[-5:]
+        # (and until a frame with the person: the loop's empty stretch, 1.3 s of every 4, may fill
+        # the first second after the kill)
+        assert wait_for(lambda: len(after_kill()) >= 15 and any(s == 2 for _, s in after_kill()), 30), poses[-5:]
         after = after_kill()
         assert all(c == 3 for c, _ in after)
         # the looped recording has its empty frames (no person) too; with a person: a pose, not lost

@@ -130,15 +130,16 @@ def test_two_runs_at_once_do_not_mix(tmp_path) -> None:
                                        str(bag / "rig.yaml"), "--out", str(tmp_path / name), "--rate", "2"],
                                       env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     domains = set()
-    for p in runs.values():
-        _, err = p.communicate(timeout=400)
-        assert p.returncode == 0, err[-2000:]
-        domains |= {line.rsplit(" ", 1)[1] for line in err.splitlines() if "graph on ROS domain" in line}
+    errs = {}
+    for name, p in runs.items():
+        _, errs[name] = p.communicate(timeout=400)
+        assert p.returncode == 0, errs[name][-2000:]
+        domains |= {line.rsplit(" ", 1)[1] for line in errs[name].splitlines() if "graph on ROS domain" in line}
     assert len(domains) == 2, domains
     for name in runs:
         bag = ROOT / "bags" / name
         r = evaluate(tmp_path / name, bag)
-        assert r["pose_messages"] == 40 and r["frames"] == 40
+        assert r["pose_messages"] == 40 and r["frames"] == 40, (name, r["pose_messages"], errs[name][-2000:])
         alone = tracking_stats(carved_frames(bag, silhouettes="computed"))
         assert abs(alone["mpjpe_mm"] - r["mpjpe_mm"]) < 0.5, (name, alone["mpjpe_mm"], r["mpjpe_mm"])
 

@@ -51,20 +51,32 @@ def test_undecodable_compressed_images_are_one_line() -> None:
         compressed_to_array(m)
 
 
-@pytest.mark.slow
-def test_segmentation_node_on_compressed_input(domain_id, probe, start_node) -> None:
-    """image_transport:=compressed: a frame that does not decode is dropped, counted and logged;
-    PNG frames give the silhouettes raw frames give."""
+def _compressed_segmentation(domain_id, probe, start_node, *params: str):
+    """A segmentation node on /cam0's compressed images (lossless QoS, `params` as -p name:=value),
+    the list its silhouettes arrive in, and a publisher of its input, matched."""
     from rclpy.qos import QoSProfile, ReliabilityPolicy
     from sensor_msgs.msg import CompressedImage, Image
 
-    node = start_node([executable("voxpose_segmentation", "segmentation_node"), "--ros-args", "-r", "__ns:=/cam0",
-                       "-p", "lossless:=true", "-p", "image_transport:=compressed"], domain_id, "seg")
+    args = [executable("voxpose_segmentation", "segmentation_node"), "--ros-args", "-r", "__ns:=/cam0",
+            "-p", "lossless:=true", "-p", "image_transport:=compressed"]
+    for p in params:
+        args += ["-p", p]
+    node = start_node(args, domain_id, "seg")
     got: list = []
     qos = QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE)
     probe.node.create_subscription(Image, "/cam0/silhouette", got.append, qos)
     pub = probe.node.create_publisher(CompressedImage, "/cam0/image_raw/compressed", qos)
     assert probe.spin_until(lambda: pub.get_subscription_count() > 0, 20), node.output()
+    return node, got, pub
+
+
+@pytest.mark.slow
+def test_segmentation_node_on_compressed_input(domain_id, probe, start_node) -> None:
+    """image_transport:=compressed: a frame that does not decode is dropped, counted and logged;
+    PNG frames give the silhouettes raw frames give."""
+    from sensor_msgs.msg import CompressedImage
+
+    node, got, pub = _compressed_segmentation(domain_id, probe, start_node)
     rng = np.random.default_rng(0)
 
     bad = CompressedImage(format="rgb8; jpeg compressed bgr8", data=b"\x00\x01\x02")
@@ -87,8 +99,7 @@ def test_segmentation_node_takes_the_settings_for_jpeg_input(domain_id, probe, s
     """lossy_input auto: JPEG frames get the background model's settings for compressed input,
     except a parameter set by hand (sigma_floor here), and the silhouettes are the core's with
     those settings on the same decoded frames."""
-    from rclpy.qos import QoSProfile, ReliabilityPolicy
-    from sensor_msgs.msg import CompressedImage, Image
+    from sensor_msgs.msg import CompressedImage
 
     from voxpose_segmentation.horprasert import (
         CleanupParams,
@@ -98,14 +109,7 @@ def test_segmentation_node_takes_the_settings_for_jpeg_input(domain_id, probe, s
         for_lossy_input,
     )
 
-    node = start_node([executable("voxpose_segmentation", "segmentation_node"), "--ros-args", "-r", "__ns:=/cam0",
-                       "-p", "lossless:=true", "-p", "image_transport:=compressed", "-p", "sigma_floor:=2.5"],
-                      domain_id, "seg")
-    got: list = []
-    qos = QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE)
-    probe.node.create_subscription(Image, "/cam0/silhouette", got.append, qos)
-    pub = probe.node.create_publisher(CompressedImage, "/cam0/image_raw/compressed", qos)
-    assert probe.spin_until(lambda: pub.get_subscription_count() > 0, 20), node.output()
+    node, got, pub = _compressed_segmentation(domain_id, probe, start_node, "sigma_floor:=2.5")
     rng = np.random.default_rng(0)
     sent = []
     for k in range(25):
@@ -126,30 +130,37 @@ def test_segmentation_node_takes_the_settings_for_jpeg_input(domain_id, probe, s
     assert "chroma_bleed_px 4" in node.output() and "sigma_floor" not in node.output()
 
 
-@pytest.mark.slow
-def test_process_on_a_png_compressed_bag_gives_the_raw_bags_poses(tmp_path) -> None:
-    """`voxpose bag compress --codec png` then `process`: segmentation decodes what was recorded,
-    so the poses are the raw bag's (lossless), through the whole graph."""
+def _compress_and_process(tmp_path, codec: str, *options: str) -> dict:
+    """`voxpose bag compress` of the committed `slow` into tmp_path/<codec>, `process` on that at
+    rate 2 into tmp_path/out (logs in out_logs); the evaluation of its poses."""
     import subprocess
 
     from voxpose_bench.evaluate import evaluate
-    from voxpose_bench.tracker import carved_frames, tracking_stats
-    from voxpose_common.bag_io import open_reader
     from voxpose_common.dds import ros_env
 
     env = ros_env(next_domain_id())
     wrapper = str(ROOT / "ros2_ws" / "voxpose")
-    r = subprocess.run([wrapper, "bag", "compress", "--bag", str(BAG), "--codec", "png", "--out", str(tmp_path / "png")],
+    bag = tmp_path / codec
+    r = subprocess.run([wrapper, "bag", "compress", "--bag", str(BAG), "--codec", codec, *options, "--out", str(bag)],
                        capture_output=True, text=True, env=env, timeout=300)
     assert r.returncode == 0, r.stderr
+    r = subprocess.run([wrapper, "process", "--bag", str(bag), "--rig", str(bag / "rig.yaml"), "--out",
+                        str(tmp_path / "out"), "--rate", "2"], capture_output=True, text=True, env=env, timeout=300)
+    assert r.returncode == 0, r.stderr
+    return evaluate(tmp_path / "out", bag)
+
+
+@pytest.mark.slow
+def test_process_on_a_png_compressed_bag_gives_the_raw_bags_poses(tmp_path) -> None:
+    """`voxpose bag compress --codec png` then `process`: segmentation decodes what was recorded,
+    so the poses are the raw bag's (lossless), through the whole graph."""
+    from voxpose_bench.tracker import carved_frames, tracking_stats
+    from voxpose_common.bag_io import open_reader
+
+    got = _compress_and_process(tmp_path, "png")
     with open_reader(tmp_path / "png") as reader:
         topics = {c.topic for c in reader.connections}
     assert "/cam0/image_raw/compressed" in topics and "/cam0/image_raw" not in topics
-    r = subprocess.run([wrapper, "process", "--bag", str(tmp_path / "png"), "--rig", str(tmp_path / "png" / "rig.yaml"),
-                        "--out", str(tmp_path / "out"), "--rate", "2"], capture_output=True, text=True, env=env,
-                       timeout=300)
-    assert r.returncode == 0, r.stderr
-    got = evaluate(tmp_path / "out", tmp_path / "png")
     assert got["pose_messages"] == 40
     alone = tracking_stats(carved_frames(BAG, silhouettes="computed"))
     assert abs(alone["mpjpe_mm"] - got["mpjpe_mm"]) < 0.5, (alone["mpjpe_mm"], got["mpjpe_mm"])
@@ -163,22 +174,9 @@ def test_process_on_a_jpeg_compressed_bag_tracks(tmp_path) -> None:
     same stages run offline on the same JPEG frames (bench.tracker's "jpeg" silhouettes). Measured:
     128 mm swap-tolerant MPJPE, head located 95 % (raw frames: 36 mm; before the settings were
     automatic and had chroma_bleed_px: 587 mm, head located 0 %)."""
-    import subprocess
-
-    from voxpose_bench.evaluate import evaluate
     from voxpose_bench.tracker import carved_frames, tracking_stats
-    from voxpose_common.dds import ros_env
 
-    env = ros_env(next_domain_id())
-    wrapper = str(ROOT / "ros2_ws" / "voxpose")
-    r = subprocess.run([wrapper, "bag", "compress", "--bag", str(BAG), "--codec", "jpeg", "--quality", "90",
-                        "--out", str(tmp_path / "jpeg")], capture_output=True, text=True, env=env, timeout=300)
-    assert r.returncode == 0, r.stderr
-    r = subprocess.run([wrapper, "process", "--bag", str(tmp_path / "jpeg"), "--rig", str(tmp_path / "jpeg" / "rig.yaml"),
-                        "--out", str(tmp_path / "out"), "--rate", "2"], capture_output=True, text=True, env=env,
-                       timeout=300)
-    assert r.returncode == 0, r.stderr
-    got = evaluate(tmp_path / "out", tmp_path / "jpeg")
+    got = _compress_and_process(tmp_path, "jpeg", "--quality", "90")
     assert got["pose_messages"] == 40
     assert got["mpjpe_swap_tolerant_mm"] < 160 and got["head_located_percent"] >= 90, got
     alone = tracking_stats(carved_frames(BAG, silhouettes="jpeg"))
