@@ -264,6 +264,9 @@ def run_node(factory: Callable[[], Node], args: list[str] | None = None) -> int:
     signal.signal(signal.SIGHUP, hang_up)
     node: Node | None = None
     try:
+        # the executor rclpy.spin uses, made before the node: a SIGINT once the node is in the graph
+        # cannot land in its constructor (seen in CI: an executor half made, a traceback from its __del__)
+        rclpy.get_global_executor()
         node = factory()
         rclpy.spin(node)
     except (KeyboardInterrupt, ExternalShutdownException):
