@@ -126,7 +126,7 @@ def test_segmentation_node_takes_the_settings_for_jpeg_input(domain_id, probe, s
     for msg, img in zip(got, sent[20:], strict=True):
         expected = clean_silhouette(model.foreground(img), CleanupParams())
         assert np.array_equal(np.frombuffer(bytes(msg.data), np.uint8).reshape(48, 64), expected)
-    assert "lossy (JPEG) input: the settings for compressed input" in node.output()
+    assert "lossy input (JPEG frames): the settings for compressed input" in node.output()
     assert "chroma_bleed_px 4" in node.output() and "sigma_floor" not in node.output()
 
 
@@ -182,7 +182,7 @@ def test_process_on_a_jpeg_compressed_bag_tracks(tmp_path) -> None:
     alone = tracking_stats(carved_frames(BAG, silhouettes="jpeg"))
     assert abs(alone["mpjpe_mm"] - got["mpjpe_mm"]) < 0.5, (alone["mpjpe_mm"], got["mpjpe_mm"])
     for k in range(4):
-        assert "lossy (JPEG) input" in (tmp_path / "out_logs" / f"cam{k}_segmentation.log").read_text()
+        assert "lossy input (JPEG frames)" in (tmp_path / "out_logs" / f"cam{k}_segmentation.log").read_text()
 
 
 @pytest.mark.slow

@@ -203,7 +203,8 @@ class SegmentationNode(Node):
         if lossy:
             changed = {k: getattr(self.lossy_params, k) for k in COMPRESSED_INPUT
                        if getattr(self.lossy_params, k) != getattr(self.params, k)}
-            self.get_logger().info("lossy (JPEG) input: the settings for compressed input"
+            why = "JPEG frames" if self.lossy_mode == "auto" else "lossy_input true"
+            self.get_logger().info(f"lossy input ({why}): the settings for compressed input"
                                    + (f" ({', '.join(f'{k} {v}' for k, v in changed.items())})" if changed else ""))
         elif self.model_lossy:
             self.get_logger().info("lossless input: the declared settings")
