@@ -222,14 +222,10 @@ class HorprasertModel:
         background: the rim between the two. Brightness survives the codec at full resolution, so
         the outline is where brightness changed; a region at the background's brightness but of
         another chromaticity keeps its inside (and, away from brightness changes, its rim)."""
-        x, y, w, h = cv2.boundingRect(fg.astype(np.uint8))
-        if w == 0:
-            return fg
         r = self.p.chroma_bleed_px
-        pad = r + 2  # the closing and the dilation reach at most r + 1 px
-        x0, y0 = max(x - pad, 0), max(y - pad, 0)
-        x1, y1 = min(x + w + pad, fg.shape[1]), min(y + h + pad, fg.shape[0])
-        box = (slice(y0, y1), slice(x0, x1))
+        box = padded_box(fg, r + 2)  # the closing and the dilation reach at most r + 1 px
+        if box is None:
+            return fg
         m = cv2.morphologyEx(fg[box].astype(np.uint8), cv2.MORPH_CLOSE, _disc(3)) > 0
         a = alpha[box]
         quiet = (a > self.bleed_lo[box]) & (a < self.bleed_hi[box]) & ~self.dark[box]
@@ -299,6 +295,16 @@ class HorprasertModel:
         return m
 
 
+def padded_box(mask: np.ndarray, pad: int) -> tuple[slice, slice] | None:
+    """The (rows, columns) slices of mask's bounding box grown by pad px on every side, clipped
+    to the image; None when mask is empty."""
+    x, y, w, h = cv2.boundingRect(mask.astype(np.uint8))
+    if w == 0:
+        return None
+    return (slice(max(y - pad, 0), min(y + h + pad, mask.shape[0])),
+            slice(max(x - pad, 0), min(x + w + pad, mask.shape[1])))
+
+
 def _disc(size: int) -> np.ndarray:
     return cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (size, size))
 
@@ -342,19 +348,16 @@ def clean_silhouette(fg: np.ndarray, p: CleanupParams) -> np.ndarray:
     holes; uint8 0/255. Done inside the bounding box of the foreground with a margin of background
     wide enough that the result is that of the whole frame (`clean_whole_frame`), which the person
     covers a tenth of."""
-    m = fg.astype(np.uint8)
-    x, y, w, h = cv2.boundingRect(m)
-    if w == 0:
+    box = padded_box(fg, 2 * (max(p.open_size, p.close_size) // 2) + 2)  # closing grows a mask by the kernel radius
+    if box is None:
         return np.zeros(fg.shape, np.uint8)
-    pad = 2 * (max(p.open_size, p.close_size) // 2) + 2  # closing grows a mask by the kernel radius
-    x0, y0 = max(x - pad, 0), max(y - pad, 0)
-    x1, y1 = min(x + w + pad, fg.shape[1]), min(y + h + pad, fg.shape[0])
-    if (x1 - x0) * (y1 - y0) > 0.6 * fg.size:
+    rows, cols = box
+    if (rows.stop - rows.start) * (cols.stop - cols.start) > 0.6 * fg.size:
         return clean_whole_frame(fg, p)
     # a crop that stops short of the image border has background all round: a region touching its
     # border is connected to the outside, as in the whole frame
     out = np.zeros(fg.shape, np.uint8)
-    out[y0:y1, x0:x1] = clean_whole_frame(fg[y0:y1, x0:x1], p)
+    out[box] = clean_whole_frame(fg[box], p)
     return out
 
 

@@ -208,9 +208,12 @@ class SegmentationNode(Node):
                                    + (f" ({', '.join(f'{k} {v}' for k, v in changed.items())})" if changed else ""))
         elif self.model_lossy:
             self.get_logger().info("lossless input: the declared settings")
-        if model.p is not (self.lossy_params if lossy else self.params):
-            model.set_params(self.lossy_params if lossy else self.params)
+        if model.p is not self._params_for(lossy):  # (a model learned here has them already)
+            model.set_params(self._params_for(lossy))
         self.model_lossy = lossy
+
+    def _params_for(self, lossy: bool) -> HorprasertParams:
+        return self.lossy_params if lossy else self.params
 
     def _segment(self, msg: Image, img) -> None:
         seg = self.segmenter
@@ -239,8 +242,7 @@ class SegmentationNode(Node):
     def _learn(self, frames: np.ndarray, lossy: bool):
         """The background model of frames (runs in the worker thread; numpy releases the GIL)."""
         t0 = time.perf_counter()
-        seg = HorprasertModel(self.lossy_params if lossy else self.params) if self.method == "horprasert" \
-            else Mog2Segmenter()
+        seg = HorprasertModel(self._params_for(lossy)) if self.method == "horprasert" else Mog2Segmenter()
         seg.train(frames)
         self._training_ms = 1000.0 * (time.perf_counter() - t0)
         return seg
