@@ -7,7 +7,14 @@ from pathlib import Path
 
 import pytest
 
-from graph_helpers import NodeProcess, Probe, next_domain_id
+from graph_helpers import NodeProcess, Probe, next_domain_id, release_domains
+
+
+@pytest.fixture(autouse=True)
+def _domains_released() -> Iterator[None]:
+    """The ROS domains a test claimed are given back when it ends (its processes are gone by then)."""
+    yield
+    release_domains()
 
 
 @pytest.fixture

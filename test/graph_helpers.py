@@ -11,18 +11,41 @@ import time
 from collections.abc import Callable
 from pathlib import Path
 
-from voxpose_common.dds import apply_defaults, ros_env
+from voxpose_common.dds import DomainLease, apply_defaults, claim_domain, ros_env
 
 # Network rule: discovery stays on this machine for this process and every child.
 apply_defaults()
 
 ROOT = Path(__file__).resolve().parents[1]
 _domains = itertools.count()
+TEST_DOMAINS = range(1, 101)  # process / demo claim 215-232; tests keep to 1-100
+_leases: list[DomainLease] = []
 
 
 def next_domain_id() -> int:
-    """A ROS_DOMAIN_ID unique to one test (ids 1..100, spread by process id for parallel runs)."""
-    return 1 + (os.getpid() * 7 + next(_domains)) % 100
+    """A ROS_DOMAIN_ID of 1..100 that no other test run on this machine holds: claimed with the same
+    lock files as `process` runs (voxpose_common.dds.claim_domain), starting at an offset spread by
+    process id, and held until `release_domains()` (each test's teardown)."""
+    start = (os.getpid() * 7 + next(_domains)) % len(TEST_DOMAINS)
+    order = range(TEST_DOMAINS.start + start, TEST_DOMAINS.stop)
+    lease = None
+    for candidates in (order, range(TEST_DOMAINS.start, TEST_DOMAINS.start + start)):
+        if len(candidates):
+            try:
+                lease = claim_domain(None, candidates)
+                break
+            except RuntimeError:
+                continue
+    if lease is None:
+        raise RuntimeError("every ROS domain of 1-100 is held by another test run on this machine")
+    _leases.append(lease)
+    return lease.domain_id
+
+
+def release_domains() -> None:
+    """Give back every domain this process claimed for the test that ends."""
+    while _leases:
+        _leases.pop().close()
 
 
 
