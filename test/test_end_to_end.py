@@ -66,7 +66,7 @@ def test_fit_method_through_the_graph(tmp_path) -> None:
     assert r["lost_frames"] == 0 and r["head_located_percent"] >= 95.0
     assert r["mpjpe_swap_tolerant_mm"] < 60.0 and r["mpjpe_mm"] < 60.0
     from voxpose_bench.tracker import carved_frames, tracking_stats
-    from voxpose_tracker.fit_tracker import FitTracker
+    from voxpose_tracker import make_tracker
 
-    offline = tracking_stats(carved_frames(bag, silhouettes="computed"), FitTracker())
+    offline = tracking_stats(carved_frames(bag, silhouettes="computed"), make_tracker("fit"))
     assert abs(offline["mpjpe_mm"] - r["mpjpe_mm"]) < 0.5, (offline["mpjpe_mm"], r["mpjpe_mm"])

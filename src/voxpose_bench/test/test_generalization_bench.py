@@ -9,23 +9,31 @@ import numpy as np
 import pytest
 
 from voxpose_bench.generalization import (
-    _overrides,
     distribution,
     longest_run,
+    make_bench_tracker,
+    parse_overrides,
     sequence_frames,
     standing_skeleton,
     track_sequence,
 )
-from voxpose_tracker.fit_tracker import FitTrackerParams
-from voxpose_tracker.skeleton_fit import FitParams
+from voxpose_tracker import default_params, with_overrides
 
 
 def test_overrides_reach_the_right_parameter_class() -> None:
-    tp, fp = _overrides("limb_search=false+headings=4+inside_tol=0.7", (FitTrackerParams, FitParams))
-    assert tp.limb_search is False and tp.headings == 4 and fp.inside_tol == 0.7
-    assert _overrides("", (FitTrackerParams,))[0] == FitTrackerParams()
+    params = default_params("fit")
+    over = parse_overrides("check_every=0+headings=4+inside_tol=0.7", params)
+    assert over == {"check_every": 0, "headings": 4, "inside_tol": 0.7}
+    p = with_overrides(params, over)
+    assert p["fit_tracker"].headings == 4 and p["fit_tracker"].check_every == 0 and p["fit"].inside_tol == 0.7
+    assert params["fit_tracker"].headings == 8  # the defaults are not changed
+    assert parse_overrides("", params) == {}
+    tracker = make_bench_tracker("fit+headings=4")
+    assert tracker.p.headings == 4  # type: ignore[attr-defined]
     with pytest.raises(ValueError, match="no parameter"):
-        _overrides("nope=1", (FitTrackerParams, FitParams))
+        parse_overrides("nope=1", params)
+    with pytest.raises(ValueError, match="unknown method"):
+        make_bench_tracker("voxpose")
 
 
 def test_standing_yardstick_stands_in_the_hull() -> None:

@@ -12,8 +12,10 @@ import pytest
 from voxpose_bench.tracker import acquisition_figure, acquisition_stats, carved_frames, revealed, tracking_stats
 from voxpose_common.body import JOINT_NAMES
 from voxpose_common.voxel_conversions import Grid
-from voxpose_tracker.acquisition import acquire
-from voxpose_tracker.tracker import INITIALIZING, LOST, NO_PERSON, TRACKING, Tracker, TrackerParams
+from voxpose_tracker.contract import INITIALIZING, LOST, NO_PERSON, TRACKING
+from voxpose_tracker.ekf.acquisition import acquire
+from voxpose_tracker.ekf.params import EkfParams
+from voxpose_tracker.ekf.tracker import EkfTracker
 
 BAGS = Path(__file__).resolve().parents[3] / "bags"
 
@@ -68,7 +70,7 @@ def test_contested_voxels_set_aside_pull_the_legs_apart(slow_frames) -> None:
     """The hull fills the space between the legs apart of `slow`; measured without those voxels
     the knees and ankles come out (mean error 61 -> 38 mm from true silhouettes)."""
     def leg_error(ratio: float) -> float:
-        m = tracking_stats(slow_frames, Tracker(TrackerParams(contested_ratio=ratio)))
+        m = tracking_stats(slow_frames, EkfTracker(EkfParams(contested_ratio=ratio)))
         names = ("knee_left", "knee_right", "ankle_left", "ankle_right")
         return float(np.mean([np.linalg.norm(r.joints[n] - f["joints"][n]) for f, r in m["results"] for n in names]))
 
@@ -91,7 +93,7 @@ def test_no_person_then_loss_and_reacquisition(slow_frames) -> None:
     """Empty grids: NO_PERSON. The person jumps 0.9 m between two frames (the model no longer
     explains the voxels): the tracker reports the loss and re-acquires within two frames; a stamp
     that goes backwards is skipped (LOST) without disturbing the model."""
-    tr = Tracker()
+    tr = EkfTracker()
     persons = [f for f in slow_frames if f["person"]]
     empty = [f for f in slow_frames if not f["person"]]
     assert tr.process(empty[0]["grid"], 0.0).state == NO_PERSON
@@ -124,7 +126,7 @@ def test_clock_jump_back_resets_instead_of_skipping_for_ever(slow_frames) -> Non
     frame (clock_jump larger than the jump) every later frame would be skipped as stale."""
     persons = [f for f in slow_frames if f["person"]]
     for clock_jump, expect_poses in ((1.0, True), (100.0, False)):
-        tr = Tracker(TrackerParams(clock_jump=clock_jump))
+        tr = EkfTracker(EkfParams(clock_jump=clock_jump))
         t = 50.0
         for f in persons[:6]:
             tr.process(f["grid"], t)
@@ -150,8 +152,8 @@ def test_fast_half_turn_is_corrected() -> None:
     prediction, and the model ends the turn facing the right way (strict MPJPE)."""
     frames = carved_frames(BAGS / "hard")
 
-    def final_error(params: TrackerParams) -> tuple[float, Tracker]:
-        tr = Tracker(params)
+    def final_error(params: EkfParams) -> tuple[float, EkfTracker]:
+        tr = EkfTracker(params)
         errs = []
         for f in frames:
             r = tr.process(f["grid"], f["stamp"] * 1e-9)
@@ -159,8 +161,8 @@ def test_fast_half_turn_is_corrected() -> None:
                 errs.append(np.mean([np.linalg.norm(r.joints[n] - f["joints"][n]) for n in JOINT_NAMES if n in r.joints]))
         return float(np.mean(errs[-10:])), tr
 
-    with_check, tr = final_error(TrackerParams())
-    without, _ = final_error(TrackerParams(verify_nis=0.0))
+    with_check, tr = final_error(EkfParams())
+    without, _ = final_error(EkfParams(verify_nis=0.0))
     assert tr.counters["corrections"] >= 1
     assert with_check < 0.12 and without > 0.15
 
@@ -169,13 +171,13 @@ def test_the_silhouettes_keep_a_limb_out_of_a_ghost_volume(slow_frames) -> None:
     """On `slow`'s first frame with the person (arms out, four cameras) the whole-body fit on the
     hull alone puts the left wrist on the chest, in a ghost volume, at a lower cost than the true
     pose's; with the frame's silhouettes (FitTracker given Cameras) it puts it where it is."""
-    from voxpose_bench.tracker import frame_cameras
-    from voxpose_tracker.fit_tracker import FitTracker
+    from voxpose_bench.tracker import frame_views
+    from voxpose_tracker.fit.tracker import FitTracker
 
     f = next(f for f in slow_frames if f["person"])
     truth = np.array([f["joints"][n] for n in JOINT_NAMES])
     hull = FitTracker().process(f["grid"], f["stamp"] * 1e-9)
-    both = FitTracker().process(f["grid"], f["stamp"] * 1e-9, frame_cameras(f))
+    both = FitTracker().process(f["grid"], f["stamp"] * 1e-9, frame_views(f))
     err = {k: np.linalg.norm(np.array([r.joints[n] for n in JOINT_NAMES]) - truth, axis=1)
            for k, r in (("hull", hull), ("both", both))}
     w = JOINT_NAMES.index("wrist_left")

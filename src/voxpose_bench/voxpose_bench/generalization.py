@@ -7,11 +7,11 @@ stages without DDS: each camera's Horprasert model learned from 20 empty frames 
 noise, the default clean-up, then carving; "jpeg": the same from JPEG q90 frames (training frames
 too), with the parameters for compressed input. Methods, side by side on the same grids:
 
-- `fit`: the whole-body fit tracker (`FitTracker`, the node's `method: fit`) on the hull and the
-  silhouettes it was carved from (the node's default `silhouettes: true`);
+- `fit`: the whole-body fit (the node's `method: fit`) on the hull and the silhouettes it was carved
+  from (the node's default `silhouettes: true`);
 - `fit_hull`: the same on the hull alone (`silhouettes: false`);
-- `voxpose`: the tracker at its defaults (`Tracker()`, the node's `method: ekf`);
-- `paper`: the paper's tracker alone (10-part model, no innovation check, no straight-limb priors);
+- `ekf`: the node's `method: ekf` (the default);
+- `paper`: the node's `method: paper` (the paper's tracker alone);
 - `standing`: no tracker at all, a yardstick: a standing skeleton of average proportions, arms
   hanging, dropped into each frame's hull (feet on its floor, head at its top, turned to its
   widest horizontal axis).
@@ -31,56 +31,53 @@ import numpy as np
 from voxpose_bench.figures import draw_labelled
 from voxpose_bench.metrics import evaluate_poses
 from voxpose_bench.segmentation import COMPRESSED_PARAMS, codec_round_trip
-from voxpose_bench.tracker import frame_cameras
+from voxpose_bench.tracker import frame_views
 from voxpose_carving.carve import VoxelCarver
-from voxpose_common.body import JOINT_NAMES
+from voxpose_common.body import JOINT_NAMES, UNLABELLED
 from voxpose_common.camera_models import make_camera
 from voxpose_common.rig import STUDIO_VOLUME
 from voxpose_segmentation.horprasert import CleanupParams, HorprasertModel, clean_silhouette
 from voxpose_sim.body import PoseParams, Subject, skeleton
 from voxpose_sim.studio import make_view, person_silhouette, render
 from voxpose_sim.variation import layout_rig, placed, suite
-from voxpose_tracker.fit_tracker import FitTracker, FitTrackerParams
-from voxpose_tracker.skeleton_fit import FitParams
-from voxpose_tracker.tracker import LOST, NO_PERSON, Tracker, TrackerParams
+from voxpose_tracker import LOST, NO_PERSON, Tracker, default_params, make_tracker, with_overrides
 
-METHODS = ("fit", "fit_hull", "voxpose", "paper", "standing")
+METHODS = ("fit", "fit_hull", "ekf", "paper", "standing")
 EMPTY_FRAMES = 20
+TRACKER_METHOD = {"fit": "fit", "fit_hull": "fit", "ekf": "ekf", "paper": "paper"}  # bench -> tracker method
 
 
-def _make_tracker(method: str):
-    if method == "paper":
-        return Tracker(TrackerParams(multilevel=False, verify_nis=0.0, leg_bend_prior=0.0, arm_bend_prior=0.0))
-    if method == "voxpose":
-        return Tracker()
-    base, _, rest = method.partition("+")
-    if base in ("fit", "fit_hull"):
-        return FitTracker(*_overrides(rest, (FitTrackerParams, FitParams)))
-    raise ValueError(f"unknown method {method!r} (one of {', '.join(METHODS)})")
+def uses_views(method: str) -> bool:
+    """Whether a bench method's tracker is given the frames' silhouettes (`fit` and its ablations)."""
+    return method == "fit" or method.startswith("fit+")
 
 
-def _overrides(spec: str, classes: tuple) -> list:
-    """Parameter objects of the given dataclasses with 'key=value+key=value' overrides (an
-    ablation's method name: "fit+limb_search=false")."""
-    objs = [c() for c in classes]
+def make_bench_tracker(method: str) -> Tracker:
+    """The tracker of a bench method; "base+key=value+key=value" applies parameter overrides (an
+    ablation: "fit+check_every=0")."""
+    base, _, spec = method.partition("+")
+    if base not in TRACKER_METHOD:
+        raise ValueError(f"unknown method {method!r} (one of {', '.join(METHODS)})")
+    params = default_params(TRACKER_METHOD[base])
+    return make_tracker(TRACKER_METHOD[base], with_overrides(params, parse_overrides(spec, params)))
+
+
+def parse_overrides(spec: str, params: dict) -> dict:
+    """'key=value+key=value' as typed values of the parameters of that name."""
+    out: dict = {}
     for item in filter(None, spec.split("+")):
         key, _, value = item.partition("=")
-        for o in objs:
-            if hasattr(o, key):
-                cur = getattr(o, key)
-                v = value.lower() in ("1", "true", "yes") if isinstance(cur, bool) else type(cur)(value)
-                setattr(o, key, v)
-                break
-        else:
-            raise ValueError(f"no parameter {key!r} in {', '.join(c.__name__ for c in classes)}")
-    return objs
+        current = next((getattr(o, key) for o in params.values() if hasattr(o, key)), None)
+        if current is None:
+            raise ValueError(f"no parameter {key!r} in {', '.join(params)}")
+        out[key] = value.lower() in ("1", "true", "yes") if isinstance(current, bool) else type(current)(value)
+    return out
 
 
 # Ablation of the whole-body fit: what each of its parts gives (`bench generalization --ablation`).
 ABLATION = {
     "fit": "the whole-body fit at its defaults",
     "fit_hull": "the hull alone (no silhouettes)",
-    "fit+limb_search=true": "with the limb search (acquisition and tracking)",
     "fit+reacquire_every=0": "no periodic fresh whole-body fit",
     "fit+check_every=0": "no mirrored / limb-swapped alternatives",
     "fit+sigma_girth=0.25": "girth estimated (radii x 1 +- 0.25)",
@@ -155,7 +152,7 @@ def longest_run(flags: list[bool]) -> int:
 def track_sequence(frames: list[dict], method: str) -> dict:
     """One method over one sequence's frames: contract metrics over the frames with the person in
     view, the longest run of lost frames, ms per frame, and per-frame results for the figures."""
-    tracker = None if method == "standing" else _make_tracker(method)
+    tracker = None if method == "standing" else make_bench_tracker(method)
     preds, truths, hp, ht, ms, lost_flags, per_frame = [], [], [], [], [], [], []
     for f in frames:
         t0 = time.perf_counter()
@@ -164,10 +161,7 @@ def track_sequence(frames: list[dict], method: str) -> dict:
             joints = standing_skeleton(pts, f["grid"].voxel_size) if len(pts) >= 20 else {}
             state = 2 if joints else NO_PERSON
         else:
-            if method == "fit" or method.startswith("fit+"):
-                r = tracker.process(f["grid"], f["stamp"] * 1e-9, frame_cameras(f))
-            else:
-                r = tracker.process(f["grid"], f["stamp"] * 1e-9)
+            r = tracker.process(f["grid"], f["stamp"] * 1e-9, frame_views(f) if uses_views(method) else None)
             joints, state = (r.joints if r.state != LOST else {}), r.state
         ms.append((time.perf_counter() - t0) * 1000)
         if not f["person"]:
@@ -313,7 +307,7 @@ def worst_figure(rows: list[dict], method: str, path: Path, k: int = 3) -> None:
         m = r["methods"][method]
         wf = r["worst_frame"].get(method)
         if wf is not None:
-            labels = np.full(len(wf["points"]), 255, np.uint8)
+            labels = np.full(len(wf["points"]), UNLABELLED, np.uint8)
             for row, view in enumerate(((0, 2), (1, 2))):
                 draw_labelled(axes[row, c], wf["points"], labels, view, wf["joints"], wf["truth"], wf["voxel_size"])
             axes[0, c].set_title(f"{r['spec'].name} ({', '.join(r['spec'].tags) or r['spec'].clip[:24]})\n"

@@ -18,16 +18,14 @@ from voxpose_bench.metrics import evaluate_poses
 from voxpose_bench.segmentation import COMPRESSED_PARAMS, codec_round_trip, learned_backgrounds
 from voxpose_carving.carve import VoxelCarver
 from voxpose_common.bag_io import read_topics
-from voxpose_common.body import FULL_MODEL_PARTS, JOINT_NAMES, mirror_name
+from voxpose_common.body import FULL_MODEL_PARTS, JOINT_NAMES, UNLABELLED, mirror_name
 from voxpose_common.camera_models import make_camera
 from voxpose_common.image_conversions import image_to_array
 from voxpose_common.rig import STUDIO_VOLUME, load_rig
 from voxpose_common.voxel_conversions import Grid
 from voxpose_segmentation.horprasert import CleanupParams, clean_silhouette
-from voxpose_tracker.acquisition import acquire
-from voxpose_tracker.fit_tracker import FitTracker
-from voxpose_tracker.skeleton_fit import Cameras
-from voxpose_tracker.tracker import INITIALIZING, LOST, STATE_NAMES, TRACKING, Tracker, TrackerParams
+from voxpose_tracker import INITIALIZING, LOST, STATE_NAMES, TRACKING, Tracker, Views, make_tracker
+from voxpose_tracker.ekf.acquisition import acquire
 
 # a limb "reveals" its two parts (paper section 5: "at least a slight angle in the knees and
 # elbows or legs apart"): bent by at least this much, and away from the body by at least this much
@@ -77,9 +75,9 @@ def carved_frames(bag: Path, voxel_size: float = 0.05, silhouettes: str = "truth
     return frames
 
 
-def frame_cameras(frame: dict) -> Cameras:
+def frame_views(frame: dict) -> Views:
     """The whole-body fit's image terms for one frame: its cameras and their silhouettes."""
-    return Cameras(frame["cameras"], [frame["silhouettes"][c.spec.name] for c in frame["cameras"]])
+    return Views(frame["cameras"], [frame["silhouettes"][c.spec.name] for c in frame["cameras"]])
 
 
 def _angle(a: np.ndarray, b: np.ndarray) -> float:
@@ -150,10 +148,11 @@ def acquisition_stats(frames: list[dict], params=None) -> dict:
     }
 
 
-def tracking_stats(frames: list[dict], tracker=None, silhouettes: bool = True) -> dict:
-    """The tracker over a whole recording: contract section 5 metrics, states, ms per frame. A
-    FitTracker is given the frames' silhouettes as well, as the node's default (`silhouettes`)."""
-    tracker = tracker or Tracker()
+def tracking_stats(frames: list[dict], tracker: Tracker | None = None, silhouettes: bool = True) -> dict:
+    """The tracker over a whole recording: contract section 5 metrics, states, ms per frame. The
+    tracker is given the frames' views (their silhouettes) as well, as the node gives them with its
+    default `silhouettes` (methods that do not use them ignore them)."""
+    tracker = tracker or make_tracker("ekf")
     preds: list = []
     truths: list = []
     hp: list = []
@@ -164,10 +163,7 @@ def tracking_stats(frames: list[dict], tracker=None, silhouettes: bool = True) -
     results: list = []
     for f in frames:
         t0 = time.perf_counter()
-        if isinstance(tracker, FitTracker) and silhouettes:  # as the node: the hull and its silhouettes
-            r = tracker.process(f["grid"], f["stamp"] * 1e-9, frame_cameras(f))
-        else:
-            r = tracker.process(f["grid"], f["stamp"] * 1e-9)
+        r = tracker.process(f["grid"], f["stamp"] * 1e-9, frame_views(f) if silhouettes else None)
         dt = time.perf_counter() - t0
         (track_ms if r.state == TRACKING else init_ms if r.state == INITIALIZING else []).append(dt * 1000)
         if not f["person"]:
@@ -194,7 +190,7 @@ def acquisition_figure(name: str, stats: dict, path: Path) -> None:
     for f, a in stats["examples"]:
         g: Grid = f["grid"]
         frames.append({"points": g.centres(), "labels": a.labels if a.labels is not None else
-                       np.full(int(g.occupancy.sum()), 255, np.uint8), "joints": a.joints, "truth": f["joints"],
+                       np.full(int(g.occupancy.sum()), UNLABELLED, np.uint8), "joints": a.joints, "truth": f["joints"],
                        "caption": f"{len(a.parts)} parts, head score {a.head_score:.2f}"})
     labelled_voxels_figure(frames, path, f"Model acquisition on '{name}' (joints found: dots; truth: dotted)")
 
@@ -223,10 +219,8 @@ def run(bags_dir: str = "bags", out_dir: str | None = None, progress: bool = Tru
         acq = acquisition_stats(frames)
         trk = tracking_stats(frames)
         # the paper's tracker alone: the 10-part model everywhere, no innovation check, no
-        # straight-limb priors (issue 8's "before")
-
-        paper = TrackerParams(multilevel=False, verify_nis=0.0, leg_bend_prior=0.0, arm_bend_prior=0.0)
-        base = tracking_stats(frames, Tracker(paper))
+        # straight-limb priors
+        base = tracking_stats(frames, make_tracker("paper"))
         if out_dir:
             Path(out_dir).mkdir(parents=True, exist_ok=True)
             acquisition_figure(bag.name, acq, Path(out_dir) / f"acquisition_{bag.name}.png")

@@ -15,6 +15,7 @@ from dataclasses import dataclass
 from functools import partial
 
 import numpy as np
+from builtin_interfaces.msg import Time
 from geometry_msgs.msg import TransformStamped
 from rclpy.node import Node
 from rclpy.qos import HistoryPolicy
@@ -201,6 +202,9 @@ class CarvingNode(Node):
                                    throttle_duration_sec=5.0)
         out = grid_to_msg(grid, VoxelGrid())
         set_stamp(out.header.stamp, done.stamp_ns)
+        out.camera_stamps = [Time() for _ in grid.cameras_used]  # which silhouettes the grid came from
+        for t, name in zip(out.camera_stamps, grid.cameras_used, strict=True):
+            set_stamp(t, done.stamps[name])
         out.header.frame_id = self.frame_id
         self.pub.publish(out)
         if self.publish_points:

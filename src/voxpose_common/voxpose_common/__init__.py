@@ -1,1 +1,18 @@
-"""Shared pieces of voxpose: conversions, the rig file, body naming, QoS and DDS defaults."""
+"""Shared pieces of voxpose: conversions, the rig file and camera models, the body, parameters,
+QoS and DDS defaults, bag I/O and node helpers. Import the modules named here."""
+
+__all__ = [
+    "bag_io",  # the one rosbag2 reader and writer
+    "body",  # the articulated body, defined once
+    "calibration_import",  # rig files from other tools' calibrations
+    "camera_models",  # Tsai and pinhole projection
+    "dds",  # the environment of every ROS process, domain claims
+    "image_conversions",  # Image / CompressedImage <-> numpy
+    "params",  # parameter dataclass fields
+    "qos",  # the QoS profiles
+    "rig",  # the rig file
+    "ros_node",  # node helpers (rclpy)
+    "rotations",  # the one quaternion convention
+    "stamps",  # ROS stamps <-> nanoseconds
+    "voxel_conversions",  # VoxelGrid / PointCloud2 <-> numpy
+]

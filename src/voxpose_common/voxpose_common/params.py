@@ -38,9 +38,17 @@ def param(default: Any, description: str, *, minimum: float | None = None, maxim
     return dataclasses.field(default=default, metadata={"param": info})
 
 
-def param_fields(cls: type, fallback: ParamInfo | None = None) -> list[tuple[str, ParamInfo]]:
+def live_param(default: Any, description: str, *, minimum: float | None = 0.0, maximum: float | None = None,
+               choices: tuple = ()) -> Any:
+    """A parameter applied while the node runs, not negative unless `minimum` says otherwise (a
+    tracker's gates, weights and noise)."""
+    return param(default, description, minimum=minimum, maximum=maximum, live=True, choices=choices)
+
+
+def param_fields(cls: type) -> list[tuple[str, ParamInfo]]:
     """(field name, info) of every field of a parameter dataclass that is a parameter: scalars and
-    lists of numbers. Fields without `param` metadata get `fallback` (description: class.field)."""
+    lists of numbers. TypeError for such a field made without `param` (it would have no
+    description for `--help` and `ros2 param describe`)."""
     out = []
     obj = cls()
     for f in dataclasses.fields(cls):
@@ -49,9 +57,7 @@ def param_fields(cls: type, fallback: ParamInfo | None = None) -> list[tuple[str
             continue
         info = f.metadata.get("param")
         if info is None:
-            base = fallback or ParamInfo()
-            info = dataclasses.replace(base, description=base.description.format(cls=cls.__name__, field=f.name)
-                                       or f"{cls.__name__}.{f.name}")
+            raise TypeError(f"{cls.__name__}.{f.name} is a parameter without a description: make it with param()")
         out.append((f.name, info))
     return out
 

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import faulthandler
 import math
 import signal
@@ -69,13 +70,13 @@ def _setter(obj: Any, name: str) -> Callable[[Any], None]:
 
 
 def declare_params(node: Node, cls: type, prefix: str = "", live: LiveParameters | None = None,
-                   fallback: ParamInfo | None = None) -> Any:
+                   defaults: Any = None) -> Any:
     """Declare every parameter field of a core's parameter dataclass (voxpose_common.params) as
     prefix.field (or field), with its description, range, choices and read-only flag; return the
     filled instance. Live fields (with `live`) are applied to that instance when set, which the
-    core reads every frame."""
-    obj = cls()
-    for field_name, info in param_fields(cls, fallback):
+    core reads every frame. `defaults`: an instance whose values are the defaults (a preset)."""
+    obj = cls() if defaults is None else dataclasses.replace(defaults)
+    for field_name, info in param_fields(cls):
         name = f"{prefix}.{field_name}" if prefix else field_name
         default = getattr(obj, field_name)
         if live is not None and info.live:

@@ -59,3 +59,21 @@ def quaternion_to_msg(q: np.ndarray, msg: Any) -> Any:
     """Set a geometry_msgs/Quaternion's fields from [w, x, y, z]; returns msg."""
     msg.w, msg.x, msg.y, msg.z = (float(v) for v in q)
     return msg
+
+
+def perpendicular(axis: np.ndarray) -> np.ndarray:
+    """A unit vector perpendicular to the unit vector `axis`."""
+    ref = np.array([1.0, 0.0, 0.0]) if abs(axis[0]) < 0.9 else np.array([0.0, 1.0, 0.0])
+    e = ref - (ref @ axis) * axis
+    return e / np.linalg.norm(e)
+
+
+def frame_from_axes(z: np.ndarray, x_hint: np.ndarray) -> np.ndarray:
+    """The right-handed frame (columns x, y, z) with the direction of `z` and x as near `x_hint`
+    as possible (any perpendicular x when `x_hint` is along z)."""
+    z = z / np.sqrt(z @ z)
+    x = x_hint - (x_hint @ z) * z
+    n = np.sqrt(x @ x)
+    x = perpendicular(z) if n < 1e-6 else x / n
+    y = np.array([z[1] * x[2] - z[2] * x[1], z[2] * x[0] - z[0] * x[2], z[0] * x[1] - z[1] * x[0]])
+    return np.stack([x, y, z], axis=1)

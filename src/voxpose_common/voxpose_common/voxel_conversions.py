@@ -23,6 +23,7 @@ class Grid:
     labels: np.ndarray | None = None  # uint8 per occupied voxel (flat index order) or None
     cameras_used: list[str] = field(default_factory=list)
     cameras_expected: int = 0
+    camera_stamps_ns: list[int] = field(default_factory=list)  # per camera used: its silhouette's stamp
 
     @property
     def shape(self) -> tuple[int, int, int]:
@@ -101,7 +102,18 @@ def msg_to_grid(msg: Any) -> Grid:
         labels=labels,
         cameras_used=list(msg.cameras_used),
         cameras_expected=int(msg.cameras_expected),
+        camera_stamps_ns=camera_stamps_ns(msg),
     )
+
+
+def camera_stamps_ns(msg: Any) -> list[int]:
+    """The VoxelGrid's per-camera silhouette stamps (ns), in the order of cameras_used; for a grid
+    that does not carry them (an older producer), the header's stamp for every camera."""
+    stamps = [int(t.sec) * 1_000_000_000 + int(t.nanosec) for t in getattr(msg, "camera_stamps", [])]
+    if len(stamps) != len(msg.cameras_used):
+        header = int(msg.header.stamp.sec) * 1_000_000_000 + int(msg.header.stamp.nanosec)
+        return [header] * len(msg.cameras_used)
+    return stamps
 
 
 # PointCloud2 field datatypes (sensor_msgs/PointField)

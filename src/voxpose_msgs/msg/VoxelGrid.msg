@@ -41,3 +41,8 @@ uint8[] labels
 # are listed, the grid was carved from the remaining cameras (k-of-N carving, min_cameras).
 string[] cameras_used
 uint8 cameras_expected
+
+# The stamp of each camera's silhouette carved into this grid, in the order of cameras_used: which
+# silhouettes of each camera the grid came from. Empty from a producer that does not say; then
+# every silhouette carries the header's stamp.
+builtin_interfaces/Time[] camera_stamps

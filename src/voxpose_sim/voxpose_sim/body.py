@@ -11,6 +11,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from voxpose_common.body import ANTHROPOMETRY
+
 
 def rot_x(a: float) -> np.ndarray:
     c, s = np.cos(a), np.sin(a)
@@ -45,13 +47,14 @@ class Subject:
     hair_volume: float = 0.0  # 0..1: from close-cropped to a large head of hair (grows back and up)
 
     def lengths(self) -> dict[str, float]:
-        H = self.height
-        return {
-            "head_height": 0.130 * H, "neck_z": 0.870 * H, "shoulder_z": 0.818 * H,
-            "shoulder_half_width": 0.5 * 0.259 * H * 0.82, "hip_half_width": 0.5 * 0.191 * H * 0.52,
-            "hip_z": 0.530 * H, "upper_arm": 0.186 * H, "forearm": 0.146 * H, "hand": 0.108 * H,
-            "thigh": 0.245 * H, "shank": 0.246 * H, "ankle_z": 0.039 * H, "foot": 0.152 * H,
-        }
+        """Segment lengths and joint heights, m (voxpose_common.body.ANTHROPOMETRY times height)."""
+        H, a = self.height, ANTHROPOMETRY
+        out = {k: a[k] * H for k in ("neck_z", "shoulder_z", "hip_z", "upper_arm", "forearm", "hand", "thigh",
+                                     "shank", "ankle_z", "foot")}
+        out["head_height"] = 2 * a["head_neck"] * H
+        out["shoulder_half_width"] = 0.5 * a["shoulder_width"] * H * a["shoulder_joint_fraction"]
+        out["hip_half_width"] = 0.5 * a["hip_width"] * H * a["hip_joint_fraction"]
+        return out
 
 
 @dataclass

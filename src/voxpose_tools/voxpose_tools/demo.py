@@ -12,6 +12,7 @@ import numpy as np
 from voxpose_bench.evaluate import evaluate, format_table, plot_errors, pose_joints
 from voxpose_bench.figures import PART_COLOURS, SKELETON, labelled_voxels_figure
 from voxpose_common.bag_io import read_topics
+from voxpose_common.body import UNLABELLED
 from voxpose_common.camera_models import make_camera
 from voxpose_common.dds import claim_domain
 from voxpose_common.image_conversions import image_to_array
@@ -91,7 +92,7 @@ def voxel_figure(pred_bag: Path, truth_bag: Path, path: Path) -> None:
         c = clouds[t]
         buf = np.frombuffer(bytes(c.data), np.uint8).reshape(-1, c.point_step)
         xyz = buf[:, :12].copy().view("<f4").reshape(-1, 3).astype(float)
-        labels = buf[:, 12] if c.point_step > 12 else np.full(len(xyz), 255, np.uint8)
+        labels = buf[:, 12] if c.point_step > 12 else np.full(len(xyz), UNLABELLED, np.uint8)
         state = {0: "no person", 1: "initializing", 2: "tracking", 3: "lost"}.get(poses[t].tracking_state, "?")
         frames.append({"points": xyz, "labels": labels, "joints": pose_joints(poses[t]),
                        "truth": pose_joints(truth[t]) if t in truth else None,
@@ -206,7 +207,7 @@ def main_demo(args) -> int:
         print(f"  {topic:32s} {n:5d}")
     print(f"\nresults ({wall:.1f} s through the DDS graph):")
     print(format_table(result))
-    from voxpose_tracker.tracker import STATE_NAMES
+    from voxpose_tracker import STATE_NAMES
 
     for key, n in sorted(result["states"].items()):
         name = STATE_NAMES.get(int(key), key) if key.isdigit() else key

@@ -6,8 +6,10 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
+from voxpose_common.body import CYLINDER, ELLIPSOID
 from voxpose_common.rig import STUDIO_VOLUME
-from voxpose_tracker.acquisition import CYLINDER, ELLIPSOID, acquire, measure
+from voxpose_tracker.ekf.acquisition import acquire
+from voxpose_tracker.ekf.measurement import measure
 
 
 def test_uniform_ellipsoid_and_cylinder_sizes() -> None:
@@ -65,7 +67,8 @@ def test_crust_score_at_one_centre_equals_the_full_correlation() -> None:
     from scipy import ndimage
 
     from voxpose_common.voxel_conversions import Grid, surface_voxels
-    from voxpose_tracker.acquisition import AcquisitionParams, crust_kernel, crust_score_at
+    from voxpose_tracker.ekf.acquisition import AcquisitionParams
+    from voxpose_tracker.head import crust_kernel, crust_score_at
 
     rng = np.random.default_rng(4)
     occ = np.zeros((14, 16, 20), bool)
@@ -89,7 +92,7 @@ def _carved_studio_frames(motion: str, frames=range(0, 40, 8)):
     from voxpose_common.camera_models import make_camera
     from voxpose_sim.record import RecordingSpec, body_at
     from voxpose_sim.studio import default_rig, make_view, render
-    from voxpose_tracker.acquisition import Occupied
+    from voxpose_tracker.head import Occupied
 
     rig = default_rig()
     views = [make_view(c) for c in rig.cameras]
@@ -110,7 +113,8 @@ def studio_frames():
 
 
 def _steps_to_torso(v, p):
-    from voxpose_tracker.acquisition import fit_torso, locate_head, locate_neck
+    from voxpose_tracker.ekf.acquisition import fit_torso
+    from voxpose_tracker.head import locate_head, locate_neck
 
     _, head_c = locate_head(v, p)
     is_head = np.linalg.norm(v.centres - head_c, axis=1) <= p.head_diameter_max / 2
@@ -122,7 +126,7 @@ def test_head_neck_and_torso_steps_against_the_true_body(studio_frames) -> None:
     """locate_head within 7 cm of the true head centre (measured 4-5 cm: the crust's centre sits
     on a voxel), locate_neck within 8 cm of the true neck (5 cm), fit_torso's voxels centred
     within 5 cm of the true spine's middle (2-3 cm) with its axis within 8 degrees of it (1-3)."""
-    from voxpose_tracker.acquisition import AcquisitionParams
+    from voxpose_tracker.ekf.acquisition import AcquisitionParams
 
     p = AcquisitionParams()
     for _, j, v in studio_frames:
@@ -140,7 +144,7 @@ def test_head_neck_and_torso_steps_against_the_true_body(studio_frames) -> None:
 def test_neck_is_the_mean_of_head_voxels_touching_the_body() -> None:
     """Against a direct loop over the 26 neighbours of every head voxel."""
     from voxpose_common.voxel_conversions import Grid
-    from voxpose_tracker.acquisition import Occupied, locate_neck
+    from voxpose_tracker.head import Occupied, locate_neck
 
     rng = np.random.default_rng(5)
     occ = np.zeros((12, 12, 20), bool)
@@ -165,7 +169,7 @@ def test_limbs_step_finds_two_arms_and_two_legs_where_they_join_the_torso(studio
     reaches one true wrist and each leg one true ankle (a voxel within 10 cm), the two of a kind
     different ones; an arm joins the torso above the true hips, a leg below them (its joint is
     where it touches the torso: within 35 cm of the true shoulder or hip, measured <= 33 cm)."""
-    from voxpose_tracker.acquisition import AcquisitionParams, find_limbs
+    from voxpose_tracker.ekf.acquisition import AcquisitionParams, find_limbs
 
     p = AcquisitionParams()
     for _, j, v in studio_frames:
@@ -187,7 +191,7 @@ def test_limbs_step_finds_two_arms_and_two_legs_where_they_join_the_torso(studio
 
 
 def test_forward_from_the_feet_whichever_way_the_torso_frame_starts(studio_frames) -> None:
-    from voxpose_tracker.acquisition import AcquisitionParams, facing_from_feet, find_limbs
+    from voxpose_tracker.ekf.acquisition import AcquisitionParams, facing_from_feet, find_limbs
 
     p = AcquisitionParams()
     flip = np.diag([-1.0, -1.0, 1.0])
@@ -205,14 +209,8 @@ def test_left_and_right_follow_the_torso_frame(studio_frames) -> None:
     """name_sides names the limb on the frame's +y side left: with the true facing the true left
     arm and leg; started backwards, either the elbows turn the frame round (and the names are
     right) or the names are mirrored with the frame: never a mix."""
-    from voxpose_tracker.acquisition import (
-        UNLABELLED,
-        Acquisition,
-        AcquisitionParams,
-        facing_from_feet,
-        find_limbs,
-        name_sides,
-    )
+    from voxpose_common.body import UNLABELLED
+    from voxpose_tracker.ekf.acquisition import Acquisition, AcquisitionParams, facing_from_feet, find_limbs, name_sides
 
     p = AcquisitionParams()
     flip = np.diag([-1.0, -1.0, 1.0])

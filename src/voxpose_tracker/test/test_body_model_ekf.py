@@ -8,8 +8,9 @@ import pytest
 
 from voxpose_common.body import FULL_MODEL_PARTS, JOINT_NAMES
 from voxpose_common.rotations import matrix_to_quaternion, quaternion_to_matrix
-from voxpose_tracker.body_model import N_PARTS, BodyModel, Configuration, ModelParams, dRv_dq
-from voxpose_tracker.ekf import N_STATE, BodyEKF, NoiseParams, PartObservation, to_config, to_state
+from voxpose_tracker.contract import Configuration
+from voxpose_tracker.ekf.body_model import N_PARTS, BodyModel, ModelParams, dRv_dq
+from voxpose_tracker.ekf.filter import N_STATE, BodyEKF, NoiseParams, PartObservation, to_config, to_state
 
 
 def random_config(rng: np.random.Generator) -> Configuration:

@@ -5,10 +5,11 @@ from __future__ import annotations
 
 import numpy as np
 
+from voxpose_common.body import UNLABELLED
 from voxpose_common.rotations import quaternion_to_matrix
-from voxpose_tracker.body_model import N_PARTS, BodyModel, Configuration
-from voxpose_tracker.labelling import (
-    UNLABELLED,
+from voxpose_tracker.contract import Configuration
+from voxpose_tracker.ekf.body_model import N_PARTS, BodyModel
+from voxpose_tracker.ekf.labelling import (
     contested_pairs,
     label_voxels,
     labels_from_distances,

@@ -7,8 +7,8 @@ import numpy as np
 import pytest
 
 from voxpose_common.rig import STUDIO_VOLUME
-from voxpose_tracker.multilevel import LEVEL_FULL, LEVEL_INTERMEDIATE
-from voxpose_tracker.tracker import Tracker
+from voxpose_tracker.contract import LEVEL_FULL, LEVEL_INTERMEDIATE
+from voxpose_tracker.ekf.tracker import EkfTracker
 
 
 def _render_sequence(elbows: list[float]):
@@ -36,7 +36,7 @@ def _render_sequence(elbows: list[float]):
 @pytest.mark.slow
 def test_straight_arm_is_one_part_until_the_elbow_bends() -> None:
     elbows = [0.0] * 6 + list(np.linspace(0.0, 1.2, 10)) + [1.2] * 4
-    tr = Tracker()
+    tr = EkfTracker()
     levels = []
     for k, g in enumerate(_render_sequence(elbows)):
         r = tr.process(g, k / 15)

@@ -8,17 +8,12 @@ import pytest
 
 from voxpose_common.body import JOINT_NAMES
 from voxpose_common.rotations import quaternion_to_matrix
-from voxpose_tracker.fit_tracker import configuration_from_joints, template
-from voxpose_tracker.skeleton_fit import (
-    IH,
-    NJ,
-    Cameras,
-    FitParams,
-    HullField,
-    SkeletonFitter,
-    body_forward,
-    capsule_coefficients,
-)
+from voxpose_tracker.fit.capsules import IH, NJ, body_forward, capsule_coefficients
+from voxpose_tracker.fit.fitter import HullField, SkeletonFitter
+from voxpose_tracker.fit.hypotheses import template
+from voxpose_tracker.fit.params import FitParams
+from voxpose_tracker.fit.pose import configuration_from_joints
+from voxpose_tracker.fit.terms import Cameras, image_blocks, inside_block, prior_block, voxel_block
 
 H = 1.75
 
@@ -67,7 +62,7 @@ def test_prior_and_inside_jacobians_match_finite_differences() -> None:
     sig = np.full(NJ, 0.05)
 
     def prior(x):
-        return f._prior_block(x[:IH].reshape(NJ, 3), x[IH], 1.7, pred, sig, 0.03, x[IH + 1:], (1.0, 1.0), 0.2)
+        return prior_block(f.p, x[:IH].reshape(NJ, 3), x[IH], 1.7, pred, sig, 0.03, x[IH + 1:], (1.0, 1.0), 0.2)
 
     x = np.concatenate([X.ravel(), [1.78, 1.1, 0.9]])
     np.testing.assert_allclose(prior(x)[1], _numeric_jacobian(lambda v: prior(v)[0], x), atol=1e-4)
@@ -76,7 +71,7 @@ def test_prior_and_inside_jacobians_match_finite_differences() -> None:
     X_out = X + np.array([0.0, 0.06, 0.0])  # moved partly out of the hull
 
     def inside(v):
-        return f._inside_block(v[:IH].reshape(NJ, 3), field, caps, 0.03)
+        return inside_block(f.p, v[:IH].reshape(NJ, 3), field, caps, 0.03)
 
     xo = np.concatenate([X_out.ravel(), [H, 1.0, 1.0]])
     r, Jm, _, _ = inside(xo)
@@ -95,7 +90,7 @@ def test_voxel_jacobian_matches_finite_differences_without_robust_weights() -> N
 
     def vox(v):
         c = capsule_coefficients(body_forward(X), H, tuple(v[IH + 1:]))
-        return f._voxel_block(v[:IH].reshape(NJ, 3), H, pts, c, 0.03)
+        return voxel_block(f.p, v[:IH].reshape(NJ, 3), H, pts, c, 0.03)
 
     x = np.concatenate([X.ravel(), [H, 1.05, 0.95]])
     r, Jm, _, _ = vox(x)
@@ -127,7 +122,7 @@ def test_image_jacobian_matches_finite_differences() -> None:
     Xs = X + np.array([0.0, 0.0, 0.04])
 
     def img(v):
-        rs, Js, _, _ = f._image_blocks(v[:IH].reshape(NJ, 3), cams, caps)
+        rs, Js, _, _ = image_blocks(f.p, v[:IH].reshape(NJ, 3), cams, caps)
         return rs[1], Js[1]  # the coverage term
 
     x = np.concatenate([Xs.ravel(), [H, 1.0, 1.0]])
@@ -174,8 +169,8 @@ def test_configuration_from_joints_puts_parts_on_the_bones() -> None:
 @pytest.mark.slow
 def test_fit_tracker_states_on_bad_input() -> None:
     from voxpose_common.voxel_conversions import Grid
-    from voxpose_tracker.fit_tracker import FitTracker
-    from voxpose_tracker.tracker import INITIALIZING, LOST, NO_PERSON, TRACKING
+    from voxpose_tracker.contract import INITIALIZING, LOST, NO_PERSON, TRACKING
+    from voxpose_tracker.fit.tracker import FitTracker
 
     tr = FitTracker()
     empty = np.zeros((20, 20, 20), bool)
@@ -209,7 +204,9 @@ def test_fit_tracker_fits_afresh_when_the_silhouettes_are_poorly_covered() -> No
     from voxpose_common.rig import CameraSpec
     from voxpose_common.voxel_conversions import Grid
     from voxpose_sim.studio import look_at
-    from voxpose_tracker.fit_tracker import FitTracker, FitTrackerParams
+    from voxpose_tracker.contract import Views
+    from voxpose_tracker.fit.params import FitTrackerParams
+    from voxpose_tracker.fit.tracker import FitTracker
 
     X = _pose()
     occ, origin = _hull(X, vs=0.05, pad=0.0)
@@ -231,12 +228,12 @@ def test_fit_tracker_fits_afresh_when_the_silhouettes_are_poorly_covered() -> No
     fresh = []
     original = tr._hypotheses
     tr._hypotheses = lambda *a, **k: fresh.append(1) or original(*a, **k)
-    tr.process(grid, 1.0, Cameras(models, sils))
+    tr.process(grid, 1.0, Views(models, sils))
     assert len(fresh) == 1  # the acquisition
-    r = tr.process(grid, 1.1, Cameras(models, sils))
+    r = tr.process(grid, 1.1, Views(models, sils))
     assert r.joints and len(fresh) == 1, "a covered model fitted afresh"
     blob = [s.copy() for s in sils]
     for s in blob:
         s[:60, :80] = 255  # pixels no capsule is near
-    tr.process(grid, 1.2, Cameras(models, blob))
+    tr.process(grid, 1.2, Views(models, blob))
     assert len(fresh) == 2, "poorly covered silhouettes did not start a fresh fit"

@@ -1,1 +1,24 @@
-"""Voxels -> body pose: model acquisition (paper section 3) and EKF tracking (section 4)."""
+"""Voxels -> body pose: the tracking methods (ekf/: the paper's acquisition and EKF, fit/: the
+whole-body fit) behind one contract (contract, factory)."""
+
+from voxpose_tracker.contract import (
+    INITIALIZING,
+    LEVEL_COARSE,
+    LEVEL_FULL,
+    LEVEL_INTERMEDIATE,
+    LOST,
+    NO_PERSON,
+    STATE_NAMES,
+    TRACKING,
+    Configuration,
+    Tracker,
+    TrackResult,
+    Views,
+)
+from voxpose_tracker.factory import DEFAULT_METHOD, METHODS, PARAM_GROUPS, default_params, make_tracker, with_overrides
+
+__all__ = [
+    "DEFAULT_METHOD", "INITIALIZING", "LEVEL_COARSE", "LEVEL_FULL", "LEVEL_INTERMEDIATE", "LOST", "METHODS",
+    "NO_PERSON", "PARAM_GROUPS", "STATE_NAMES", "TRACKING", "Configuration", "TrackResult", "Tracker", "Views",
+    "default_params", "make_tracker", "with_overrides",
+]

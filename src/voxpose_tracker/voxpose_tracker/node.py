@@ -1,12 +1,11 @@
 """Tracker node: voxpose/voxels -> voxpose/body_pose, voxpose/body_markers, voxpose/labelled_voxels.
 
 One BodyPose per VoxelGrid, with the grid's stamp and frame: NO_PERSON for an (almost) empty grid,
-INITIALIZING when the model was (re-)acquired in this frame (paper section 3, then the EKF's
-first-frame adjustment), TRACKING, or LOST when the frame was skipped (head not accepted, model
-lost and not re-acquired, stamp not after the previous one). Parameters are the fields of the
-core's parameter classes under the prefixes tracker., acquisition., model. and noise. (fit_tracker.
-and fit. for `method: fit`, which with `silhouettes: true` also hears every rig camera's
-<camera>/silhouette and fits each grid to its set's silhouettes as well as to the hull).
+INITIALIZING when the model was (re-)acquired in this frame, TRACKING, or LOST when the frame was
+skipped. `method` picks the tracker (voxpose_tracker.factory: ekf, paper, fit) and the node declares
+that method's parameters only. With `method: fit` and `silhouettes: true` it also hears every rig
+camera's <camera>/silhouette and fits each grid to the silhouettes it was carved from
+(VoxelGrid.camera_stamps) as well as to the hull.
 """
 
 from __future__ import annotations
@@ -21,141 +20,49 @@ from dataclasses import dataclass  # noqa: E402
 from functools import partial  # noqa: E402
 
 import numpy as np  # noqa: E402
-from geometry_msgs.msg import Point  # noqa: E402
 from rclpy.node import Node  # noqa: E402
 from sensor_msgs.msg import CompressedImage, Image, PointCloud2, PointField  # noqa: E402
-from visualization_msgs.msg import Marker, MarkerArray  # noqa: E402
+from visualization_msgs.msg import MarkerArray  # noqa: E402
 
-from voxpose_common.body import FULL_MODEL_PARTS, JOINT_NAMES, PART_COLOURS_RGB, REGION_NAMES, SKELETON  # noqa: E402
+from voxpose_common.body import UNLABELLED  # noqa: E402
 from voxpose_common.camera_models import make_camera  # noqa: E402
 from voxpose_common.image_conversions import ImageFormatError, silhouette_to_array  # noqa: E402
-from voxpose_common.params import ParamInfo, param  # noqa: E402
+from voxpose_common.params import param, param_fields  # noqa: E402
 from voxpose_common.qos import STAGE_INPUT_QOS, stage_qos  # noqa: E402
 from voxpose_common.rig import RigError, load_rig  # noqa: E402
 from voxpose_common.ros_node import DropCounter, LiveParameters, StageTimer, declare_params, run_node  # noqa: E402
-from voxpose_common.rotations import quaternion_to_msg  # noqa: E402
 from voxpose_common.stamps import stamp_to_ns  # noqa: E402
-from voxpose_common.voxel_conversions import fill_point_cloud, msg_to_grid  # noqa: E402
-from voxpose_msgs.msg import BodyPart, BodyPose, VoxelGrid  # noqa: E402
-from voxpose_tracker.acquisition import AcquisitionParams  # noqa: E402
-from voxpose_tracker.body_model import SHAPES, ModelParams  # noqa: E402
-from voxpose_tracker.ekf import NoiseParams  # noqa: E402
-from voxpose_tracker.fit_tracker import FitTracker, FitTrackerParams  # noqa: E402
-from voxpose_tracker.multilevel import LEVEL_FULL, LEVEL_INTERMEDIATE, REGION_PART, REGIONS  # noqa: E402
-from voxpose_tracker.silhouette_set import SilhouetteBuffer  # noqa: E402
-from voxpose_tracker.skeleton_fit import Cameras, FitParams  # noqa: E402
-from voxpose_tracker.tracker import LOST, STATE_NAMES, TRACKING, Tracker, TrackerParams, TrackResult  # noqa: E402
-
-PARAM_GROUPS = (("tracker", TrackerParams), ("acquisition", AcquisitionParams), ("model", ModelParams),
-                ("noise", NoiseParams))
-FIT_GROUPS = (("fit_tracker", FitTrackerParams), ("fit", FitParams))  # method "fit" (issue 14)
-METHODS = ("ekf", "fit")
+from voxpose_common.voxel_conversions import camera_stamps_ns, fill_point_cloud, msg_to_grid  # noqa: E402
+from voxpose_msgs.msg import BodyPose, VoxelGrid  # noqa: E402
+from voxpose_tracker.contract import LOST, STATE_NAMES, TRACKING, TrackResult, Views  # noqa: E402
+from voxpose_tracker.factory import DEFAULT_METHOD, METHODS, PARAM_GROUPS, default_params, make_tracker  # noqa: E402
+from voxpose_tracker.pose_messages import marker_array, pose_message  # noqa: E402
+from voxpose_tracker.views import ViewsBuffer  # noqa: E402
 
 
-# every field of the tracker's parameter dataclasses is a parameter prefix.field, applied live,
-# non-negative (fields may say more with voxpose_common.params.param)
 @dataclass
 class TrackerSettings:
-    """The node's own parameters (read-only; the tracker's are its cores' dataclasses)."""
+    """The node's own parameters (read-only; the tracker's are its method's dataclasses)."""
 
-    method: str = param("ekf", "tracking method: 'ekf' (the paper's: acquisition, EKF, Mahalanobis labelling, "
-                               "multilevel model) or 'fit' (whole-body skeleton fit, issue 14)", choices=METHODS)
+    method: str = param(DEFAULT_METHOD, "tracking method: 'ekf' (the paper's tracker with the multilevel model and "
+                                        "corrections: acquisition, EKF, Mahalanobis labelling), 'paper' (the paper's "
+                                        "tracker alone) or 'fit' (whole-body skeleton fit to the hull and the "
+                                        "silhouettes)", choices=METHODS)
     publish_labelled_voxels: bool = param(True, "also publish voxpose/labelled_voxels (PointCloud2 with a label "
                                                 "field)")
-    silhouettes: bool = param(True, "method 'fit': fit the model to every camera's silhouette (<camera>/silhouette, "
-                                    "what carving carves) as well as to the hull; needs rig_file")
+    silhouettes: bool = param(True, "method 'fit': fit the model to the silhouettes each grid was carved from (every "
+                                    "rig camera's <camera>/silhouette) as well as to the hull; needs rig_file")
     rig_file: str = param("", "rig calibration file (contract section 2): the cameras of the silhouettes")
     silhouette_transport: str = param("raw", "raw: sensor_msgs/Image (mono8) on each camera's silhouette topic; "
                                              "compressed: its /compressed (as carving's)", choices=("raw", "compressed"))
-    silhouette_slop: float = param(0.02, "seconds between a grid's stamp and a silhouette's for it to be fitted",
-                                   minimum=0.0)
-    silhouette_wait: float = param(0.1, "seconds a grid waits for the silhouettes of its set still on their way",
-                                   minimum=0.0)
+    silhouette_wait: float = param(0.1, "how long a grid waits for the silhouettes it was carved from that are still "
+                                        "on their way, s", minimum=0.0)
 
 
-TRACKER_PARAM = ParamInfo("{cls}.{field} (voxpose_tracker, see README)", minimum=0, live=True)
-
-
-def pose_message(res: TrackResult, header, voxel_count: int, cameras_used: int) -> BodyPose:
-    """BodyPose (contract section 4) from a tracker result: the model's parts at each region's level
-    (full: its two parts; intermediate: one part for the whole limb, PART_ARM_LEFT ...; coarse:
-    none, the limb is in the torso blob) and its joints (a coarse region's distal joints are not
-    estimated); parts flagged `measured` when voxels measured them."""
-    msg = BodyPose(header=header)
-    msg.tracking_state = res.state
-    msg.head_score = float(res.head_score)
-    msg.voxel_count = int(voxel_count)
-    msg.unexplained_fraction = float(res.unexplained_fraction)
-    msg.cameras_used = int(cameras_used)
-    cfg, centroids = res.config, res.centroids
-    if cfg is None or centroids is None or not res.joints:
-        return msg
-    levels = res.levels or dict.fromkeys(REGIONS, LEVEL_FULL)
-    hidden = {i for region, parts in REGIONS.items() if levels[region] != LEVEL_FULL for i in parts}
-    for i, name in enumerate(FULL_MODEL_PARTS):
-        if i in hidden:
-            continue
-        part = BodyPart(name=name, id=i, shape=SHAPES[i])
-        _fill_part(part, centroids[i], cfg.q[i], cfg.l[i])
-        part.voxel_count = int(res.measured.get(i, 0))
-        part.measured = i in res.measured
-        if i in res.covariance:
-            part.covariance_diagonal = [float(v) for v in res.covariance[i]]
-        msg.parts.append(part)
-    for region, (u, lo) in REGIONS.items():
-        if levels[region] == LEVEL_INTERMEDIATE:  # one part for the whole (straight) limb
-            lu, ll = cfg.l[u, 2], cfg.l[lo, 2]
-            part = BodyPart(name=region, id=REGION_PART[region], shape=BodyPart.SHAPE_CYLINDER)
-            c = (lu * centroids[u] + ll * centroids[lo]) / (lu + ll)
-            _fill_part(part, c, cfg.q[u], np.array([cfg.l[u, 0], cfg.l[u, 1], lu + ll]))
-            part.voxel_count = int(res.measured.get(u, 0) + res.measured.get(lo, 0))
-            part.measured = part.voxel_count > 0
-            msg.parts.append(part)
-    for name in JOINT_NAMES:
-        if name in res.joints:
-            msg.joint_names.append(name)
-            p = res.joints[name]
-            msg.joint_positions.append(Point(x=float(p[0]), y=float(p[1]), z=float(p[2])))
-    msg.region_names = list(REGION_NAMES)
-    msg.region_levels = [int(levels.get(r, LEVEL_FULL)) for r in REGION_NAMES]
-    return msg
-
-
-def _fill_part(part: BodyPart, centroid: np.ndarray, q: np.ndarray, half: np.ndarray) -> None:
-    part.pose.position.x, part.pose.position.y, part.pose.position.z = (float(v) for v in centroid)
-    quaternion_to_msg(q / np.linalg.norm(q), part.pose.orientation)
-    part.half_lengths.x, part.half_lengths.y, part.half_lengths.z = (float(v) for v in half)
-
-
-def marker_array(pose: BodyPose) -> MarkerArray:
-    """RViz markers: each part as an ellipsoid (sphere marker) or cylinder, the joints and the
-    skeleton; a DELETEALL first so that parts of a lost model disappear."""
-    out = MarkerArray()
-    out.markers.append(Marker(header=pose.header, action=Marker.DELETEALL))
-    for part in pose.parts:
-        m = Marker(header=pose.header, ns="parts", id=int(part.id), action=Marker.ADD)
-        m.type = Marker.SPHERE if part.shape == BodyPart.SHAPE_ELLIPSOID else Marker.CYLINDER
-        m.pose = part.pose
-        m.scale.x, m.scale.y, m.scale.z = 2 * part.half_lengths.x, 2 * part.half_lengths.y, 2 * part.half_lengths.z
-        r, g, b = PART_COLOURS_RGB[part.id % len(PART_COLOURS_RGB)]
-        m.color.r, m.color.g, m.color.b, m.color.a = float(r), float(g), float(b), 0.6 if part.measured else 0.3
-        out.markers.append(m)
-    if pose.joint_names:
-        joints = dict(zip(pose.joint_names, pose.joint_positions, strict=True))
-        pts = Marker(header=pose.header, ns="joints", id=0, type=Marker.SPHERE_LIST, action=Marker.ADD)
-        pts.scale.x = pts.scale.y = pts.scale.z = 0.04
-        pts.color.r, pts.color.g, pts.color.b, pts.color.a = 0.1, 0.1, 0.1, 1.0
-        pts.pose.orientation.w = 1.0
-        pts.points = list(pose.joint_positions)
-        lines = Marker(header=pose.header, ns="skeleton", id=0, type=Marker.LINE_LIST, action=Marker.ADD)
-        lines.scale.x = 0.015
-        lines.color.r, lines.color.g, lines.color.b, lines.color.a = 1.0, 1.0, 1.0, 1.0
-        lines.pose.orientation.w = 1.0
-        for a, b in SKELETON:
-            if a in joints and b in joints:
-                lines.points += [joints[a], joints[b]]
-        out.markers += [pts, lines]
-    return out
+def method_parameter_names() -> dict[str, set[str]]:
+    """Every method's parameter names (prefix.field)."""
+    return {m: {f"{prefix}.{name}" for prefix, cls in groups for name, _ in param_fields(cls)}
+            for m, groups in PARAM_GROUPS.items()}
 
 
 class TrackerNode(Node):
@@ -165,16 +72,14 @@ class TrackerNode(Node):
         super().__init__("tracker")
         settings = declare_params(self, TrackerSettings)
         self.method = settings.method
-        # the tracker's gates, noise and fit weights apply live (ros2 param set); method and the rest
-        # are read-only
+        # the method's gates, noise and fit weights apply live (ros2 param set); the node's own
+        # settings are read-only
         self.live = LiveParameters(self)
-        groups = {prefix: declare_params(self, cls, prefix, self.live, TRACKER_PARAM)
-                  for prefix, cls in PARAM_GROUPS + FIT_GROUPS}
-        self.tracker: FitTracker | Tracker
-        if self.method == "fit":
-            self.tracker = FitTracker(groups["fit_tracker"], groups["fit"], groups["acquisition"])
-        else:
-            self.tracker = Tracker(groups["tracker"], groups["acquisition"], groups["model"], groups["noise"])
+        defaults = default_params(self.method)
+        groups = {prefix: declare_params(self, cls, prefix, self.live, defaults=defaults[prefix])
+                  for prefix, cls in PARAM_GROUPS[self.method]}
+        self._refuse_other_methods()
+        self.tracker = make_tracker(self.method, groups)
         self.get_logger().info(f"tracking method: {self.method}")
         self.publish_labelled = settings.publish_labelled_voxels
         self.drops = DropCounter(self)
@@ -184,26 +89,36 @@ class TrackerNode(Node):
         self.pub_markers = self.create_publisher(MarkerArray, "voxpose/body_markers", self.output_qos)
         self.pub_labelled = self.create_publisher(PointCloud2, "voxpose/labelled_voxels", self.output_qos)
         self.sub = self.create_subscription(VoxelGrid, "voxpose/voxels", self.on_voxels, self.input_qos)
-        self.silhouettes: SilhouetteBuffer | None = None
-        self.pending: VoxelGrid | None = None  # a grid waiting for its set's silhouettes
+        self.views: ViewsBuffer | None = None
+        self.pending: VoxelGrid | None = None  # a grid waiting for the silhouettes it was carved from
         self.pending_since = 0.0  # time.monotonic() when it began to wait
-        self.slop_ns, self.wait = int(settings.silhouette_slop * 1e9), settings.silhouette_wait
+        self.wait = settings.silhouette_wait
         if self.method == "fit" and settings.silhouettes:
-            self.silhouettes = self._subscribe_silhouettes(settings)
-            if self.silhouettes is not None:
+            self.views = self._subscribe_silhouettes(settings)
+            if self.views is not None:
                 self.create_timer(max(0.5 * self.wait, 0.005), self._flush_pending)
         self.state: int | None = None
         self.states = {name: 0 for name in STATE_NAMES.values()}
         self.live.activate()
 
-    def _subscribe_silhouettes(self, s: TrackerSettings) -> SilhouetteBuffer | None:
+    def _refuse_other_methods(self) -> None:
+        """A parameter given for another method than this node's is refused, in one line."""
+        names = method_parameter_names()
+        own = names[self.method]
+        for name in sorted(getattr(self, "_parameter_overrides", {})):
+            others = [m for m, n in names.items() if name in n and name not in own]
+            if others:
+                self.get_logger().error(f"parameter {name} belongs to method '{others[0]}', not to this node's method "
+                                        f"'{self.method}': ignored")
+
+    def _subscribe_silhouettes(self, s: TrackerSettings) -> ViewsBuffer | None:
         """Every rig camera's silhouette topic, as carving subscribes them."""
         if not s.rig_file:
             self.get_logger().warn("method fit with silhouettes needs rig_file: fitting the hull only")
             return None
         try:
             rig = load_rig(s.rig_file)
-            buffer = SilhouetteBuffer({c.name: make_camera(c) for c in rig.cameras})
+            buffer = ViewsBuffer({c.name: make_camera(c) for c in rig.cameras})
         except (RigError, ValueError) as exc:
             self.get_logger().error(f"cannot use rig_file for the silhouettes: {exc}; fitting the hull only")
             return None
@@ -218,14 +133,14 @@ class TrackerNode(Node):
         return buffer
 
     def on_silhouette(self, camera: str, msg: Image | CompressedImage) -> None:
-        if self.silhouettes is None:
+        if self.views is None:
             return
         try:
             sil = silhouette_to_array(msg)
         except ImageFormatError as exc:
             self.drops.drop("bad_silhouette", f"{camera}: {exc}")
             return
-        why = self.silhouettes.add(camera, stamp_to_ns(msg.header.stamp), sil)
+        why = self.views.add(camera, stamp_to_ns(msg.header.stamp), sil)
         if why:
             self.drops.drop("bad_silhouette", f"{camera}: {why}")
             return
@@ -233,9 +148,9 @@ class TrackerNode(Node):
             self.on_voxels(self._take_pending())
 
     def _set_complete(self, msg: VoxelGrid) -> bool:
-        assert self.silhouettes is not None
-        have = self.silhouettes.matching(stamp_to_ns(msg.header.stamp), self.slop_ns)
-        return all(name in have for name in msg.cameras_used if name in self.silhouettes.recent)
+        """Every silhouette the grid was carved from is here."""
+        assert self.views is not None
+        return not self.views.missing(list(msg.cameras_used), camera_stamps_ns(msg))
 
     def _take_pending(self) -> VoxelGrid:
         msg, self.pending = self.pending, None
@@ -248,7 +163,7 @@ class TrackerNode(Node):
             self.on_voxels(self._take_pending(), waited=True)
 
     def on_voxels(self, msg: VoxelGrid, waited: bool = False) -> None:
-        if self.silhouettes is not None and not waited:
+        if self.views is not None and not waited:
             if self.pending is not None:  # the next grid is here: the waiting one goes with what it has
                 self.on_voxels(self._take_pending(), waited=True)
             if not self._set_complete(msg):
@@ -266,17 +181,14 @@ class TrackerNode(Node):
         stamp_ns = stamp_to_ns(msg.header.stamp)
         stamp = stamp_ns * 1e-9
         jumps = self.tracker.counters["clock_jumps"]
-        cameras: Cameras | None = None
-        if self.silhouettes is not None:
-            cameras = self.silhouettes.cameras_for(stamp_ns, self.slop_ns)
-            if cameras is None:
-                self.drops.drop("silhouettes_missing", "fewer than 2 cameras' silhouettes match the grid's stamp: "
-                                                       "the hull alone fitted in this frame")
+        views: Views | None = None
+        if self.views is not None:
+            views = self.views.views_for(grid.cameras_used, grid.camera_stamps_ns)
+            if views is None:
+                self.drops.drop("silhouettes_missing", "fewer than 2 of the silhouettes the grid was carved from "
+                                                       "arrived: the hull alone fitted in this frame")
         try:
-            if isinstance(self.tracker, FitTracker) and cameras is not None:
-                res = self.tracker.process(grid, stamp, cameras)
-            else:
-                res = self.tracker.process(grid, stamp)
+            res = self.tracker.process(grid, stamp, views)
         except Exception as exc:  # noqa: BLE001 - a bad frame must not take the node down
             self.drops.drop("tracker_error", f"{type(exc).__name__}: {exc}; model reset")
             self.tracker.reset()
@@ -294,7 +206,7 @@ class TrackerNode(Node):
         self.pub_markers.publish(marker_array(pose))
         if self.publish_labelled:
             idx = grid.occupied_indices()
-            labels = res.labels if res.labels is not None and len(res.labels) == len(idx) else np.full(len(idx), 255)
+            labels = res.labels if res.labels is not None and len(res.labels) == len(idx) else np.full(len(idx), UNLABELLED)
             cloud = PointCloud2(header=msg.header)
             self.pub_labelled.publish(fill_point_cloud(cloud, PointField, grid.centres(idx), labels.astype(np.uint8)))
 

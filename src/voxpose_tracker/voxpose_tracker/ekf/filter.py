@@ -19,7 +19,9 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.linalg import cho_factor, cho_solve, solve_triangular
 
-from voxpose_tracker.body_model import N_PARTS, BodyModel, Configuration
+from voxpose_common.params import live_param
+from voxpose_tracker.contract import Configuration
+from voxpose_tracker.ekf.body_model import N_PARTS, BodyModel
 
 N_STATE = 3 + 4 * N_PARTS + 3 * N_PARTS + 3
 MU0 = slice(0, 3)
@@ -36,19 +38,19 @@ def l_slice(i: int) -> slice:
 
 @dataclass
 class NoiseParams:
-    """Standard deviations of the process (per second) and measurement noise."""
+    """Standard deviations of the process noise (per square root of a second) and of the
+    measurement noise. A part's centroid from its labelled voxels errs by several cm in a 50 mm
+    hull (it fills between the legs and between arms and body); its orientation is the better
+    measurement."""
 
-    q_position: float = 0.02  # m / sqrt(s): torso centroid random walk beyond constant velocity
-    q_velocity: float = 0.5  # m / s / sqrt(s): torso acceleration
-    q_orientation: float = 0.8  # quaternion components / sqrt(s)
-    q_size: float = 0.003  # m / sqrt(s): the body does not change size
-    # A part's centroid from its labelled voxels errs by several cm in a 50 mm hull (it fills
-    # between the legs and between arms and body); its orientation is the better measurement.
-    # Measured on the studio recordings and 5 fresh ones (0.03 / 0.6 before): see the README.
-    r_centroid: float = 0.045  # m
-    r_quaternion: float = 0.4
-    r_size: float = 0.1  # m: voxel-measured sizes are weak (see the size priors)
-    torso_centroid_weight: float = 1.0  # r_centroid multiplier for the torso
+    q_position: float = live_param(0.02, "torso centroid's random walk beyond constant velocity, m / sqrt(s)")
+    q_velocity: float = live_param(0.5, "torso centroid's acceleration, m / s / sqrt(s)")
+    q_orientation: float = live_param(0.8, "random walk of every quaternion component, 1 / sqrt(s)")
+    q_size: float = live_param(0.003, "random walk of the half-lengths, m / sqrt(s) (the body keeps its size)")
+    r_centroid: float = live_param(0.045, "a part centroid measured from its voxels, m")
+    r_quaternion: float = live_param(0.4, "a part orientation (quaternion component) measured from its voxels")
+    r_size: float = live_param(0.1, "a part half-length measured from its voxels, m (weak: see the size priors)")
+    torso_centroid_weight: float = live_param(1.0, "r_centroid multiplier for the torso's centroid")
 
 
 def to_state(cfg: Configuration, velocity: np.ndarray | None = None) -> np.ndarray:

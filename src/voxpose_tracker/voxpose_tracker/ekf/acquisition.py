@@ -1,4 +1,4 @@
-"""Automatic body model acquisition from voxels (paper section 3); no ROS.
+"""Automatic body model acquisition from voxels (paper section 3): the steps after the head; no ROS.
 
 Head by a spherical crust template, neck from the head voxels that touch the rest of the body,
 torso by template fitting about the neck and then shrinking and growing a box, limbs as the
@@ -17,232 +17,45 @@ continuous over time).
 from __future__ import annotations
 
 from dataclasses import dataclass, field
-from functools import cached_property
 
 import numpy as np
-from scipy import ndimage, signal
+from scipy import ndimage
 
-from voxpose_common.body import PART_ID
-from voxpose_common.voxel_conversions import Grid, surface_voxels
-from voxpose_tracker.body_model import CYLINDER, ELLIPSOID
-
-UNLABELLED = 255
-PART_IDS = PART_ID
-
-
-@dataclass
-class AcquisitionParams:
-    head_diameter_min: float = 0.14  # inner diameter of the crust template, m
-    head_diameter_max: float = 0.28  # outer diameter, m
-    min_head_score: float = 0.15  # below: the frame is skipped (paper section 5)
-    head_top_fraction: float = 0.7  # candidates within this fraction of the best crust score
-    torso_radius: float = 0.14  # average-size torso template used for fitting, m
-    torso_length: float = 0.55
-    seed_radius: float = 0.05  # the shrunk template, m
-    seed_length: float = 0.12
-    max_empty_fraction: float = 0.4  # growth stops when more of the new volume is empty
-    min_elbow_cue: float = 0.03  # m: elbows must bend this clearly to overrule the feet
-    pelvis_depth: float = 0.15  # m below the torso kept out of the limbs
-    min_limb_voxels: int = 8  # smaller components (hull corners beside the torso) are not limbs
+from voxpose_common.body import ANTHROPOMETRY, CYLINDER, ELLIPSOID, PART_ID, UNLABELLED
+from voxpose_common.params import live_param
+from voxpose_common.rotations import frame_from_axes
+from voxpose_common.voxel_conversions import Grid
+from voxpose_tracker.ekf.measurement import PartMeasurement, measure
+from voxpose_tracker.ekf.templates import fit_axis, grow_box
+from voxpose_tracker.head import HeadParams, Occupied, locate_head, locate_neck
 
 
 @dataclass
-class PartMeasurement:
-    """Centroid, local frame (columns x, y, z in the world) and half-lengths l_i of one part."""
+class AcquisitionParams(HeadParams):
+    """The head's crust template (HeadParams) and the torso and limb templates."""
 
-    name: str
-    centroid: np.ndarray
-    R: np.ndarray
-    half_lengths: np.ndarray
-    shape: int
-    voxel_count: int
+    torso_radius: float = live_param(0.14, "radius of the average-size torso template fitted about the neck, m")
+    torso_length: float = live_param(0.55, "length of the torso template, m")
+    seed_radius: float = live_param(0.05, "radius of the shrunk torso template that is then grown, m")
+    seed_length: float = live_param(0.12, "length of the shrunk torso template, m")
+    max_empty_fraction: float = live_param(0.4, "a template face stops growing when the slab it adds is this much "
+                                           "emptier (fraction) than the template already is")
+    min_elbow_cue: float = live_param(0.03, "how far, m, the lower arms' centroids must lie behind the upper arms' to "
+                                       "overrule the feet's cue of which way is forward (elbows bend forward)")
+    pelvis_depth: float = live_param(0.15, "depth below the grown torso kept out of the limbs (the hull beside the hips), m")
+    min_limb_voxels: int = live_param(8, "a remaining connected component with fewer voxels is not a limb (hull corners "
+                                    "beside the torso)")
 
 
 @dataclass
 class Acquisition:
+    """The parts acquisition measured, the joints it located and its voxel labels."""
+
     head_score: float
     parts: dict[str, PartMeasurement] = field(default_factory=dict)
     joints: dict[str, np.ndarray] = field(default_factory=dict)
     labels: np.ndarray | None = None  # per occupied voxel (flat index order): part id or UNLABELLED
     accepted: bool = False
-
-
-def measure(name: str, pts: np.ndarray, shape: int, toward: np.ndarray | None = None,
-            forward: np.ndarray | None = None, elongation: float = 1.3, keep_roll: bool = False,
-            round_ratio: float = 1.15) -> PartMeasurement:
-    """Centroid and covariance eigen-decomposition -> orientation and size (section 3).
-
-    Uniform voxels: ellipsoid l = sqrt(5) sigma; cylinder l = 2 sigma (base), sqrt(3) sigma (height).
-    Axes in ascending order of extent (z longest), checked against the model of Figure 5:
-    - z is turned to point towards `toward` (a limb's proximal joint, the torso's neck); for the
-      head (toward = a point beyond the head from the neck) and for a part whose voxels are not
-      elongated (sigma_z / sigma_y < `elongation`: at 50 mm a thigh can be a round blob, widest
-      front to back), or whose long axis is more than 45 degrees off the direction to `toward`,
-      z is the direction from the centroid to `toward` itself;
-    - x is the eigenvector of least extent, turned towards `forward`; with `keep_roll`, or when
-      the cross-section is round (sigma_y / sigma_x < `round_ratio`), x is `forward` made orthogonal to z;
-    - a limb is round: one radius for both base axes.
-    """
-    c = pts.mean(axis=0)
-    d0 = pts - c
-    cov = d0.T @ d0 / max(len(pts) - 1, 1)
-    w, v = np.linalg.eigh(cov + 1e-9 * np.eye(3))  # ascending
-    sig = np.sqrt(np.maximum(w, 0))
-    z = v[:, 2]
-    if toward is not None:
-        d = toward - c
-        far = np.linalg.norm(d) > 1e-6
-        if far and (name == "head" or sig[2] < elongation * sig[1] or abs(z @ d) < np.cos(np.pi / 4) * np.linalg.norm(d)):
-            z = d
-        elif z @ d < 0:
-            z = -z
-    x = v[:, 0]
-    if forward is not None:
-        if keep_roll or sig[1] < round_ratio * sig[0]:
-            x = forward
-        elif x @ forward < 0:
-            x = -x
-    R = _frame(z, x)
-    s = np.sqrt(np.maximum(np.mean((d0 @ R) ** 2, axis=0), 1e-8))
-    if shape == CYLINDER and name != "torso":
-        s[:2] = np.sqrt(0.5 * (s[0] ** 2 + s[1] ** 2))
-    half = np.sqrt(5.0) * s if shape == ELLIPSOID else np.array([2.0 * s[0], 2.0 * s[1], np.sqrt(3.0) * s[2]])
-    return PartMeasurement(name, c, R, half, shape, len(pts))
-
-
-def crust_kernel(r_in: float, r_out: float, vs: float) -> np.ndarray:
-    n = int(np.ceil(r_out / vs))
-    g = np.arange(-n, n + 1) * vs
-    d = np.sqrt(g[:, None, None] ** 2 + g[None, :, None] ** 2 + g[None, None, :] ** 2)
-    return ((d >= r_in) & (d <= r_out)).astype(np.float32)
-
-
-def crust_score_at(grid: Grid, centre: np.ndarray, p: AcquisitionParams) -> float:
-    """The crust template score at one head centre: surface voxels inside the crust over crust voxels
-    (the paper's measure, as used in tracking to check that the tracked head is still a head)."""
-    vs = grid.voxel_size
-    kern = crust_kernel(p.head_diameter_min / 2, p.head_diameter_max / 2, vs)
-    n = kern.shape[0] // 2
-    c = np.floor((np.asarray(centre) - grid.origin) / vs).astype(int)
-    shape = np.array(grid.occupancy.shape)
-    if np.any(c < 0) or np.any(c >= shape):
-        return 0.0
-    # the window around the centre, one voxel wider for the surface test; outside the grid is empty
-    lo, hi = c - n - 1, c + n + 2
-    src_lo, src_hi = np.maximum(lo, 0), np.minimum(hi, shape)
-    win = np.zeros((2 * n + 3,) * 3, bool)
-    win[tuple(slice(a - b, e - b) for a, e, b in zip(src_lo, src_hi, lo, strict=True))] = \
-        grid.occupancy[tuple(slice(a, e) for a, e in zip(src_lo, src_hi, strict=True))]
-    surf = surface_voxels(win)[1:-1, 1:-1, 1:-1]
-    return float(np.sum(surf * kern) / kern.sum())
-
-
-def _cylinder_mask(centres: np.ndarray, base: np.ndarray, axis: np.ndarray, ex: np.ndarray, hx: float, hy: float,
-                   length: float) -> np.ndarray:
-    """Points within the elliptic cylinder from base along axis (length), half-widths hx (along ex), hy."""
-    d = centres - base
-    t = d @ axis
-    ey = np.cross(axis, ex)
-    return (t >= 0) & (t <= length) & ((d @ ex / hx) ** 2 + (d @ ey / hy) ** 2 <= 1.0)
-
-
-def _perpendicular(axis: np.ndarray) -> np.ndarray:
-    ref = np.array([1.0, 0.0, 0.0]) if abs(axis[0]) < 0.9 else np.array([0.0, 1.0, 0.0])
-    e = ref - (ref @ axis) * axis
-    return e / np.linalg.norm(e)
-
-
-def fit_axis(pts: np.ndarray, base: np.ndarray, start: np.ndarray, radius: float, length: float,
-             iters: int = 30) -> np.ndarray:
-    """Template anchored at base; its axis is turned through the centroid of the points inside
-    until it stops moving (paper Figure 3). Returns the unit axis."""
-    axis = start - base
-    if np.linalg.norm(axis) < 1e-6:  # centroid at the anchor: start straight down
-        axis = np.array([0.0, 0.0, -1.0])
-    axis = axis / np.linalg.norm(axis)
-    for _ in range(iters):
-        ex = _perpendicular(axis)
-        inside = _cylinder_mask(pts, base, axis, ex, radius, radius, length)
-        if inside.sum() < 2:
-            break
-        c = pts[inside].mean(axis=0)
-        new = (c - base) / (np.linalg.norm(c - base) + 1e-12)
-        moved = np.degrees(np.arccos(np.clip(new @ axis, -1, 1)))
-        axis = new
-        if moved < 0.5:
-            break
-    return axis
-
-
-def grow_box(avail: np.ndarray, local: np.ndarray, lo: np.ndarray, hi: np.ndarray, step: float,
-             lo_max: np.ndarray, hi_max: np.ndarray, max_empty: float) -> tuple[np.ndarray, np.ndarray]:
-    """Grow a box template face by face (paper section 3: shrink, then grow in every dimension
-    until growth starts taking in empty voxels).
-
-    local: (M, 3) every grid position in the template frame; avail: which of them are occupied
-    and not taken by another part. lo/hi: the seed's extents. A face moves out by `step` while the
-    slab it adds is at most `max_empty` emptier than the template already is (a relative test: the
-    4-view hull of a torso is a rounded diamond, so even the best box is partly empty), and never
-    beyond lo_max / hi_max."""
-    lo, hi = lo.astype(float).copy(), hi.astype(float).copy()
-    inside = np.all((local >= lo) & (local <= hi), axis=1)
-    # across the axis first, while the template is still short, then along it: grown together,
-    # a long template's side slabs reach past the torso's ends (neck, between the legs) and stop
-    # the width early, while its end slabs grow into the limbs
-    for faces in ((0, 1, 2, 3), (4, 5)):
-        growing = {f: True for f in faces}
-        while any(growing.values()):
-            for face in [f for f, g in growing.items() if g]:
-                k, upper = face // 2, face % 2 == 1
-                tlo, thi = lo.copy(), hi.copy()
-                if upper:
-                    thi[k] += step
-                    beyond = thi[k] > hi_max[k]
-                else:
-                    tlo[k] -= step
-                    beyond = tlo[k] < lo_max[k]
-                if beyond:
-                    growing[face] = False
-                    continue
-                new = np.all((local >= tlo) & (local <= thi), axis=1)
-                added = new & ~inside
-                if added.any() and np.mean(avail[added]) < (1.0 - max_empty) * np.mean(avail[inside]):
-                    growing[face] = False
-                else:
-                    lo, hi, inside = tlo, thi, new
-    return lo, hi
-
-
-def _frame(z: np.ndarray, x_hint: np.ndarray) -> np.ndarray:
-    """Right-handed frame (columns x, y, z) with the given z and x as near x_hint as possible."""
-    z = z / np.sqrt(z @ z)
-    x = x_hint - (x_hint @ z) * z
-    n = np.sqrt(x @ x)
-    x = _perpendicular(z) if n < 1e-6 else x / n
-    y = np.array([z[1] * x[2] - z[2] * x[1], z[2] * x[0] - z[0] * x[2], z[0] * x[1] - z[1] * x[0]])
-    return np.stack([x, y, z], axis=1)
-
-
-@dataclass
-class Occupied:
-    """The occupied voxels of one grid as every step of acquisition sees them."""
-
-    grid: Grid
-    idx: np.ndarray  # (N, 3) grid indices, flat order
-    centres: np.ndarray  # (N, 3) world positions
-
-    @property
-    def occ(self) -> np.ndarray:
-        return self.grid.occupancy
-
-    @property
-    def vs(self) -> float:
-        return self.grid.voxel_size
-
-    @cached_property
-    def height(self) -> float:
-        """Vertical extent of the body, m (the torso's growth and each limb's split read it)."""
-        return float(self.centres[:, 2].max() - self.centres[:, 2].min() + self.vs)
 
 
 @dataclass
@@ -257,41 +70,6 @@ class TorsoFit:
     voxels: np.ndarray  # bool per occupied voxel
     pelvis: np.ndarray  # bool per occupied voxel
     local: np.ndarray  # (N, 3) the occupied voxels in the torso frame about the seed
-
-
-def locate_head(v: Occupied, p: AcquisitionParams) -> tuple[float, np.ndarray]:
-    """Head: the crust template position that holds the most surface voxels; (crust score, centre).
-
-    At 50 mm the torso and limbs are only a few voxels thick, so the crust also fills up with
-    surface voxels inside the trunk or between the legs. Two terms keep it on the head: occupied
-    voxels of the crust that are not surface count against it (a head has no inside at that
-    crust radius), and so do occupied voxels just outside the crust (a head stands free above
-    the shoulders). Of the occupied positions within head_top_fraction of the best score, the
-    highest is taken: the head is on top (measured on the studio: 62 % -> 100 % located)."""
-    occ, vs = v.occ, v.vs
-    is_surf = surface_voxels(occ)
-    kern = crust_kernel(p.head_diameter_min / 2, p.head_diameter_max / 2, vs)
-    ring = crust_kernel(p.head_diameter_max / 2, p.head_diameter_max / 2 + 1.2 * vs, vs)
-    fo = occ.astype(np.float32)
-    score = (signal.fftconvolve(is_surf.astype(np.float32), kern, mode="same")
-             - signal.fftconvolve((occ & ~is_surf).astype(np.float32), kern, mode="same")
-             - 0.5 * signal.fftconvolve(fo, ring, mode="same")) / kern.sum()
-    score = np.where(occ, score, -np.inf)
-    top = score >= p.head_top_fraction * score.max()
-    height = np.where(top, np.arange(occ.shape[2])[None, None, :] + 1e-3 * np.nan_to_num(score, neginf=0), -1)
-    best = np.unravel_index(int(np.argmax(height)), occ.shape)
-    return float(score[best]), v.grid.origin + (np.array(best) + 0.5) * vs
-
-
-def locate_neck(v: Occupied, is_head: np.ndarray) -> np.ndarray:
-    """Neck: the mean of the head voxels with a non-head body neighbour (else the head's lowest)."""
-    lab_grid = np.full(v.occ.shape, -1, np.int16)
-    lab_grid[tuple(v.idx.T)] = 0
-    lab_grid[tuple(v.idx[is_head].T)] = 1
-    body_not_head = ndimage.binary_dilation(lab_grid == 0, structure=np.ones((3, 3, 3), bool))
-    touching = is_head & body_not_head[tuple(v.idx.T)]
-    head_pts = v.centres[is_head]
-    return v.centres[touching].mean(axis=0) if touching.any() else head_pts[np.argmin(head_pts[:, 2])]
 
 
 def fit_torso(v: Occupied, rest: np.ndarray, is_head: np.ndarray, neck: np.ndarray, p: AcquisitionParams) -> TorsoFit:
@@ -415,7 +193,7 @@ def acquire(grid: Grid, p: AcquisitionParams | None = None) -> Acquisition:
         return res
     res.accepted = True
     is_head = np.linalg.norm(v.centres - head_c, axis=1) <= p.head_diameter_max / 2
-    labels[is_head] = PART_IDS["head"]
+    labels[is_head] = PART_ID["head"]
     head_pts = v.centres[is_head]
     neck = locate_neck(v, is_head)
     res.joints["neck"] = neck
@@ -425,8 +203,8 @@ def acquire(grid: Grid, p: AcquisitionParams | None = None) -> Acquisition:
         res.labels = labels
         return res
     torso = fit_torso(v, rest, is_head, neck, p)
-    labels[torso.voxels] = PART_IDS["torso"]
-    labels[torso.pelvis] = PART_IDS["torso"]
+    labels[torso.voxels] = PART_ID["torso"]
+    labels[torso.pelvis] = PART_ID["torso"]
     torso_pts = v.centres[torso.voxels]
     limbs = find_limbs(v, rest, torso, p)
     R_t = facing_from_feet(v, limbs, torso.R)
@@ -480,7 +258,7 @@ def _grow_torso(centres: np.ndarray, rest: np.ndarray, all_c: np.ndarray, avail:
     tp = centres[rest]
     flat = (tp - tp.mean(0)) - np.outer((tp - tp.mean(0)) @ up, up)
     lateral = np.linalg.eigh(np.cov(flat.T) + 1e-9 * np.eye(3))[1][:, 2]
-    R_t = _frame(up, np.cross(lateral, up))
+    R_t = frame_from_axes(up, np.cross(lateral, up))
     seed_c = neck + axis * 0.5 * p.torso_length
     local = (all_c - seed_c) @ R_t
     seed = np.array([p.seed_radius, p.seed_radius, p.seed_length])
@@ -528,7 +306,7 @@ def _split_joined_legs(leg: dict, limbs: list[dict], centres: np.ndarray, idx: n
     return [out[1]]
 
 
-UPPER_FRACTION = {"arm": 0.186, "leg": 0.245}  # upper arm, thigh length / body height (anthropometry)
+UPPER_FRACTION = {"arm": ANTHROPOMETRY["upper_arm"], "leg": ANTHROPOMETRY["thigh"]}  # over body height
 
 
 def _split_limb(limb: dict, res: Acquisition, labels: np.ndarray, centres: np.ndarray, idx: np.ndarray,
@@ -551,7 +329,7 @@ def _split_limb(limb: dict, res: Acquisition, labels: np.ndarray, centres: np.nd
     in_upper = sel & (np.linalg.norm(centres - joint, axis=1) <= UPPER_FRACTION[kind] * height)
     if in_upper.sum() < 2:
         return
-    labels[in_upper] = PART_IDS[f"{upper}_{side}"]
+    labels[in_upper] = PART_ID[f"{upper}_{side}"]
     res.parts[f"{upper}_{side}"] = measure(f"{upper}_{side}", centres[in_upper], CYLINDER, toward=joint, forward=fwd)
     low = sel & ~in_upper
     if low.sum() < p.min_limb_voxels:
@@ -570,7 +348,7 @@ def _split_limb(limb: dict, res: Acquisition, labels: np.ndarray, centres: np.nd
     in_lower = lab == best_c
     if in_lower.sum() < p.min_limb_voxels:
         return
-    labels[in_lower] = PART_IDS[f"{lower}_{side}"]
+    labels[in_lower] = PART_ID[f"{lower}_{side}"]
     joint2 = centres[in_lower & touch].mean(axis=0)
     res.joints[("elbow" if kind == "arm" else "knee") + f"_{side}"] = joint2
     res.parts[f"{lower}_{side}"] = measure(f"{lower}_{side}", centres[in_lower], CYLINDER, toward=joint2, forward=fwd)

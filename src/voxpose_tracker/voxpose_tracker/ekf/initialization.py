@@ -6,31 +6,16 @@ acquisition, and the initial covariance; no ROS.
 from __future__ import annotations
 
 import dataclasses
-from typing import TYPE_CHECKING
 
 import numpy as np
 
-from voxpose_common.body import FULL_MODEL_PARTS, mirror_name
+from voxpose_common.body import FULL_MODEL_PARTS, PARTS, mirror_name
 from voxpose_common.rotations import matrix_to_quaternion
-from voxpose_tracker.acquisition import Acquisition
-from voxpose_tracker.body_model import N_PARTS, TORSO, Configuration
-from voxpose_tracker.ekf import PartObservation, l_slice, q_slice
-
-if TYPE_CHECKING:
-    from voxpose_tracker.tracker import TrackerParams
-
-# Prior half-lengths (x, y, z) as fractions of body height, for parts acquisition did not find
-# (anthropometry notes; lower arm includes the hand, calf the foot).
-PRIOR_HALF = {
-    "torso": (0.06, 0.10, 0.17), "head": (0.05, 0.05, 0.065),
-    "upper_arm": (0.035, 0.035, 0.093), "lower_arm": (0.03, 0.03, 0.113),
-    "thigh": (0.045, 0.045, 0.1225), "calf": (0.035, 0.035, 0.142),
-}
-
-
-def prior_kind(name: str) -> str:
-    """The PRIOR_HALF key of a part: torso, head, or the limb part without its side."""
-    return name if name in ("torso", "head") else name.rsplit("_", 1)[0]
+from voxpose_tracker.contract import Configuration
+from voxpose_tracker.ekf.acquisition import Acquisition
+from voxpose_tracker.ekf.body_model import N_PARTS, TORSO
+from voxpose_tracker.ekf.filter import PartObservation, l_slice, q_slice
+from voxpose_tracker.ekf.params import EkfParams
 
 
 def mirrored(a: Acquisition) -> Acquisition:
@@ -77,7 +62,6 @@ def initial_state(a: Acquisition, height: float, previous: Configuration | None 
     measured = np.zeros(N_PARTS, bool)
     for i, name in enumerate(FULL_MODEL_PARTS):
         m = a.parts.get(name)
-        kind = prior_kind(name)
         if m is not None:
             q[i], half[i] = matrix_to_quaternion(m.R), m.half_lengths
             obs[i] = PartObservation(m.centroid, q[i].copy(), m.half_lengths.copy())
@@ -85,22 +69,21 @@ def initial_state(a: Acquisition, height: float, previous: Configuration | None 
         elif previous is not None:
             q[i], half[i] = previous.q[i] / np.linalg.norm(previous.q[i]), previous.l[i]
         else:
-            q[i], half[i] = matrix_to_quaternion(R0), np.array(PRIOR_HALF[kind]) * height
+            q[i], half[i] = matrix_to_quaternion(R0), np.array(PARTS[i].prior_half) * height
     neck = a.joints.get("neck", head.centroid - R0[:, 2] * 0.1)
     mu0 = torso.centroid if torso is not None else neck - R0[:, 2] * half[TORSO, 2]
     return Configuration(mu0, q, half), obs, measured
 
 
-def size_priors(height: float, p: TrackerParams) -> list[tuple[int, int, float, float]]:
+def size_priors(height: float, p: EkfParams) -> list[tuple[int, int, float, float]]:
     """(part, axis, half-length, sigma) priors: the long axis of every part and the torso's width,
     from body height. A 50 mm hull measures lengths poorly (sqrt(3) sigma of a few voxels), and
     sizes left to the voxels drift in tracking as neighbouring parts trade voxels."""
     out = []
     if p.size_prior_sigma > 0:
-        for i, name in enumerate(FULL_MODEL_PARTS):
-            kind = prior_kind(name)
-            for k in p.size_prior_axes.get(kind, (2,)):
-                out.append((i, k, PRIOR_HALF[kind][k] * height, p.size_prior_sigma))
+        for i, spec in enumerate(PARTS):
+            for k in p.size_prior_axes.get(spec.kind, (2,)):
+                out.append((i, k, spec.prior_half[k] * height, p.size_prior_sigma))
     return out
 
 

@@ -1,23 +1,29 @@
-"""The tracker: acquisition in the first frame (section 3), EKF adjustment to a valid model and
-tracking with Mahalanobis labelling (section 4), loss detection and re-acquisition; no ROS.
-
-States follow voxpose_msgs/BodyPose: NO_PERSON (too few voxels), INITIALIZING (this frame's
-model came from acquisition + first-frame adjustment), TRACKING, LOST (frame skipped: the head
-was not accepted, or the model stopped explaining the voxels and re-acquisition failed).
-"""
+"""The paper's tracker: acquisition in the first frame (section 3), EKF adjustment to a valid model
+and tracking with Mahalanobis labelling (section 4), the multilevel model (section 6), loss
+detection and re-acquisition; no ROS. States and results: voxpose_tracker.contract."""
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
-
 import numpy as np
 
+from voxpose_common.body import PART_ID, parts_of_kind
 from voxpose_common.voxel_conversions import Grid
-from voxpose_tracker.acquisition import Acquisition, AcquisitionParams, acquire, crust_score_at
-from voxpose_tracker.body_model import N_PARTS, TORSO, BodyModel, Configuration, ModelParams, skew
-from voxpose_tracker.ekf import BodyEKF, NoiseParams, PartObservation, l_slice, q_slice
-from voxpose_tracker.initialization import body_height, initial_covariance, initial_state, mirrored, size_priors
-from voxpose_tracker.labelling import (
+from voxpose_tracker.contract import (
+    INITIALIZING,
+    LEVEL_COARSE,
+    LOST,
+    TRACKING,
+    Configuration,
+    Frame,
+    FrameStart,
+    TrackResult,
+    Views,
+)
+from voxpose_tracker.ekf.acquisition import Acquisition, AcquisitionParams, acquire
+from voxpose_tracker.ekf.body_model import N_PARTS, TORSO, BodyModel, ModelParams, skew
+from voxpose_tracker.ekf.filter import BodyEKF, NoiseParams, PartObservation, l_slice, q_slice
+from voxpose_tracker.ekf.initialization import body_height, initial_covariance, initial_state, mirrored, size_priors
+from voxpose_tracker.ekf.labelling import (
     UNLABELLED,
     contested_pairs,
     label_voxels,
@@ -26,85 +32,23 @@ from voxpose_tracker.labelling import (
     measure_parts,
     set_aside_contested,
 )
-from voxpose_tracker.multilevel import DISTAL_JOINTS, LEVEL_COARSE, RegionLevels
+from voxpose_tracker.ekf.multilevel import DISTAL_JOINTS, RegionLevels
+from voxpose_tracker.ekf.params import EkfParams
+from voxpose_tracker.head import crust_score_at
 
-NO_PERSON, INITIALIZING, TRACKING, LOST = 0, 1, 2, 3
-LEG_PAIRS = contested_pairs((6, 7, 8, 9))  # a left leg part against a right one
-STATE_NAMES = {NO_PERSON: "no person", INITIALIZING: "initializing", TRACKING: "tracking", LOST: "lost"}
-
-
-@dataclass
-class TrackerParams:
-    min_voxels: int = 20  # fewer: no person in view
-    label_gate: float = 3.5  # Mahalanobis distance beyond which a voxel is unexplained
-    min_sigma: float = 0.04  # m, floor on part sigmas in the labelling (0.8 of a 50 mm voxel)
-    min_part_voxels: int = 3  # fewer labelled voxels: the part is not measured this frame
-    contested_ratio: float = 1.5  # a voxel nearly as near (within this ratio) a part of the other leg: not measured (0: off)
-    contested_share: float = 0.3  # ... unless more than this share of the part's voxels are contested (legs together)
-    adjust_iterations: int = 8  # first frame: relabel-and-update rounds after the acquisition update
-    label_iterations: int = 1  # tracking: > 1 relabels with the updated model and updates again
-    update_iterations: int = 1  # tracking: EKF linearisations per update (1: the paper's EKF; 2 measured
-    #                             the same accuracy at 0.7 ms more a frame)
-    max_unexplained: float = 0.25  # loss: more unexplained voxels than this ...
-    min_head_score: float = 0.05  # ... or the crust score at the tracked head below this ...
-    loss_frames: int = 2  # ... for this many frames in a row
-    innovation_gate: float = 25.0  # NIS per degree of freedom above which an update is rejected
-    max_dt: float = 0.5  # s; a longer gap re-acquires
-    clock_jump: float = 1.0  # s; a stamp this far before the previous frame's resets the tracker (less: stale)
-    verify_nis: float = 0.12  # NIS per degree of freedom above which acquisition checks the torso (0: never)
-    verify_angle_deg: float = 30.0  # ... and re-initialises when its lateral axis is this far from the model's
-    verify_cooldown: int = 5  # frames between two such checks (each costs an acquisition, ~40 ms)
-    torso_roll: bool = True  # measure the torso's roll from its voxels when their cross-section is elongated
-    torso_round_ratio: float = 1.4  # ... by more than this (sigma_y / sigma_x)
-    multilevel: bool = True  # per-region levels (section 6); False: always the full 10-part model
-    min_region_voxels: int = 6  # fewer voxels labelled to a limb: merged into the torso (coarse)
-    straight_deviation: float = 0.07  # a limb bent less (middle off its end-to-end line / length): intermediate
-    straight_band: float = 0.01  # ... with this dead band either side
-    level_frames: int = 2  # frames of consistent evidence before a region changes level
-    tie_straight: float = 0.05  # intermediate: the two parts of a limb share their orientation
-    tie_coarse: float = 0.3  # coarse: a limb hangs along the torso
-    leg_bend_prior: float = 0.2  # full level: weak tie of calf to thigh orientation (0: none)
-    arm_bend_prior: float = 0.3  # full level: weak tie of lower to upper arm orientation (0: none)
-    size_prior_sigma: float = 0.01  # m; > 0: part lengths and torso width held near anthropometry
-    size_prior_axes: dict = field(default_factory=lambda: {"torso": (1, 2)})  # default: (2,) = the length
+LEG_PAIRS = contested_pairs(tuple(PART_ID[p.name] for p in parts_of_kind("thigh", "calf")))  # a left leg part against a right one
 
 
-@dataclass
-class TrackResult:
-    state: int
-    config: Configuration | None = None
-    centroids: np.ndarray | None = None  # (10, 3) part centroids of the model (eq. 3)
-    joints: dict[str, np.ndarray] = field(default_factory=dict)
-    measured: dict[int, int] = field(default_factory=dict)  # part id -> voxels labelled
-    labels: np.ndarray | None = None  # per occupied voxel (flat order): part id or UNLABELLED
-    head_score: float = 0.0
-    unexplained_fraction: float = 0.0
-    covariance: dict[int, np.ndarray] = field(default_factory=dict)  # part id -> 9 diagonal terms
-    reacquired: bool = False
-    stale: bool = False  # skipped: the stamp was not after the previous frame's
-    event: str = ""
-    levels: dict[str, int] = field(default_factory=dict)  # region -> LEVEL_* (multilevel model)
+class EkfTracker:
+    """The paper's tracker: one person, one voxel grid per call (views are not used)."""
 
-
-def jumped_back(dt: float | None, clock_jump: float) -> str:
-    """The event when a frame's stamp is more than clock_jump seconds before the previous
-    frame's (a reset, not a stale frame), else ""."""
-    if dt is not None and dt < -clock_jump:
-        return f"stamps jumped back by {-dt:.3f} s (clock reset?): tracker reset"
-    return ""
-
-
-class Tracker:
-    """One person, one voxel grid per call."""
-
-    def __init__(self, params: TrackerParams | None = None, acq: AcquisitionParams | None = None,
+    def __init__(self, params: EkfParams | None = None, acq: AcquisitionParams | None = None,
                  model: ModelParams | None = None, noise: NoiseParams | None = None) -> None:
-        self.p = params or TrackerParams()
+        self.p = params or EkfParams()
         self.acq_params = acq or AcquisitionParams()
         self.model = BodyModel(model)
         self.ekf = BodyEKF(self.model, noise)
         self.tracking = False
-        self.last_stamp: float | None = None
         self.bad_frames = 0
         self.regions = RegionLevels()  # the multilevel model (section 6)
         self.height: float | None = None  # body height from the first acquisition, m
@@ -112,31 +56,25 @@ class Tracker:
         self.counters = {"frames": 0, "clock_jumps": 0, "acquisitions": 0, "acquisition_failures": 0, "losses": 0,
                          "rejected_updates": 0, "mirrored_reacquisitions": 0,
                          "verifications": 0, "corrections": 0}
+        self.start = FrameStart(self.counters)
 
     def reset(self) -> None:
         """Nobody in view: the next person is acquired from scratch."""
         self.height = None
         self.tracking = False
         self.bad_frames = 0
-        self.last_stamp = None
+        self.start.last_stamp = None
 
     # ------------------------------------------------------------------------------------
-    def process(self, grid: Grid, stamp: float) -> TrackResult:
-        self.counters["frames"] += 1
-        idx = grid.occupied_indices()
-        if len(idx) < self.p.min_voxels:
-            self.reset()
-            return TrackResult(NO_PERSON, event="no person in view")
-        points = grid.centres(idx)
-        dt = None if self.last_stamp is None else stamp - self.last_stamp
-        jump = jumped_back(dt, self.p.clock_jump)
-        if jump:  # a clock corrected, a recording restarted: start again
-            self.counters["clock_jumps"] += 1
-            self.reset()
-            dt = None
-        if dt is not None and dt <= 0:
-            return TrackResult(LOST, stale=True, event=f"stamp not after the previous one (dt {dt:.3f} s): frame skipped")
-        self.last_stamp = stamp
+    def process(self, grid: Grid, stamp: float, views: Views | None = None) -> TrackResult:
+        """The frame's result (`views` are not used: the paper's tracker fits the voxels alone)."""
+        frame = self.start.begin(grid, stamp, self.p.min_voxels, self.p.clock_jump, self.reset)
+        if isinstance(frame, TrackResult):
+            return frame
+        return self._process(grid, frame)
+
+    def _process(self, grid: Grid, frame: Frame) -> TrackResult:
+        points, dt, jump = frame.points, frame.dt, frame.reset_event
         previous = None
         if self.tracking and dt is not None and dt <= self.p.max_dt:
             res = self._track(grid, points, dt)
@@ -261,20 +199,14 @@ class Tracker:
     # ------------------------------------------------------------------------------------
     def _track(self, grid: Grid, points: np.ndarray, dt: float) -> TrackResult:
         self.ekf.predict(dt, tracking=True)
-        x_prior, P_prior = self.ekf.x.copy(), self.ekf.P.copy()
-        ok = True
-        for it in range(max(1, self.p.label_iterations)):
-            labels, meas = self._label(points)
-            obs = self._observe(points, meas)
-            if it == 0 and self.p.multilevel:
-                self.regions.update(points, labels, self.model.joints(self.ekf.config), self.p)
-            obs, limbs, ties = self._by_level(points, meas, obs)
-            self.ekf.x, self.ekf.P = x_prior.copy(), P_prior.copy()
-            ok = self.ekf.update(obs, iterations=max(1, self.p.update_iterations), gate=self.p.innovation_gate,
-                                 limbs=limbs, ties=ties)
-            if not ok:
-                self.counters["rejected_updates"] += 1
-                break
+        labels, meas = self._label(points)
+        obs = self._observe(points, meas)
+        if self.p.multilevel:
+            self.regions.update(points, labels, self.model.joints(self.ekf.config), self.p)
+        obs, limbs, ties = self._by_level(points, meas, obs)
+        ok = self.ekf.update(obs, iterations=1, gate=self.p.innovation_gate, limbs=limbs, ties=ties)
+        if not ok:
+            self.counters["rejected_updates"] += 1
         res = self._result(TRACKING, points, labels)  # the voxels as labelled by the prediction
         res.head_score = crust_score_at(grid, res.joints["head"], self.acq_params)
         bad = []

@@ -27,53 +27,59 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from voxpose_common.body import FULL_MODEL_PARTS, PART_ID
+from voxpose_common.body import PART_ID, PARTS, part
+from voxpose_common.params import live_param
+from voxpose_tracker.contract import Configuration
 
-N_PARTS = 10
-TORSO, HEAD = 0, 1
-ELLIPSOID, CYLINDER = 0, 1
-SHAPES = (CYLINDER, ELLIPSOID) + (CYLINDER,) * 8
-# parent of each part and the joint that connects them
-PARENT = {1: 0, 2: 0, 3: 0, 4: 2, 5: 3, 6: 0, 7: 0, 8: 6, 9: 7}
-JOINT_OF = {1: "neck", 2: "shoulder_left", 3: "shoulder_right", 4: "elbow_left", 5: "elbow_right",
-            6: "hip_left", 7: "hip_right", 8: "knee_left", 9: "knee_right"}
+N_PARTS = len(PARTS)
+TORSO, HEAD = PART_ID["torso"], PART_ID["head"]
+SHAPES = tuple(p.shape for p in PARTS)
+# parent of each part and the joint that connects them (voxpose_common.body)
+PARENT = {p.id: PART_ID[p.parent] for p in PARTS if p.parent is not None}
+JOINT_OF: dict[int, str] = {p.id: p.joint for p in PARTS if p.joint is not None}
 CHILDREN = {p: [c for c, q in PARENT.items() if q == p] for p in range(N_PARTS)}
 # root-first order, so that a part's parent is always computed before it
 CHAIN_ORDER = (0, 1, 2, 3, 6, 7, 4, 5, 8, 9)
+assert all(CHAIN_ORDER.index(PARENT[i]) < CHAIN_ORDER.index(i) for i in PARENT)
+
 
 
 @dataclass
 class ModelParams:
-    """Constants of the joint positions (Figure 5) and of the end joints."""
+    """Constants of the joint positions (Figure 5) and of the end joints. The defaults put the
+    shoulders 0.052 H below the neck and 0.106 H to the side and the hips 0.05 H to the side for
+    the torso's prior half-lengths (0.06, 0.10, 0.17) H (voxpose_common.body)."""
 
-    # defaults: the anthropometry notes with l0 = (0.06, 0.10, 0.17) H (initialization.PRIOR_HALF):
-    # shoulders 0.052 H below the neck and 0.106 H to the side, hips 0.05 H to the side
-    d_S: float = 0.694  # shoulder height on the torso axis, as a fraction of l0z
-    w_S: float = 1.06  # shoulder distance from the axis, as a fraction of l0y
-    d_H: float = 0.50  # hip distance from the axis, as a fraction of l0y
-    # wrist and ankle along the lower arm / calf from the elbow / knee, as a fraction of the part
-    # length 2 l_z: the hand is in the lower arm's voxels and the foot in the calf's (contract §4)
-    wrist_fraction: float = 0.64
-    ankle_fraction: float = 0.88
-
-
-def side_sign(part: int) -> float:
-    """+1 for the person's left (even limb ids), -1 for the right."""
-    return 1.0 if part % 2 == 0 else -1.0
+    d_S: float = live_param(0.694, "shoulder height on the torso axis, as a fraction of the torso's half-length l0z "
+                              "(the paper's d_S)")
+    w_S: float = live_param(1.06, "shoulder distance from the torso axis, as a fraction of the torso's half-width l0y "
+                             "(1 in the paper; a 50 mm hull makes the torso wider than the shoulders are apart)")
+    d_H: float = live_param(0.50, "hip distance from the torso axis, as a fraction of the torso's half-width l0y "
+                             "(the paper's d_H)")
+    wrist_fraction: float = live_param(0.64, "wrist along the lower arm from the elbow, as a fraction of its length 2 l_z "
+                                        "(the hand is in the lower arm's voxels)")
+    ankle_fraction: float = live_param(0.88, "ankle along the calf from the knee, as a fraction of its length 2 l_z (the "
+                                        "foot is in the calf's voxels)")
 
 
-def offset_matrices(part: int, p: ModelParams) -> tuple[np.ndarray, np.ndarray]:
+def side_sign(part_id: int) -> float:
+    """+1 for a part of the person's left, -1 for the right."""
+    return 1.0 if PARTS[part_id].side == "left" else -1.0
+
+
+def offset_matrices(part_id: int, p: ModelParams) -> tuple[np.ndarray, np.ndarray]:
     """(A_parent, A_child) with J_parent->part = A_parent l_parent and J_part->parent = A_child l_part."""
     A_par = np.zeros((3, 3))
     A_own = np.zeros((3, 3))
-    if part == HEAD:
+    kind = PARTS[part_id].kind
+    if kind == "head":
         A_par[2, 2], A_own[2, 2] = 1.0, -1.0
         return A_par, A_own
     A_own[2, 2] = 1.0  # limbs: the proximal joint at +l_z
-    s = side_sign(part)
-    if part in (2, 3):
+    s = side_sign(part_id)
+    if kind == "upper_arm":
         A_par[1, 1], A_par[2, 2] = s * p.w_S, p.d_S
-    elif part in (6, 7):
+    elif kind == "thigh":
         A_par[1, 1], A_par[2, 2] = s * p.d_H, -1.0
     else:  # elbow / knee: the distal end of the parent
         A_par[2, 2] = -1.0
@@ -94,18 +100,6 @@ def dRv_dq(q: np.ndarray, v: np.ndarray) -> np.ndarray:
         [w * y + c * x - a * z, b * x - a * y - w * z, uv, b * z - c * y + w * x],
         [w * z + a * y - b * x, c * x - a * z + w * y, c * y - b * z - w * x, uv],
     ])
-
-
-@dataclass
-class Configuration:
-    """The non-redundant model parameters: torso centroid, quaternions and half-lengths of all parts."""
-
-    mu0: np.ndarray  # (3,)
-    q: np.ndarray  # (10, 4)
-    l: np.ndarray  # (10, 3)  # noqa: E741 - the paper's symbol for the half-lengths
-
-    def copy(self) -> Configuration:
-        return Configuration(self.mu0.copy(), self.q.copy(), self.l.copy())
 
 
 class BodyModel:
@@ -186,19 +180,9 @@ class BodyModel:
         for i, name in JOINT_OF.items():
             A_par, _ = self.A[i]
             out[name] = mu[PARENT[i]] + R[PARENT[i]] @ (A_par @ cfg.l[PARENT[i]])
-        for part, prox, name, frac in ((4, "elbow_left", "wrist_left", self.params.wrist_fraction),
-                                       (5, "elbow_right", "wrist_right", self.params.wrist_fraction),
-                                       (8, "knee_left", "ankle_left", self.params.ankle_fraction),
-                                       (9, "knee_right", "ankle_right", self.params.ankle_fraction)):
-            out[name] = out[prox] - R[part][:, 2] * (2.0 * cfg.l[part, 2] * frac)
+        for name in ("lower_arm_left", "lower_arm_right", "calf_left", "calf_right"):
+            spec = part(name)
+            assert spec.joint is not None and spec.end is not None
+            frac = self.params.wrist_fraction if spec.kind == "lower_arm" else self.params.ankle_fraction
+            out[spec.end] = out[spec.joint] - R[spec.id][:, 2] * (2.0 * cfg.l[spec.id, 2] * frac)
         return out
-
-
-def part_index(name: str) -> int:
-    i = PART_ID[name]
-    if i >= N_PARTS:
-        raise ValueError(f"{name} is not a part of the 10-part model")
-    return i
-
-
-assert FULL_MODEL_PARTS[TORSO] == "torso" and FULL_MODEL_PARTS[HEAD] == "head"

@@ -7,27 +7,24 @@ level after `level_frames` frames of consistent evidence; no ROS.
 
 from __future__ import annotations
 
-from typing import TYPE_CHECKING
-
 import numpy as np
 
+from voxpose_common.body import CYLINDER, PART_ID
+from voxpose_common.body import REGIONS as BODY_REGIONS
 from voxpose_common.rotations import matrix_to_quaternion
-from voxpose_tracker.acquisition import measure
-from voxpose_tracker.body_model import CYLINDER, JOINT_OF, TORSO, BodyModel, Configuration
-from voxpose_tracker.ekf import PartObservation
+from voxpose_tracker.contract import LEVEL_COARSE, LEVEL_FULL, LEVEL_INTERMEDIATE, Configuration
+from voxpose_tracker.ekf.body_model import JOINT_OF, TORSO, BodyModel
+from voxpose_tracker.ekf.filter import PartObservation
+from voxpose_tracker.ekf.measurement import measure
+from voxpose_tracker.ekf.params import EkfParams
 
-if TYPE_CHECKING:
-    from voxpose_tracker.tracker import TrackerParams
-
-LEVEL_COARSE, LEVEL_INTERMEDIATE, LEVEL_FULL = 1, 2, 3
-REGIONS = {"arm_left": (2, 4), "arm_right": (3, 5), "leg_left": (6, 8), "leg_right": (7, 9)}  # (upper, lower)
-REGION_PART = {"arm_left": 10, "arm_right": 11, "leg_left": 12, "leg_right": 13}  # BodyPart.PART_ARM_LEFT ...
-DISTAL_JOINTS = {"arm_left": ("elbow_left", "wrist_left"), "arm_right": ("elbow_right", "wrist_right"),
-                 "leg_left": ("knee_left", "ankle_left"), "leg_right": ("knee_right", "ankle_right")}
+# region -> (upper part id, lower part id)
+REGIONS = {r.name: (PART_ID[r.upper], PART_ID[r.lower]) for r in BODY_REGIONS}
+DISTAL_JOINTS = {r.name: r.distal_joints for r in BODY_REGIONS}
 
 
 def evidence(points: np.ndarray, labels: np.ndarray, region: str, joints: dict, current: int,
-             p: TrackerParams) -> int:
+             p: EkfParams) -> int:
     """The level this frame's voxels support for a region: coarse when (almost) none of them are
     the limb's; intermediate when the limb is straight, so that its elbow or knee is not visible:
     the middle fifth of its voxels (by distance from the proximal joint) lies within
@@ -67,7 +64,7 @@ class RegionLevels:
         for region, (u, lo) in REGIONS.items():
             self.levels[region] = (LEVEL_COARSE, LEVEL_INTERMEDIATE, LEVEL_FULL)[(u in measured) + (lo in measured)]
 
-    def update(self, points: np.ndarray, labels: np.ndarray, joints: dict, p: TrackerParams) -> None:
+    def update(self, points: np.ndarray, labels: np.ndarray, joints: dict, p: EkfParams) -> None:
         """A region changes level after `level_frames` frames of consistent evidence (section 6:
         refined region by region as the data reveals detail)."""
         for region in REGIONS:
@@ -84,7 +81,7 @@ class RegionLevels:
                 self.pending[region] = (ev, n)
 
     def measurement(self, points: np.ndarray, labels: np.ndarray, obs: dict[int, PartObservation],
-                    model: BodyModel, cfg: Configuration, p: TrackerParams):
+                    model: BodyModel, cfg: Configuration, p: EkfParams):
         """The measurement for the current levels: (observations, whole-limb observations, ties).
         Rows of a full region's two parts; one whole-limb measurement and an orientation tie for an
         intermediate one; a tie to the torso for a coarse one (its rows removed: the limb inside
@@ -118,7 +115,7 @@ class RegionLevels:
                 ties += [(u, TORSO, p.tie_coarse), (lo, TORSO, p.tie_coarse)]
         return obs, limbs, ties
 
-    def reported(self, p: TrackerParams) -> dict[str, int]:
+    def reported(self, p: EkfParams) -> dict[str, int]:
         """The levels a result reports (all full without the multilevel model)."""
         return dict(self.levels) if p.multilevel else dict.fromkeys(REGIONS, LEVEL_FULL)
 

@@ -5,22 +5,12 @@ from __future__ import annotations
 
 import numpy as np
 
-from voxpose_common.body import FULL_MODEL_PARTS
+from voxpose_common.body import CYLINDER, ELLIPSOID, FULL_MODEL_PARTS, UNLABELLED
 from voxpose_common.rotations import matrix_to_quaternion
-from voxpose_tracker.acquisition import UNLABELLED, measure
-from voxpose_tracker.body_model import (
-    CYLINDER,
-    ELLIPSOID,
-    HEAD,
-    JOINT_OF,
-    N_PARTS,
-    PARENT,
-    SHAPES,
-    TORSO,
-    BodyModel,
-    Configuration,
-)
-from voxpose_tracker.ekf import PartObservation
+from voxpose_tracker.contract import Configuration
+from voxpose_tracker.ekf.body_model import HEAD, JOINT_OF, N_PARTS, PARENT, SHAPES, TORSO, BodyModel
+from voxpose_tracker.ekf.filter import PartObservation
+from voxpose_tracker.ekf.measurement import measure
 
 SIGMA_PER_L = {ELLIPSOID: np.full(3, 1 / np.sqrt(5.0)), CYLINDER: np.array([0.5, 0.5, 1 / np.sqrt(3.0)])}  # sigma / l
 
@@ -33,8 +23,7 @@ def part_sigmas(cfg: Configuration) -> np.ndarray:
 def mahalanobis_distances(points: np.ndarray, model: BodyModel, cfg: Configuration,
                           min_sigma: float = 0.0) -> np.ndarray:
     """(N, 10) Mahalanobis distances of the points to each part's voxel distribution (sigmas
-    floored at min_sigma). Tried instead: adding log det Sigma (the Gaussian's likelihood), which
-    was worse on the studio (slow 169 mm against 55)."""
+    floored at min_sigma)."""
     R = model.rotations(cfg)
     mu = model.centroids(cfg)
     sig = np.maximum(part_sigmas(cfg), min_sigma)

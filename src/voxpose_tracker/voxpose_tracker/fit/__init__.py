@@ -1,0 +1,1 @@
+"""The whole-body fit: an articulated skeleton fitted to the hull and the silhouettes."""

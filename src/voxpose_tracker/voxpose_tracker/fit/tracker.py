@@ -1,0 +1,220 @@
+"""The whole-body fit tracker (node `method: fit`): acquisition by several skeleton hypotheses, each
+fitted to the hull and scored by how well the whole articulated model explains it, then tracking by
+fitting from the prediction, with checks of the mirrored and limb-swapped alternatives and
+re-acquisition when the model stops explaining the data; no ROS. Results: voxpose_tracker.contract.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+
+from voxpose_common.body import JOINT_ID, JOINT_NAMES, PARTS, UNLABELLED, mirror_name
+from voxpose_common.voxel_conversions import Grid
+from voxpose_tracker.contract import INITIALIZING, LOST, TRACKING, Frame, FrameStart, TrackResult, Views
+from voxpose_tracker.fit.fitter import FitResult, HullField, SkeletonFitter
+from voxpose_tracker.fit.hypotheses import standing_hypotheses
+from voxpose_tracker.fit.params import FitParams, FitTrackerParams
+from voxpose_tracker.fit.pose import capsule_labels, configuration_from_joints
+from voxpose_tracker.fit.terms import Cameras
+from voxpose_tracker.head import HeadParams, crust_score_at, find_head
+
+J = JOINT_ID
+MIRROR = np.array([J[mirror_name(n)] for n in JOINT_NAMES])
+ARMS = [J[f"{p}_{s}"] for p in ("elbow", "wrist") for s in ("left", "right")]
+LEGS = [J[f"{p}_{s}"] for p in ("knee", "ankle") for s in ("left", "right")]
+STEADY = ("head", "neck", "shoulder_left", "shoulder_right", "hip_left", "hip_right")  # sigma_motion_torso
+
+
+@dataclasses.dataclass
+class _Data:
+    """One frame's data as the fit sees it."""
+
+    grid: Grid
+    all_pts: np.ndarray  # every occupied voxel's centre
+    pts: np.ndarray  # the even subsample the fit's voxel term uses
+    field: HullField
+    cameras: Cameras | None
+
+    @property
+    def vs(self) -> float:
+        return self.grid.voxel_size
+
+
+class FitTracker:
+    """One person, one voxel grid (and optionally the views it was carved from) per call."""
+
+    def __init__(self, params: FitTrackerParams | None = None, fit: FitParams | None = None,
+                 head: HeadParams | None = None) -> None:
+        self.p = params or FitTrackerParams()
+        self.fitter = SkeletonFitter(fit)
+        self.head_params = head or HeadParams()
+        self.X: np.ndarray | None = None
+        self.X_prev: np.ndarray | None = None
+        self.H = 1.75
+        self.girth = (1.0, 1.0)
+        self.bad = 0
+        self.since_check = 0
+        self.since_acquire = 0
+        self.counters = {"frames": 0, "clock_jumps": 0, "acquisitions": 0, "acquisition_failures": 0, "losses": 0,
+                         "switches": 0, "reacquisitions": 0}
+        self.start = FrameStart(self.counters)
+
+    def reset(self) -> None:
+        """Forget the model: the next person is acquired from scratch."""
+        self.X = self.X_prev = None
+        self.start.last_stamp = None
+        self.bad = 0
+
+    # ------------------------------------------------------------------------------------
+    def process(self, grid: Grid, stamp: float, views: Views | None = None) -> TrackResult:
+        """The frame's result: the hull's fit, and the silhouettes' with `views`."""
+        # origin and size on a micrometre lattice: a VoxelGrid message carries them in float32, and the
+        # fit's choices (the highest voxel, near-equal hypotheses) must not hang on its last bits
+        grid = dataclasses.replace(grid, origin=np.round(np.asarray(grid.origin, float), 6),
+                                   voxel_size=round(float(grid.voxel_size), 6))
+        frame = self.start.begin(grid, stamp, self.p.min_voxels, self.p.clock_jump, self.reset)
+        if isinstance(frame, TrackResult):
+            return frame
+        return self._process(self._data(grid, frame, views), frame)
+
+    def _data(self, grid: Grid, frame: Frame, views: Views | None) -> _Data:
+        all_pts = frame.points
+        # the fit's voxel term weighs as a fixed number of voxels: an even subsample is enough
+        pts = all_pts[::max(1, int(np.ceil(len(all_pts) / self.p.max_fit_voxels)))]
+        cameras = None
+        if views is not None:
+            cameras = Cameras(list(views.models), list(views.silhouettes))
+            cameras.prepare(self.fitter.p.pixel_stride)
+        return _Data(grid, all_pts, pts, HullField(grid.occupancy, grid.origin, grid.voxel_size), cameras)
+
+    def _process(self, d: _Data, frame: Frame) -> TrackResult:
+        dt = frame.dt
+        if self.X is None or dt is None or dt > self.p.max_dt:
+            return self._acquire(d, (frame.reset_event or "first frame") if self.X is None else f"gap of {dt:.2f} s")
+        r = self._track(d, dt)
+        self.since_check += 1
+        event = ""
+        if self.p.check_every > 0 and self.since_check >= self.p.check_every:
+            self.since_check = 0
+            alt = self._alternatives(r, d)
+            if alt is not None:
+                r, event = alt
+        head_score = crust_score_at(d.grid, r.X[J["head"]], self.head_params)
+        scored = r
+        bad = (r.explained < self.p.min_explained or r.outside > self.p.max_outside
+               or head_score < self.p.min_head_score)
+        self.bad = self.bad + 1 if bad else 0
+        if self.bad >= self.p.loss_frames:
+            self.counters["losses"] += 1
+            why = (f"model explains {r.explained:.0%} of the voxels, {1000 * r.outside:.0f} mm outside the hull, "
+                   f"head score {head_score:.2f}")
+            return self._acquire(d, f"lost: {why}", keep=r)
+        self.since_acquire += 1
+        poorly_covered = d.cameras is not None and r.coverage < self.p.min_coverage
+        if (self.p.reacquire_every > 0 and self.since_acquire >= self.p.reacquire_every) or poorly_covered:
+            # a whole-body fit from scratch, preferred to a drifting model when it explains more
+            self.since_acquire = 0
+            fresh = self._hypotheses(d, keep=r)
+            if fresh.cost < r.cost * (1 - self.p.switch_margin):
+                self.counters["reacquisitions"] += 1
+                r, event = fresh, "re-acquired: a fresh whole-body fit explains the data better"
+                self.X_prev = r.X
+        self.X_prev, self.X, self.H, self.girth = self.X, r.X, r.height, r.girth
+        return self._result(TRACKING, d, r, event, head_score if r is scored else None)
+
+    def _track(self, d: _Data, dt: float) -> FitResult:
+        """The fit from the prediction: the body moves on with its mid-hip's velocity (the paper's
+        eq. 5 on the torso), the limbs' own motion about it damped; the joints held near the
+        prediction with sigmas that grow with the time step."""
+        assert self.X is not None
+        scale = float(np.clip(dt * 15.0, 0.5, 3.0))
+        vel = (self.X - self.X_prev) if self.X_prev is not None else np.zeros_like(self.X)
+        body_vel = vel[[J["hip_left"], J["hip_right"]]].mean(axis=0)
+        pred = self.X + (body_vel + self.p.velocity_damping * (vel - body_vel)) * min(scale, 2.0)
+        sig = np.full(len(JOINT_NAMES), self.p.sigma_motion * scale)
+        for n in STEADY:
+            sig[J[n]] = self.p.sigma_motion_torso * scale
+        return self.fitter.fit(pred, self.H, d.pts, d.field, d.vs, d.cameras, pred=pred, sigma_pred=sig,
+                               iterations=self.p.track_iterations, height_sigma=self.p.height_sigma_track,
+                               girth0=self.girth, girth_sigma=self.p.girth_sigma_track)
+
+    # ------------------------------------------------------------------------------------
+    def _alternatives(self, r: FitResult, d: _Data) -> tuple[FitResult, str] | None:
+        """The mirrored model (front and back exchanged) and the models with the arms or the legs
+        swapped, each fitted briefly; the best is taken when clearly better."""
+        best, name = r, ""
+        for label, X in (("mirrored", r.X[MIRROR]), ("legs swapped", self._swap(r.X, LEGS)),
+                         ("arms swapped", self._swap(r.X, ARMS))):
+            alt = self.fitter.fit(X, r.height, d.pts, d.field, d.vs, d.cameras, iterations=3,
+                                  height_sigma=self.p.height_sigma_track, girth0=r.girth,
+                                  girth_sigma=self.p.girth_sigma_track)
+            if alt.cost < best.cost * (1 - self.p.switch_margin):
+                best, name = alt, label
+        if name:
+            self.counters["switches"] += 1
+            self.X_prev = best.X  # no velocity across a switch
+            return best, f"switched to the {name} model"
+        return None
+
+    @staticmethod
+    def _swap(X: np.ndarray, idx: list[int]) -> np.ndarray:
+        Y = X.copy()
+        for i in idx:
+            Y[i] = X[MIRROR[i]]
+        return Y
+
+    def _hypotheses(self, d: _Data, keep: FitResult | None = None) -> FitResult:
+        """Several standing hypotheses (fit.hypotheses) each fitted to the hull, the best few again
+        with the silhouettes; the one that explains the data best, refined. `keep`: the tracked
+        model, which competes with its mirror image."""
+        pts, vs = d.pts, d.vs
+        top = pts[:, 2].max() + 0.5 * vs
+        floor = pts[:, 2].min() - 0.5 * vs
+        H0 = float(np.clip((top - floor) if keep is None else self.H, 1.45, 2.05))
+        cands = standing_hypotheses(pts, find_head(d.grid, self.head_params), H0, self.p.headings)
+        if keep is not None:
+            cands += [keep.X, keep.X[MIRROR]]
+        g0 = (1.0, 1.0) if keep is None else self.girth
+        hs = self.p.height_sigma_acquire if keep is None else self.p.height_sigma_track
+        gs = None if keep is None else self.p.girth_sigma_track
+        results = [self.fitter.fit(X, H0, pts, d.field, vs, None, iterations=self.p.acquire_iterations,
+                                   height_sigma=hs, girth0=g0, girth_sigma=gs) for X in cands]
+        if d.cameras is not None:  # the silhouettes (slower) decide among the hull's best few
+            results = sorted(results, key=lambda r: r.cost)[:max(1, self.p.camera_hypotheses)]
+            results = [self.fitter.fit(r.X, r.height, pts, d.field, vs, d.cameras,
+                                       iterations=self.p.acquire_iterations, height_sigma=hs, girth0=g0,
+                                       girth_sigma=gs) for r in results]
+        best = min(results, key=lambda r: r.cost)
+        refined = self.fitter.fit(best.X.copy(), best.height, pts, d.field, vs, d.cameras,
+                                  iterations=self.p.refine_iterations, height_sigma=hs, girth0=best.girth,
+                                  girth_sigma=gs)
+        return refined if refined.cost < best.cost else best
+
+    def _acquire(self, d: _Data, event: str, keep: FitResult | None = None) -> TrackResult:
+        self.counters["acquisitions"] += 1
+        best = self._hypotheses(d, keep)
+        if best.explained < self.p.min_explained_acquire:
+            # no whole-body model explains this frame: skipped, never a confident wrong pose
+            self.counters["acquisition_failures"] += 1
+            self.X = None
+            return TrackResult(LOST, event=f"{event}; no model explains the voxels (the best explains "
+                                           f"{best.explained:.0%})")
+        self.X, self.X_prev, self.H, self.girth = best.X, best.X, best.height, best.girth
+        self.bad = 0
+        self.since_check = self.since_acquire = 0
+        res = self._result(INITIALIZING, d, best, f"{event}; model acquired")
+        res.reacquired = True
+        return res
+
+    def _result(self, state: int, d: _Data, r: FitResult, event: str, head_score: float | None = None) -> TrackResult:
+        cfg, cen = configuration_from_joints(r.X, r.height)
+        joints = {n: r.X[i].copy() for i, n in enumerate(JOINT_NAMES)}
+        labels = capsule_labels(r.X, r.height, r.girth, d.all_pts, d.vs)
+        res = TrackResult(state, config=cfg, centroids=cen, joints=joints, labels=labels, event=event)
+        counts = np.bincount(labels[labels != UNLABELLED], minlength=len(PARTS))
+        res.measured = {i: int(counts[i]) for i in range(len(PARTS)) if counts[i] >= 3}
+        res.unexplained_fraction = float(1.0 - r.explained)
+        res.head_score = crust_score_at(d.grid, joints["head"], self.head_params) if head_score is None else head_score
+        return res
