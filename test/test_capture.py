@@ -26,7 +26,7 @@ RIG = BAG / "rig.yaml"
 def studio_videos(out: Path) -> list[Path]:
     """The committed recording's camera images as four MJPG videos at its 15 Hz (as a real rig's
     synchronised footage: the empty room first, then the person), in the rig's order."""
-    from voxpose_tools.graph_bench import bench_videos
+    from voxpose_bench.graph_bench import bench_videos
 
     return bench_videos(BAG, out, 15.0, "MJPG")
 

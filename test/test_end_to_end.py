@@ -7,7 +7,7 @@ from __future__ import annotations
 import pytest
 
 from graph_helpers import ROOT, next_domain_id
-from voxpose_bench.evaluate import evaluate
+from voxpose_eval.evaluate import evaluate
 from voxpose_sim.recordings import COMMITTED
 from voxpose_tools.process import run_process
 

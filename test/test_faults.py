@@ -178,8 +178,8 @@ def test_corrupt_and_wrong_messages_are_dropped_and_counted(tmp_path) -> None:
 def test_recording_in_which_a_camera_stops(tmp_path) -> None:
     """cam2 stops half-way through the person's frames: with min_cameras = 3 every later frame
     set still gives a pose (from three cameras), and carving reports the missing camera."""
-    from voxpose_bench.evaluate import evaluate
     from voxpose_common.bag_io import BagWriter, open_reader
+    from voxpose_eval.evaluate import evaluate
     from voxpose_tools.process import run_process
 
     cut_bag = tmp_path / "cam2_stops"

@@ -13,8 +13,8 @@ import pytest
 import yaml
 
 from graph_helpers import ROOT, next_domain_id
+from voxpose_bench import hosts
 from voxpose_common.dds import ros_env
-from voxpose_tools import hosts
 from voxpose_tools.supervisor import Graph
 
 BAG = ROOT / "bags" / "slow"

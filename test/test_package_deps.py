@@ -1,6 +1,7 @@
 """Every package.xml says exactly what its package imports, and the packages depend the way the
 data flows (ARCHITECTURE.md): the stages on voxpose_common and voxpose_msgs only, the studio on
-voxpose_common only, nothing below on what is above it.
+voxpose_common only, the product (voxpose_tools, voxpose_eval) never on the benchmarks
+(voxpose_bench), nothing below on what is above it.
 
 Imports are read from the sources with `ast` (top-level and inside functions alike), so an
 import hidden in a function to dodge a cycle counts.
@@ -61,10 +62,12 @@ ALLOWED = {
     "voxpose_carving": {"voxpose_common", "voxpose_msgs"},
     "voxpose_tracker": {"voxpose_common", "voxpose_msgs"},
     "voxpose_sim": {"voxpose_common"},
-    "voxpose_bench": {"voxpose_common", "voxpose_msgs", "voxpose_sim", "voxpose_segmentation", "voxpose_carving",
-                      "voxpose_tracker"},
+    "voxpose_eval": {"voxpose_common", "voxpose_msgs", "voxpose_sim"},
     "voxpose_tools": {"voxpose_common", "voxpose_msgs", "voxpose_capture", "voxpose_segmentation",
-                      "voxpose_carving", "voxpose_tracker", "voxpose_sim", "voxpose_bench"},
+                      "voxpose_carving", "voxpose_tracker", "voxpose_sim", "voxpose_eval"},
+    # the benchmarks: above everything, the product's tools included; nothing depends on them
+    "voxpose_bench": {"voxpose_common", "voxpose_msgs", "voxpose_sim", "voxpose_segmentation", "voxpose_carving",
+                      "voxpose_tracker", "voxpose_capture", "voxpose_eval", "voxpose_tools"},
 }
 
 
@@ -147,6 +150,53 @@ def test_the_allowed_graph_has_no_cycle() -> None:
         visit(p, ())
 
 
+def public_modules(pkg: str) -> list[str] | None:
+    """The package's `__all__` (its modules that other packages and tests may use), or None."""
+    for node in ast.parse((SRC / pkg / pkg / "__init__.py").read_text()).body:
+        if isinstance(node, ast.Assign) and any(getattr(t, "id", None) == "__all__" for t in node.targets):
+            return list(ast.literal_eval(node.value))
+    return None
+
+
+def used_modules(files: list[Path], pkg: str) -> set[str]:
+    """The modules of `pkg` that the files import (`from pkg.m import x`, `import pkg.m`, `from pkg
+    import m`) or name whole in a string (`python -m pkg.m`)."""
+    out: set[str] = set()
+    for f in files:
+        for node in ast.walk(ast.parse(f.read_text(), str(f))):
+            names = []
+            if isinstance(node, ast.Import):
+                names = [a.name for a in node.names]
+            elif isinstance(node, ast.ImportFrom) and node.level == 0 and node.module == pkg:
+                names = [f"{pkg}.{a.name}" for a in node.names]
+            elif isinstance(node, ast.ImportFrom) and node.level == 0 and node.module:
+                names = [node.module]
+            elif isinstance(node, ast.Constant) and isinstance(node.value, str):
+                names = [node.value] if re.fullmatch(rf"{pkg}\.\w+", node.value) else []
+            out.update(n.split(".")[1] for n in names if n.startswith(pkg + "."))
+    return out
+
+
+PUBLIC_API = [p for p in PYTHON_PACKAGES if public_modules(p) is not None]
+
+
+def test_the_product_and_the_benchmarks_name_their_public_api() -> None:
+    assert {"voxpose_eval", "voxpose_bench", "voxpose_tools"} <= set(PUBLIC_API)
+
+
+@pytest.mark.parametrize("pkg", PUBLIC_API)
+def test_all_names_what_other_packages_and_tests_use(pkg: str) -> None:
+    """`__all__` names exactly the package's modules that other packages, the tests (its own and
+    those in test/) and the `voxpose` wrapper use: no more, no less."""
+    public = public_modules(pkg) or []
+    assert all((SRC / pkg / pkg / f"{m}.py").is_file() for m in public), f"{pkg}.__all__ names no such module"
+    users = [f for f in SRC.rglob("*.py") if f.relative_to(SRC).parts[0] != pkg]
+    users += sorted((SRC / pkg / "test").rglob("*.py")) + sorted((ROOT / "test").glob("*.py"))
+    used = used_modules(users, pkg) | set(re.findall(rf"python -m {pkg}\.(\w+)", (ROOT / "ros2_ws" / "voxpose").read_text()))
+    assert used - set(public) == set(), f"used from outside {pkg} but not in its __all__"
+    assert set(public) - used == set(), f"in {pkg}.__all__ but used by no other package, test or the wrapper"
+
+
 def test_pip_only_modules_are_pinned() -> None:
     pins = (ROOT / "ros2_ws" / "requirements-base.txt").read_text()
     for dist in PIP_ONLY.values():
@@ -162,3 +212,11 @@ def test_the_scan_sees_imports_inside_functions(tmp_path: Path) -> None:
     assert keys_of(imported_modules([f]), "voxpose_tracker") == {"voxpose_sim", "python3-numpy"}
     with pytest.raises(AssertionError, match="torch"):
         keys_of({"torch"}, "voxpose_tracker")
+
+
+def test_the_api_scan_sees_every_way_of_using_a_module(tmp_path: Path) -> None:
+    """The checker itself: each form of use names the module; other packages' and prose are not it."""
+    f = tmp_path / "m.py"
+    f.write_text("import voxpose_x.a\nfrom voxpose_x import b\nfrom voxpose_x.c import f\nimport voxpose_xy.g\n\n"
+                 "def g():\n    from voxpose_x.d.inner import h\n    return ['-m', 'voxpose_x.e', 'see voxpose_x.z']\n")
+    assert used_modules([f], "voxpose_x") == {"a", "b", "c", "d", "e"}

@@ -118,8 +118,8 @@ def test_two_runs_at_once_do_not_mix(tmp_path) -> None:
     """Two `voxpose process` runs at the same time, neither told a domain: each claims its own, and
     each gives what the graph's stages give on its bag alone (the end-to-end tests show those equal
     a lone run through DDS)."""
-    from voxpose_bench.evaluate import evaluate
     from voxpose_bench.tracker import carved_frames, tracking_stats
+    from voxpose_eval.evaluate import evaluate
 
     env = {k: v for k, v in ros_env().items() if k != "ROS_DOMAIN_ID"}
     env["VOXPOSE_LOCK_DIR"] = str(tmp_path / "locks")

@@ -135,8 +135,8 @@ def _compress_and_process(tmp_path, codec: str, *options: str) -> dict:
     rate 2 into tmp_path/out (logs in out_logs); the evaluation of its poses."""
     import subprocess
 
-    from voxpose_bench.evaluate import evaluate
     from voxpose_common.dds import ros_env
+    from voxpose_eval.evaluate import evaluate
 
     env = ros_env(next_domain_id())
     wrapper = str(ROOT / "ros2_ws" / "voxpose")
@@ -192,8 +192,8 @@ def test_process_with_the_learned_segmentation(tmp_path) -> None:
     against 36, head located 100 %, silhouette F1 0.74-0.85, shadows partly taken for the person)."""
     import subprocess
 
-    from voxpose_bench.evaluate import evaluate
     from voxpose_common.dds import ros_env
+    from voxpose_eval.evaluate import evaluate
 
     params = tmp_path / "learned.yaml"
     params.write_text("/**/segmentation:\n  ros__parameters:\n    method: learned\n")

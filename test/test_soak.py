@@ -22,7 +22,7 @@ MAX_STEP_MB_PER_H = 8.0
 
 @pytest.mark.slow
 def test_a_minute_of_live_graph_keeps_memory_flat(tmp_path) -> None:
-    from voxpose_tools import soak
+    from voxpose_bench import soak
 
     res = soak.run_soak(BAG, minutes=1.5, rate_hz=15.0, domain_id=next_domain_id(), log_dir=tmp_path,
                         warmup_s=45.0, sample_s=5.0, report=lambda _line: None)

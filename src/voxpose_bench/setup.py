@@ -14,7 +14,7 @@ setup(
     zip_safe=True,
     maintainer="voxpose developers",
     maintainer_email="voxpose-dev@example.com",
-    description="Benchmarks of the stages, evaluation against ground truth, figures.",
+    description="Every benchmark (voxpose bench): the stages' and the graph's.",
     license="Apache-2.0",
     entry_points={
         "console_scripts": [

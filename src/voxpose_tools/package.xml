@@ -3,7 +3,7 @@
 <package format="3">
   <name>voxpose_tools</name>
   <version>0.1.0</version>
-  <description>Tools around the voxpose graph: the voxpose command, supervisor, bag player and recorder.</description>
+  <description>Tools around the voxpose graph: the voxpose command, supervisor, process, live and demo, bag player and recorder, launch file.</description>
   <maintainer email="voxpose-dev@example.com">voxpose developers</maintainer>
   <license>Apache-2.0</license>
 
@@ -14,11 +14,10 @@
   <exec_depend>launch_ros</exec_depend>
   <exec_depend>rclpy</exec_depend>
   <exec_depend>rosgraph_msgs</exec_depend>
-  <exec_depend>sensor_msgs</exec_depend>
-  <exec_depend>voxpose_bench</exec_depend>
   <exec_depend>voxpose_capture</exec_depend>
   <exec_depend>voxpose_carving</exec_depend>
   <exec_depend>voxpose_common</exec_depend>
+  <exec_depend>voxpose_eval</exec_depend>
   <exec_depend>voxpose_msgs</exec_depend>
   <!-- the supervisor and the launch file run segmentation_node -->
   <exec_depend>voxpose_segmentation</exec_depend>
@@ -26,7 +25,6 @@
   <exec_depend>voxpose_tracker</exec_depend>
   <exec_depend>python3-matplotlib</exec_depend>
   <exec_depend>python3-numpy</exec_depend>
-  <exec_depend>python3-opencv</exec_depend>
   <exec_depend>python3-yaml</exec_depend>
 
   <test_depend>python3-pytest</test_depend>

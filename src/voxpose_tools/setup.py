@@ -15,7 +15,8 @@ setup(
     zip_safe=True,
     maintainer="voxpose developers",
     maintainer_email="voxpose-dev@example.com",
-    description="Tools around the voxpose graph: the voxpose command, supervisor, bag player and recorder.",
+    description="Tools around the voxpose graph: the voxpose command, supervisor, process, live and demo, "
+                "bag player and recorder, launch file.",
     license="Apache-2.0",
     entry_points={
         "console_scripts": [

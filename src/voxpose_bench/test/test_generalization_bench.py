@@ -62,8 +62,8 @@ def test_short_sequence_is_reproducible() -> None:
 
 def test_every_part_has_its_own_colour() -> None:
     """Figures and RViz markers colour parts by id: the multilevel regions too (issue 15, item 7)."""
-    from voxpose_bench.figures import PART_COLOURS
     from voxpose_common.body import PART_NAMES
+    from voxpose_eval.figures import PART_COLOURS
 
     assert len(PART_COLOURS) >= len(PART_NAMES)
     assert len({tuple(c) for c in PART_COLOURS[: len(PART_NAMES)]}) == len(PART_NAMES)

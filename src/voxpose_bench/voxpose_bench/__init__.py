@@ -1,1 +1,15 @@
-"""Benchmarks, evaluation against ground truth and figures: above the stages (README: Benchmarks)."""
+"""Every benchmark (`voxpose bench`, README: Benchmarks): the stages' (carving, segmentation,
+tracker, generalization) and the graph's (graph_bench, soak, hosts_bench; hosts: the graph across
+network-namespace hosts). Above everything else, the product's tools included; nothing depends on
+it."""
+
+# the modules other packages and tests use (the rest, carving and hosts_bench, run through cli)
+__all__ = [
+    "cli",  # `voxpose bench`: build_parser, main_bench, main
+    "generalization",  # sequence_frames, track_sequence, format_rows (the varied suite)
+    "graph_bench",  # bench_videos, run, format_rows
+    "hosts",  # HostNet, HostLayout, graph_specs, ready_cmd, read_robot
+    "segmentation",  # accuracy, codec_round_trip, read_camera_streams, COMPRESSED_PARAMS
+    "soak",  # run_soak, format_result
+    "tracker",  # carved_frames, tracking_stats, frame_cameras, acquisition_figure
+]

@@ -7,12 +7,12 @@ import time
 
 import numpy as np
 
-from voxpose_bench.metrics import voxel_iou
 from voxpose_carving.carve import VoxelCarver, brute_force_carve
 from voxpose_common.bag_io import read_topics
 from voxpose_common.camera_models import make_camera
 from voxpose_common.image_conversions import image_to_array
 from voxpose_common.rig import STUDIO_VOLUME, load_rig
+from voxpose_eval.metrics import voxel_iou
 from voxpose_sim.body import Subject, capsules, skeleton
 from voxpose_sim.motion import MOTIONS
 from voxpose_sim.record import spec_from_rig, truth_occupancy

@@ -28,14 +28,14 @@ from pathlib import Path
 
 import numpy as np
 
-from voxpose_bench.figures import draw_labelled
-from voxpose_bench.metrics import evaluate_poses
 from voxpose_bench.segmentation import COMPRESSED_PARAMS, codec_round_trip
 from voxpose_bench.tracker import frame_cameras
 from voxpose_carving.carve import VoxelCarver
 from voxpose_common.body import JOINT_NAMES
 from voxpose_common.camera_models import make_camera
 from voxpose_common.rig import STUDIO_VOLUME
+from voxpose_eval.figures import draw_labelled
+from voxpose_eval.metrics import evaluate_poses
 from voxpose_segmentation.horprasert import CleanupParams, HorprasertModel, clean_silhouette
 from voxpose_sim.body import PoseParams, Subject, skeleton
 from voxpose_sim.studio import make_view, person_silhouette, render

@@ -12,9 +12,6 @@ from pathlib import Path
 
 import numpy as np
 
-from voxpose_bench.evaluate import pose_joints
-from voxpose_bench.figures import labelled_voxels_figure
-from voxpose_bench.metrics import evaluate_poses
 from voxpose_bench.segmentation import COMPRESSED_PARAMS, codec_round_trip, learned_backgrounds
 from voxpose_carving.carve import VoxelCarver
 from voxpose_common.bag_io import read_topics
@@ -23,6 +20,9 @@ from voxpose_common.camera_models import make_camera
 from voxpose_common.image_conversions import image_to_array
 from voxpose_common.rig import STUDIO_VOLUME, load_rig
 from voxpose_common.voxel_conversions import Grid
+from voxpose_eval.evaluate import pose_joints
+from voxpose_eval.figures import labelled_voxels_figure
+from voxpose_eval.metrics import evaluate_poses
 from voxpose_segmentation.horprasert import CleanupParams, clean_silhouette
 from voxpose_tracker.acquisition import acquire
 from voxpose_tracker.fit_tracker import FitTracker

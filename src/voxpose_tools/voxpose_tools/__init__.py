@@ -1,1 +1,13 @@
-"""Tools around the voxpose graph: the command line, supervisor, bag player and recorder."""
+"""The product's tools around the voxpose graph: the `voxpose` command (cli), the one definition
+of the graph (graph), bring-up without ros2 launch (supervisor), process, live and demo, the bag
+player and recorder, the launch file. The benchmarks (voxpose_bench) build on these; nothing here
+depends on them."""
+
+# the modules other packages and tests use (the rest: graph, demo, ros_types, the node executables)
+__all__ = [
+    "bag_recorder",  # recorded_counts, status_message
+    "cli",  # the `voxpose` command; callers_paths (shared with `voxpose bench`)
+    "live",  # LiveOptions, capture_specs, check_sources, CAPTURE_START_S
+    "process",  # run_process, check_recording, ProcessError
+    "supervisor",  # Graph, GraphWatcher, NodeSpec, executable
+]

@@ -4,12 +4,20 @@ from __future__ import annotations
 
 import argparse
 import sys
-import time
+
+Subparsers = argparse._SubParsersAction  # what add_subparsers returns
 
 
 def build_parser() -> argparse.ArgumentParser:
+    """The `voxpose` command's parser (`bench` has its own: voxpose_bench.cli)."""
     ap = argparse.ArgumentParser(prog="voxpose")
     sub = ap.add_subparsers(dest="command", required=True)
+    for add in (add_process, add_live, add_bag, add_rig, add_demo, add_eval, add_sim):
+        add(sub)
+    return ap
+
+
+def add_process(sub: Subparsers) -> None:
     p = sub.add_parser("process", help="replay a bag through the DDS node graph, record every output")
     p.add_argument("--bag", required=True, help="input rosbag2 folder")
     p.add_argument("--rig", required=True, help="rig calibration file (README: Rig file)")
@@ -18,6 +26,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--rate", type=float, default=1.0, help="playback rate factor (default 1.0: real time)")
     p.add_argument("--domain-id", type=int, help="join this ROS domain (default: ROS_DOMAIN_ID if set, else a free "
                                                  "domain claimed for the run, so that runs never mix)")
+
+
+def add_live(sub: Subparsers) -> None:
     lv = sub.add_parser("live", help="capture nodes (devices, streams or video files) + the whole graph, until Ctrl-C",
                         description="One capture node per camera of the rig, in the rig's order, in front of the "
                                     "whole graph; poses on /voxpose/body_pose (README: Live cameras).")
@@ -41,6 +52,9 @@ def build_parser() -> argparse.ArgumentParser:
     lv.add_argument("--compressed", action="store_true", help="capture nodes also publish image_raw/compressed (JPEG)")
     lv.add_argument("--domain-id", type=int, help="join this ROS domain (default: ROS_DOMAIN_ID if set, else a free "
                                                   "domain claimed for the run, printed)")
+
+
+def add_bag(sub: Subparsers) -> None:
     bg = sub.add_parser("bag", help="make bags: from-videos (synchronised video files -> a rosbag2 for process); "
                                     "compress (camera images -> image_raw/compressed, JPEG or PNG)")
     bgs = bg.add_subparsers(dest="what", required=True)
@@ -57,6 +71,9 @@ def build_parser() -> argparse.ArgumentParser:
     cp.add_argument("--out", required=True, help="rosbag2 folder to write (mcap; must not exist)")
     cp.add_argument("--codec", choices=["jpeg", "png"], default="jpeg", help="codec")
     cp.add_argument("--quality", type=int, default=90, help="JPEG quality, 1-100")
+
+
+def add_rig(sub: Subparsers) -> None:
     rg = sub.add_parser("rig", help="rig files: import (OpenCV, ROS camera_info, Pose2Sim/anipose TOML, Kalibr "
                                     "camchain -> the rig file)")
     rg.add_argument("what", choices=["import"])
@@ -67,40 +84,24 @@ def build_parser() -> argparse.ArgumentParser:
                                                "it becomes +z (REP 103)")
     rg.add_argument("--frame-id", default="world", help="the rig's frame_id")
     rg.add_argument("--out", required=True, help="rig file to write")
+
+
+def add_demo(sub: Subparsers) -> None:
     d = sub.add_parser("demo", help="the main job on the bundled default recording, with a report")
     d.add_argument("--bag", help="recording to use (default: bags/slow)")
     d.add_argument("--out", help="report folder (default: out/demo-<time>)")
     d.add_argument("--rate", type=float, default=1.0, help="playback rate factor")
     d.add_argument("--domain-id", type=int, help="join this ROS domain (default: as for process)")
-    b = sub.add_parser("bench", help="benchmarks (median timings; results table to stdout and --out)")
-    b.add_argument("what", choices=["carving", "segmentation", "tracker", "graph", "generalization", "soak", "hosts"],
-                   help="which benchmark")
-    b.add_argument("--out", help="markdown file to write the table to")
-    b.add_argument("--figures", help="tracker, generalization: folder for the PNGs (default: beside --out)")
-    b.add_argument("--half", choices=["dev", "check", "both"], default="both",
-                   help="generalization: the tuning half, the held-out half (never tuned on), or both")
-    b.add_argument("--sequences", type=int, default=30, help="generalization: sequences per half")
-    b.add_argument("--silhouettes", choices=["truth", "computed", "both", "jpeg"], default="both",
-                   help="generalization: exact silhouettes (the tracker alone) or the graph's stages offline "
-                        "(both: the two; jpeg: the stages on JPEG q90 frames, with the compressed-input settings)")
-    b.add_argument("--methods", default="fit,voxpose,paper,standing",
-                   help="generalization: comma-separated methods: fit (whole-body fit to the hull and the "
-                        "silhouettes), fit_hull (the hull alone), voxpose (the default tracker), paper, standing "
-                        "(no tracker)")
-    b.add_argument("--only", help="generalization: comma-separated sequence names")
-    b.add_argument("--ablation", action="store_true",
-                   help="generalization: the whole-body fit with each of its parts switched off (tuning half, "
-                        "true silhouettes unless --half / --silhouettes say otherwise)")
-    b.add_argument("--workers", type=int, default=2, help="generalization: processes")
-    b.add_argument("--minutes", type=float, default=30.0, help="soak: how long the graph runs")
-    b.add_argument("--rate", type=float, default=15.0, help="soak: frame sets per second (the recording is 15 Hz)")
-    b.add_argument("--warmup", type=float, default=5.0, help="soak: minutes left out of the growth per hour")
-    b.add_argument("--sample", type=float, default=30.0, help="soak: seconds between memory samples")
-    b.add_argument("--bag", default="bags/slow", help="soak: the recording to loop")
+
+
+def add_eval(sub: Subparsers) -> None:
     e = sub.add_parser("eval", help="accuracy of a prediction bag against a studio recording's ground truth")
     e.add_argument("--pred", required=True, help="output bag of voxpose process")
     e.add_argument("--truth", required=True, help="the studio recording it was computed from")
     e.add_argument("--json", help="where to write the metrics (default: beside --pred)")
+
+
+def add_sim(sub: Subparsers) -> None:
     s = sub.add_parser("sim", help="render a synthetic recording with ground truth")
     s.add_argument("--committed", action="store_true", help="(re)generate every committed recording in --out")
     s.add_argument("--name", default="recording", help="recording (bag folder) name")
@@ -120,103 +121,6 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("--drop", type=float, default=0.0, help="probability that a camera drops a frame")
     s.add_argument("--jitter-ms", type=float, default=0.0, help="per-camera stamp jitter, +- ms")
     s.add_argument("--out", default="bags", help="folder to write into")
-    return ap
-
-
-def main_bench(args) -> int:
-    import os
-    import platform
-    from pathlib import Path
-
-    if args.what == "carving":
-        from voxpose_bench.carving import accuracy, format_accuracy, format_rows, run
-
-        table = format_rows(run()) + "\n\nIoU of carving the ground-truth silhouettes (50 mm voxels):\n\n" + \
-            format_accuracy(accuracy())
-    elif args.what == "segmentation":
-        from voxpose_bench.segmentation import run as run_segmentation
-
-        table = run_segmentation()
-    elif args.what == "graph":
-        from voxpose_tools.graph_bench import format_rows as format_graph
-        from voxpose_tools.graph_bench import run as run_graph
-
-        table = format_graph(run_graph())
-    elif args.what == "tracker":
-        from voxpose_bench.tracker import format_rows as format_tracker
-        from voxpose_bench.tracker import run as run_tracker
-
-        figures = args.figures or (str(Path(args.out).parent / "figures") if args.out else "out/bench-tracker")
-        table = format_tracker(run_tracker("bags", figures)) + f"\n\nFigures: {figures}"
-    elif args.what == "generalization":
-        table = bench_generalization(args)
-    elif args.what == "soak":
-        table = bench_soak(args)
-    elif args.what == "hosts":
-        from voxpose_tools.hosts_bench import run as run_hosts
-
-        table = run_hosts()
-    header = (f"voxpose bench {args.what}: {platform.processor() or platform.machine()}, {os.cpu_count()} cores, "
-              f"Python {platform.python_version()}, {time.strftime('%Y-%m-%d')}")
-    print(header)
-    print(table)
-    if args.out:
-        Path(args.out).write_text(header + "\n\n" + table + "\n")
-    return 0
-
-
-def bench_soak(args) -> str:
-    """The soak: a line a minute, then the growth table; JSON and PNG beside --out (or in out/soak)."""
-    import tempfile
-    from pathlib import Path
-
-    from voxpose_common.dds import claim_domain
-    from voxpose_tools import soak
-
-    out = Path(args.out).parent if args.out else Path("out/soak")
-    out.mkdir(parents=True, exist_ok=True)
-    with claim_domain(None) as lease, tempfile.TemporaryDirectory() as logs:
-        print(f"soak: {args.minutes:g} min at {args.rate:g} Hz on {args.bag} (ROS domain {lease.domain_id}); "
-              f"a line a minute", flush=True)
-        result = soak.run_soak(Path(args.bag), args.minutes, args.rate, lease.domain_id, Path(logs),
-                               warmup_s=60.0 * args.warmup, sample_s=args.sample,
-                               report=lambda line: print(line, flush=True))
-    soak.save(result, out / "soak.json")
-    png = soak.figure(result, out / "soak.png")
-    return soak.format_result(result) + f"\n\nFigure: {png}; samples: {out / 'soak.json'}"
-
-
-def bench_generalization(args) -> str:
-    """Both halves, both kinds of silhouettes (as asked): tables, JSON and the worst sequences' PNGs."""
-    import json
-    from pathlib import Path
-
-    from voxpose_bench.generalization import format_rows, run, strip_for_json, worst_figure
-
-    figures = Path(args.figures or (Path(args.out).parent / "figures" if args.out else "out/bench-generalization"))
-    figures.mkdir(parents=True, exist_ok=True)
-    methods = [m.strip() for m in args.methods.split(",") if m.strip()]
-    halves = ["dev", "check"] if args.half == "both" else [args.half]
-    kinds = ["truth", "computed"] if args.silhouettes == "both" else [args.silhouettes]
-    if args.ablation:
-        from voxpose_bench.generalization import ABLATION
-
-        methods = list(ABLATION)
-        halves = ["dev"] if args.half == "both" else halves
-        kinds = ["truth"] if args.silhouettes == "both" else kinds
-    only = args.only.split(",") if args.only else None
-    parts, dump = [], {}
-    for kind in kinds:
-        for half in halves:
-            rows = run(half, args.sequences, kind, methods, workers=args.workers, only=only)
-            title = (f"### {half} half ({'tuning' if half == 'dev' else 'held out, never tuned on'}), "
-                     f"{SILHOUETTE_KINDS[kind]} silhouettes, 50 mm voxels")
-            parts.append(format_rows(rows, methods, title))
-            for m in methods:
-                worst_figure(rows, m, figures / f"worst_{half}_{kind}_{m.replace('+', '_').replace('=', '')}.png")
-            dump[f"{half}_{kind}"] = strip_for_json(rows, methods)
-    (figures / "generalization.json").write_text(json.dumps(dump, indent=1, default=float))
-    return "\n\n".join(parts) + f"\n\nFigures and JSON: {figures}"
 
 
 def main_sim(args) -> int:
@@ -239,24 +143,27 @@ def main_sim(args) -> int:
     return 0
 
 
-SILHOUETTE_KINDS = {"truth": "true", "computed": "computed", "jpeg": "computed (JPEG q90 input)"}
 PATH_OPTIONS = ("bag", "rig", "out", "params", "pred", "truth", "json", "figures", "record", "extrinsics")
+
+
+def subcommand(parser: argparse.ArgumentParser, name: str) -> argparse.ArgumentParser:
+    """The parser of one sub-command of `parser`."""
+    return parser._subparsers._group_actions[0].choices[name]  # type: ignore[union-attr,index]  # noqa: SLF001 - argparse has no public way
 
 
 def callers_paths(args, parser: argparse.ArgumentParser) -> None:
     """Relative paths the caller gave are relative to the caller's directory (the `voxpose`
-    wrapper runs from the repository root and says where it was called from); defaults stay
-    relative to the repository."""
+    wrapper runs from the repository root and says where it was called from); defaults (those of
+    `parser`, the sub-command's parser) stay relative to the repository."""
     import os
     from pathlib import Path
 
     cwd = os.environ.get("VOXPOSE_CALLER_CWD")
     if not cwd:
         return
-    sub = parser._subparsers._group_actions[0].choices[args.command]  # type: ignore[union-attr,index]  # noqa: SLF001 - argparse has no public way
     for name in PATH_OPTIONS:
         value = getattr(args, name, None)
-        if isinstance(value, str) and value and value != sub.get_default(name) and not Path(value).is_absolute():
+        if isinstance(value, str) and value and value != parser.get_default(name) and not Path(value).is_absolute():
             setattr(args, name, str(Path(cwd) / value))
 
 
@@ -333,15 +240,13 @@ def main_rig(args) -> int:
 def main(argv: list[str] | None = None) -> int:
     parser = build_parser()
     args = parser.parse_args(sys.argv[1:] if argv is None else argv)
-    callers_paths(args, parser)
+    callers_paths(args, subcommand(parser, args.command))
     if args.command == "process":
         from voxpose_tools.process import main_process
 
         return main_process(args)
-    if args.command == "bench":
-        return main_bench(args)
     if args.command == "eval":
-        from voxpose_bench.evaluate import main_eval
+        from voxpose_eval.evaluate import main_eval
 
         return main_eval(args)
     if args.command == "sim":

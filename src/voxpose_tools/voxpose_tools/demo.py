@@ -9,14 +9,14 @@ from pathlib import Path
 
 import numpy as np
 
-from voxpose_bench.evaluate import evaluate, format_table, plot_errors, pose_joints
-from voxpose_bench.figures import PART_COLOURS, SKELETON, labelled_voxels_figure
 from voxpose_common.bag_io import read_topics
 from voxpose_common.camera_models import make_camera
 from voxpose_common.dds import claim_domain
 from voxpose_common.image_conversions import image_to_array
 from voxpose_common.rig import load_rig
 from voxpose_common.rotations import quaternion_from_msg, quaternion_to_matrix
+from voxpose_eval.evaluate import evaluate, format_table, plot_errors, pose_joints
+from voxpose_eval.figures import PART_COLOURS, SKELETON, labelled_voxels_figure
 from voxpose_sim.recordings import DEFAULT
 from voxpose_tools.process import ProcessError, run_process
 from voxpose_tools.supervisor import Stop, raise_on_signals

@@ -5,8 +5,8 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from voxpose_bench.metrics import evaluate_poses, f1_score, pcp_frame, silhouette_f1, voxel_iou
 from voxpose_common.body import JOINT_ID, JOINT_NAMES
+from voxpose_eval.metrics import evaluate_poses, f1_score, pcp_frame, silhouette_f1, voxel_iou
 
 
 def _truth() -> np.ndarray:

@@ -14,12 +14,12 @@ from pathlib import Path
 
 import numpy as np
 
-from voxpose_bench.metrics import evaluate_poses, f1_score, silhouette_f1, voxel_iou
 from voxpose_common.bag_io import read_topics
 from voxpose_common.body import JOINT_ID, JOINT_NAMES
 from voxpose_common.image_conversions import image_to_array
 from voxpose_common.rig import load_rig
 from voxpose_common.voxel_conversions import msg_to_grid
+from voxpose_eval.metrics import evaluate_poses, f1_score, silhouette_f1, voxel_iou
 from voxpose_sim.record import spec_from_rig, truth_occupancy
 
 STATE_NO_PERSON, STATE_LOST = 0, 3

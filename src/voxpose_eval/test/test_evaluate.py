@@ -9,10 +9,10 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from voxpose_bench.evaluate import evaluate
 from voxpose_common.bag_io import BagWriter, make_msg, open_reader
 from voxpose_common.stamps import stamp_to_ns
 from voxpose_common.voxel_conversions import Grid, grid_to_msg
+from voxpose_eval.evaluate import evaluate
 from voxpose_sim.record import RecordingSpec, record, truth_occupancy
 
 

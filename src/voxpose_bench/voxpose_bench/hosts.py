@@ -191,7 +191,7 @@ def ready_cmd(net: HostNet, host: str, nodes: list[str], subscribed: list[str], 
     every topic (discovery across the hosts has finished), 1 on timeout, saying what is missing."""
     import sys
 
-    return net.prefix(host) + [sys.executable, "-m", "voxpose_tools.hosts", "wait", "--timeout", str(timeout),
+    return net.prefix(host) + [sys.executable, "-m", "voxpose_bench.hosts", "wait", "--timeout", str(timeout),
                                "--nodes", *nodes, "--subscribed", *subscribed]
 
 
@@ -237,7 +237,7 @@ def robot_spec(net: HostNet, out: Path):
     """The robot host's subscriber (see robot())."""
     import sys
 
-    return NodeSpec("/robot", net.prefix(ROBOT_HOST) + [sys.executable, "-m", "voxpose_tools.hosts", "robot",
+    return NodeSpec("/robot", net.prefix(ROBOT_HOST) + [sys.executable, "-m", "voxpose_bench.hosts", "robot",
                                                         "--out", str(out)], net.env(ROBOT_HOST))
 
 
@@ -251,11 +251,11 @@ def read_robot(out: Path) -> list[dict]:
 
 
 def main(argv: list[str] | None = None) -> int:
-    """`python -m voxpose_tools.hosts wait --nodes N... --subscribed T...` or `robot --out F`
+    """`python -m voxpose_bench.hosts wait --nodes N... --subscribed T...` or `robot --out F`
     (each run inside a host)."""
     import argparse
 
-    ap = argparse.ArgumentParser(prog="voxpose_tools.hosts")
+    ap = argparse.ArgumentParser(prog="voxpose_bench.hosts")
     ap.add_argument("what", choices=["wait", "robot"])
     ap.add_argument("--nodes", nargs="*", default=[])
     ap.add_argument("--subscribed", nargs="*", default=[])
