@@ -132,6 +132,39 @@ def run_rate(bag: Path, rate: float, domain_id: int, log_dir: Path, params: Path
     else:
         _subscribe(watcher, last_cam.image_topic, Image, qos_profile_sensor_data, images)
     _subscribe(watcher, "/voxpose/body_pose", BodyPose, RESULT_QOS, poses)
+    n_sets = _play(graph, watcher, bag, rate, log_dir, params, videos, compressed)
+    return {
+        "input_hz": 15.0 * rate, "background": "saved" if params else "learned",
+        "frame_sets_sent": sum(len(v) for v in images.values()),
+        "input": ("bag player" + (f" ({bag.name})" if compressed else "")
+                  + (" (PNG silhouettes)" if silhouette_transport == "compressed" else "")) if videos is None
+        else f"capture nodes ({videos[0].parent.name} files)",
+        **_pose_timing(images, poses, rate, n_sets),
+        "stages": _stage_timings(log_dir),
+        **_latencies(images, poses, rate),
+    }
+
+
+def _feeders(graph: Graph, bag: Path, rate: float, params: Path | None, videos: list[Path] | None,
+             compressed: bool) -> list[NodeSpec]:
+    """What feeds the graph: the bag player at 15 Hz x rate, or one capture node per video file."""
+    suffix = "/compressed" if compressed else ""
+    topics = "[" + ",".join(f"'{c.image_topic}{suffix}'" for c in graph.rig.cameras) + "]"
+    if videos is None:
+        return [NodeSpec("/bag_player", [executable("voxpose_tools", "bag_player"), "--ros-args", "-p",
+                                         f"bag:={bag.resolve()}", "-p", f"rate:={rate}",
+                                         "-p", "wait_for_subscribers:=10.0", "-p", "settle:=2.0",
+                                         "-p", "exit_when_done:=true", "-p", f"topics:={topics}"])]
+    from voxpose_tools.live import CAPTURE_START_S, LiveOptions, capture_specs, check_sources
+
+    opts = LiveOptions(bag / "rig.yaml", [str(v) for v in videos], params=params)
+    return capture_specs(opts, graph.rig, check_sources(graph.rig, opts.sources),
+                         start_stamp=round(time.time() + CAPTURE_START_S, 3))
+
+
+def _play(graph: Graph, watcher: GraphWatcher, bag: Path, rate: float, log_dir: Path, params: Path | None,
+          videos: list[Path] | None, compressed: bool) -> int:
+    """Bring the graph up, feed it the recording once, take it down; the frame sets in the bag."""
     try:
         graph.start()
         missing = watcher.wait_for_nodes([s.name for s in graph.specs()], 60.0, graph)
@@ -139,19 +172,7 @@ def run_rate(bag: Path, rate: float, domain_id: int, log_dir: Path, params: Path
                                                  for c in graph.rig.cameras] + ["/voxpose/voxels"], 60.0, graph)
         if missing:
             raise RuntimeError(f"graph did not come up: {missing} (logs: {log_dir})")
-        suffix = "/compressed" if compressed else ""
-        topics = "[" + ",".join(f"'{c.image_topic}{suffix}'" for c in graph.rig.cameras) + "]"
-        if videos is None:
-            feeders = [NodeSpec("/bag_player", [executable("voxpose_tools", "bag_player"), "--ros-args", "-p",
-                                                f"bag:={bag.resolve()}", "-p", f"rate:={rate}",
-                                                "-p", "wait_for_subscribers:=10.0", "-p", "settle:=2.0",
-                                                "-p", "exit_when_done:=true", "-p", f"topics:={topics}"])]
-        else:
-            from voxpose_tools.live import CAPTURE_START_S, LiveOptions, capture_specs, check_sources
-
-            opts = LiveOptions(bag / "rig.yaml", [str(v) for v in videos], params=params)
-            feeders = capture_specs(opts, graph.rig, check_sources(graph.rig, opts.sources),
-                                    start_stamp=round(time.time() + CAPTURE_START_S, 3))
+        feeders = _feeders(graph, bag, rate, params, videos, compressed)
         n_sets = len(list(_stamps(bag)))
         duration = n_sets / (15.0 * rate)
         t0 = time.monotonic()
@@ -165,12 +186,32 @@ def run_rate(bag: Path, rate: float, domain_id: int, log_dir: Path, params: Path
     finally:
         graph.stop()
         watcher.close()
+    return n_sets
+
+
+def _stage_timings(log_dir: Path) -> dict[str, list[tuple[int, float, float]]]:
+    """Each stage's timing lines in the node logs: (frames, median ms, p95 ms) per node."""
     stages: dict[str, list[tuple[int, float, float]]] = {}
     for log in log_dir.glob("*.log"):
         for m in TIMING.finditer(log.read_text(errors="replace")):
             stages.setdefault(m["stage"], []).append((int(m["n"]), float(m["med"]), float(m["p95"])))
-    # latency: a pose against the last publication of its frame set's images before it, over the
-    # frame sets after the background frames; "steady": after the first 2 s of those
+    return stages
+
+
+def _pose_timing(images: dict[int, list[float]], poses: dict[int, list[float]], rate: float, n_sets: int) -> dict:
+    """Poses and frame sets per second over the span in which the frame sets after the background
+    came (the player's start-up and settling excluded)."""
+    index = {st: i for i, st in enumerate(sorted(images))}
+    n_poses_after = sum(len(v) for st, v in poses.items() if index.get(st, 0) >= BACKGROUND_FRAMES)
+    sent_times = sorted(t for st, v in images.items() if index[st] >= BACKGROUND_FRAMES for t in v)
+    span = sent_times[-1] - sent_times[0] + 1.0 / (15.0 * rate) if sent_times else 1.0
+    return {"poses": sum(len(v) for v in poses.values()), "poses_after_background": n_poses_after,
+            "frame_sets_in_bag": n_sets, "poses_per_s": n_poses_after / span, "sets_per_s": len(sent_times) / span}
+
+
+def _latencies(images: dict[int, list[float]], poses: dict[int, list[float]], rate: float) -> dict:
+    """Latency: a pose against the last publication of its frame set's images before it, over the
+    frame sets after the background frames; "steady": after the first 2 s of those."""
     lat, steady, series = [], [], []
     index = {st: i for i, st in enumerate(sorted(images))}
     steady_from = BACKGROUND_FRAMES + int(2 * 15.0 * rate)
@@ -183,24 +224,10 @@ def run_rate(bag: Path, rate: float, domain_id: int, log_dir: Path, params: Path
                 series.append((index[stamp], a - max(before)))
                 if index[stamp] >= steady_from:
                     steady.append(a - max(before))
-    n_sent = sum(len(v) for v in images.values())
-    n_poses = sum(len(v) for v in poses.values())
-    n_poses_after = sum(len(v) for st, v in poses.items() if index.get(st, 0) >= BACKGROUND_FRAMES)
-    # rates over the span in which the frame sets after the background came (the player's start-up
-    # and settling excluded)
-    sent_times = sorted(t for st, v in images.items() if index[st] >= BACKGROUND_FRAMES for t in v)
-    span = sent_times[-1] - sent_times[0] + 1.0 / (15.0 * rate) if sent_times else 1.0
     return {
-        "input_hz": 15.0 * rate, "background": "saved" if params else "learned", "frame_sets_sent": n_sent,
-        "input": ("bag player" + (f" ({bag.name})" if compressed else "")
-                  + (" (PNG silhouettes)" if silhouette_transport == "compressed" else "")) if videos is None
-        else f"capture nodes ({videos[0].parent.name} files)",
-        "poses": n_poses, "poses_after_background": n_poses_after, "frame_sets_in_bag": n_sets,
-        "poses_per_s": n_poses_after / span, "sets_per_s": len(sent_times) / span,
         "latency_ms_median": 1000 * float(np.median(lat)) if lat else float("nan"),
         "latency_ms_p95": 1000 * float(np.percentile(lat, 95)) if lat else float("nan"),
         "steady_latency_ms_p95": 1000 * float(np.percentile(steady, 95)) if steady else float("nan"),
-        "stages": stages,
         "latency_series": series,  # (frame set index, latency s)
         # the frame sets (index in the order sent) that got no pose, the background frames excepted
         "no_pose": [i for i, st in enumerate(sorted(images)) if i >= BACKGROUND_FRAMES and st not in poses],
