@@ -1,4 +1,4 @@
-"""`voxpose bench generalization` (issue 14): trackers on a fixed, seeded suite of sequences that
+"""`voxpose bench generalization`: trackers on a fixed, seeded suite of sequences that
 differ in motion (real clips blended with procedural poses), subject and camera rig.
 
 Each sequence is rendered in memory (voxpose_sim.variation), carved at 50 mm over the benchmarks'
@@ -80,7 +80,8 @@ ABLATION = {
     "fit_hull": "the hull alone (no silhouettes)",
     "fit+reacquire_every=0": "no periodic fresh whole-body fit",
     "fit+check_every=0": "no mirrored / limb-swapped alternatives",
-    "fit+sigma_girth=0.25": "girth estimated (radii x 1 +- 0.25)",
+    "fit+sigma_girth=0.25": "girth estimated at acquisition (radii x 1 +- 0.25)",
+    "fit+girth_sigma_track=1e-6": "girth fixed while tracking too",
     "fit+inside_tol=0.7": "a looser hull tolerance (0.7 voxels)",
 }
 

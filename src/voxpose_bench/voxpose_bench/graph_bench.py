@@ -9,7 +9,7 @@ set the percentiles, and played as recorded (no restamping in the player).
 Rows: 15 and 30 Hz with each segmentation node learning its background from the first 20 frames
 (the learning, about 0.3 s per camera, delays the first second of poses), and 30 Hz with
 background models learned beforehand and loaded (a deployment's usual start); the same with
-carving reading the silhouettes as 1-bit PNG (issue 18); then the same with four capture nodes in
+carving reading the silhouettes as 1-bit PNG; then the same with four capture nodes in
 front instead of the player, each playing its camera's images from an AVI file at 30 Hz
 (lossless PNG, then MJPG), their backgrounds learned from the decoded frames; then the player
 replaying the recording as image_transport's compressed topics (PNG, then JPEG q90 with
@@ -270,7 +270,7 @@ def run(bag: Path | None = None, domain_id: int = 91) -> list[dict]:
             seen = videos_bag(bag, videos, Path(d)) if videos is not None else bag
             params = saved_backgrounds(seen, Path(d)) if saved else None
             rows.append(run_rate(bag, rate, domain_id, Path(d), params, videos))
-            if saved and not capture:  # the same with the silhouettes as 1-bit PNG (issue 18)
+            if saved and not capture:  # the same with the silhouettes as 1-bit PNG
                 rows.append(run_rate(bag, rate, domain_id, Path(d), params, silhouette_transport="compressed"))
     return rows
 

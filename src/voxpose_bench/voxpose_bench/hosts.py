@@ -1,4 +1,4 @@
-"""Hosts on one machine (issue 18): Linux network namespaces joined by veth links to a bridge that
+"""Hosts on one machine: Linux network namespaces joined by veth links to a bridge that
 lives in a namespace of its own, so that a test or benchmark can run the graph across "hosts"
 over DDS without a packet leaving the machine.
 

@@ -1,4 +1,4 @@
-"""`voxpose bench hosts` (issue 18): what crosses the wire between hosts, and what a clock offset
+"""`voxpose bench hosts`: what crosses the wire between hosts, and what a clock offset
 between them does to the synchronisation.
 
 1. Silhouette transports: the committed recordings' exact silhouettes (every frame with the

@@ -159,7 +159,7 @@ def decode_ms(codec: str, width: int, height: int, quality: int = 90, repeats: i
 
 
 def compressed_table(bags: list[Path]) -> str:
-    """Silhouette F1 when the cameras' images arrive compressed (issue 17): PNG (lossless) and
+    """Silhouette F1 when the cameras' images arrive compressed: PNG (lossless) and
     JPEG at two qualities, with the default parameters and with COMPRESSED_PARAMS; decode cost."""
     cases = [("raw", None), ("png", codec_round_trip("png")), ("jpeg q95", codec_round_trip("jpeg", 95)),
              ("jpeg q80", codec_round_trip("jpeg", 80))]

@@ -1,5 +1,5 @@
 """`voxpose bench soak`: the live graph on a looping recording for N minutes, as a studio or a
-robot runs it all day (issue 19).
+robot runs it all day.
 
 The supervisor's graph (sensor-data QoS in, as with cameras) is fed by the bag player looping a
 recording (`loop`, `restamp_loops`: every pass's stamps follow the last). Every `sample_s` the

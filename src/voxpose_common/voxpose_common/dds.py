@@ -70,7 +70,7 @@ def limit_blas_threads() -> None:
         os.environ.setdefault(key, value)
 
 
-# Domains a run of `voxpose process` / `demo` claims for a graph of its own (issue 15): ROS 2's
+# Domains a run of `voxpose process` / `demo` claims for a graph of its own: ROS 2's
 # other safe range on Linux (0-101 and 215-232 keep Fast DDS's ports clear of the ephemeral
 # range); the tests use 1-100.
 CLAIM_DOMAINS = range(215, 233)

@@ -130,7 +130,7 @@ def silhouette_to_array(msg: Any) -> np.ndarray:
 def silhouette_to_compressed(msg: Any, sil: np.ndarray) -> Any:
     """A silhouette (H, W; foreground > 0) as a 1-bit PNG in a CompressedImage, format
     "mono8; png compressed mono8" as image_transport's compressed plugin names it: about 0.5 kB a
-    frame instead of 77 kB at 320x240 (issue 18), lossless, and any PNG reader (image_transport,
+    frame instead of 77 kB at 320x240, lossless, and any PNG reader (image_transport,
     compressed_to_array) gives the 0/255 mask back; returns msg."""
     import cv2
 

@@ -162,7 +162,7 @@ class StageTimer:
     """Processing time of a node's per-frame work; `summary()` is printed at shutdown (and read
     by `voxpose bench graph`).
 
-    Bounded (issue 19): the newest `capacity` samples live in a preallocated ring (80 kB at the
+    Bounded: the newest `capacity` samples live in a preallocated ring (80 kB at the
     default 10 000, 11 minutes at 15 Hz), so a node's memory does not grow with its uptime; the
     median and p95 are over those, the frame count and the maximum over every sample."""
 

@@ -1,4 +1,4 @@
-"""A studio that varies what real studios vary (issue 14): real motion clips blended with
+"""A studio that varies what real studios vary: real motion clips blended with
 procedural poses, bodies of many builds, and camera rigs of many layouts, all drawn from a seed.
 
 A `SequenceSpec` is everything one sequence needs; `suite(half)` draws a fixed list of them

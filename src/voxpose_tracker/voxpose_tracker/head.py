@@ -93,7 +93,7 @@ def locate_head(v: Occupied, p: HeadParams) -> tuple[float, np.ndarray]:
     voxels of the crust that are not surface count against it (a head has no inside at that
     crust radius), and so do occupied voxels just outside the crust (a head stands free above
     the shoulders). Of the occupied positions within head_top_fraction of the best score, the
-    highest is taken: the head is on top (measured on the studio: 62 % -> 100 % located)."""
+    highest is taken: the head is on top."""
     occ, vs = v.occ, v.vs
     is_surf = surface_voxels(occ)
     kern = crust_kernel(p.head_diameter_min / 2, p.head_diameter_max / 2, vs)

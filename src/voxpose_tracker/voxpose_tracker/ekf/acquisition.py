@@ -314,7 +314,7 @@ def _split_limb(limb: dict, res: Acquisition, labels: np.ndarray, centres: np.nd
     """Upper arm / thigh and lower arm / calf of one limb component.
 
     At 50 mm a limb is one or two voxels thick, and a grown box cannot tell the elbow from the
-    rest of the arm (tried: the upper arms came out 2-4 voxels long). So the upper part is the
+    rest of the arm (grown boxes come out 2-4 voxels long). So the upper part is the
     component's voxels within the anthropometric upper length of the expected proximal joint
     (placed on the torso template: shoulders 0.05 H below the neck and 0.10 H to the side, hips
     0.34 H below it and 0.05 H to the side), and the lower part is the largest remaining piece
