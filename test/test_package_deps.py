@@ -46,7 +46,7 @@ ROSDEP_KEYS = {
     "rcl_interfaces": "rcl_interfaces",
 }
 # modules with no rosdep key: pinned in ros2_ws/requirements-base.txt instead
-PIP_ONLY = {"rosbags": "rosbags", "mcap": "mcap", "mcap_ros2": "mcap-ros2-support"}
+PIP_ONLY = {"rosbags": "rosbags", "mcap": "mcap", "mcap_ros2": "mcap-ros2-support", "ai_edge_litert": "ai-edge-litert"}
 # run-time dependencies that are not imports, and why
 NOT_IMPORTED = {
     "voxpose_common": {"voxpose_msgs": "bag_io reads its .msg files (ament index)"},
