@@ -7,12 +7,12 @@ whole frame is resized to it (no crop), the mask resized back and thresholded.""
 
 from __future__ import annotations
 
-import os
-import sys
 from pathlib import Path
 
 import cv2
 import numpy as np
+
+from voxpose_segmentation.tflite_model import models_dir
 
 MODEL_NAME = "selfie_segmentation.tflite"
 INPUT_SIZE = 256
@@ -20,8 +20,7 @@ INPUT_SIZE = 256
 
 def default_model_path() -> Path:
     """$VOXPOSE_MODELS_DIR/<model>, else <sys.prefix>/share/voxpose_models/<model> (setup puts it there)."""
-    d = os.environ.get("VOXPOSE_MODELS_DIR")
-    return Path(d) / MODEL_NAME if d else Path(sys.prefix) / "share" / "voxpose_models" / MODEL_NAME
+    return models_dir() / MODEL_NAME
 
 
 class LearnedSegmenter:
