@@ -101,7 +101,7 @@ def test_segmentation_node_takes_the_settings_for_jpeg_input(domain_id, probe, s
     those settings on the same decoded frames."""
     from sensor_msgs.msg import CompressedImage
 
-    from voxpose_segmentation.horprasert import (
+    from voxpose_segmentation import (
         CleanupParams,
         HorprasertModel,
         HorprasertParams,

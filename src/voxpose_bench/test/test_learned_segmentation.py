@@ -8,7 +8,7 @@ from pathlib import Path
 import numpy as np
 
 from voxpose_bench.segmentation import read_camera_streams
-from voxpose_segmentation.learned import LearnedSegmenter, default_model_path
+from voxpose_segmentation import LearnedSegmenter, default_model_path
 
 BAG = Path(__file__).resolve().parents[3] / "bags" / "slow"
 

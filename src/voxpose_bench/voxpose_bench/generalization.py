@@ -36,7 +36,7 @@ from voxpose_carving.carve import VoxelCarver
 from voxpose_common.body import JOINT_NAMES
 from voxpose_common.camera_models import make_camera
 from voxpose_common.rig import STUDIO_VOLUME
-from voxpose_segmentation.horprasert import CleanupParams, HorprasertModel, clean_silhouette
+from voxpose_segmentation import CleanupParams, HorprasertModel, clean_silhouette
 from voxpose_sim.body import PoseParams, Subject, skeleton
 from voxpose_sim.studio import make_view, person_silhouette, render
 from voxpose_sim.variation import layout_rig, placed, suite

@@ -11,15 +11,15 @@ import numpy as np
 
 from voxpose_common.bag_io import read_topics
 from voxpose_common.image_conversions import array_to_compressed, compressed_to_array, image_to_array
-from voxpose_segmentation.horprasert import (
+from voxpose_segmentation import (
     COMPRESSED_INPUT,
     CleanupParams,
     HorprasertModel,
     HorprasertParams,
+    LearnedSegmenter,
     Mog2Segmenter,
     clean_silhouette,
 )
-from voxpose_segmentation.learned import LearnedSegmenter
 from voxpose_sim.record import record
 from voxpose_sim.recordings import COMMITTED
 

@@ -23,7 +23,7 @@ from voxpose_common.camera_models import make_camera
 from voxpose_common.image_conversions import image_to_array
 from voxpose_common.rig import STUDIO_VOLUME, load_rig
 from voxpose_common.voxel_conversions import Grid
-from voxpose_segmentation.horprasert import CleanupParams, clean_silhouette
+from voxpose_segmentation import CleanupParams, clean_silhouette
 from voxpose_tracker.acquisition import acquire
 from voxpose_tracker.fit_tracker import FitTracker
 from voxpose_tracker.skeleton_fit import Cameras

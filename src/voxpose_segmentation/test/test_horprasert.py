@@ -6,15 +6,14 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
+from voxpose_segmentation.cleanup import CleanupParams, clean_silhouette
 from voxpose_segmentation.horprasert import (
     BACKGROUND,
     FOREGROUND,
     HIGHLIGHT,
     SHADOW,
-    CleanupParams,
     HorprasertModel,
     HorprasertParams,
-    clean_silhouette,
 )
 
 MU = np.array([120.0, 100.0, 80.0])
@@ -160,7 +159,7 @@ def test_small_enclosed_holes_are_filled_and_nothing_else() -> None:
 
 
 def test_cleanup_in_the_bounding_box_equals_the_whole_frame() -> None:
-    from voxpose_segmentation.horprasert import clean_whole_frame
+    from voxpose_segmentation.cleanup import clean_whole_frame
 
     rng = np.random.default_rng(5)
     params = [CleanupParams(), CleanupParams(open_size=3, close_size=5, min_blob_area=30, max_hole_area=80),

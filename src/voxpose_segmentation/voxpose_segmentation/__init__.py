@@ -1,1 +1,29 @@
-"""Per-camera silhouettes: images -> silhouettes (the first stage of the voxpose graph)."""
+"""Per-camera silhouettes: images -> silhouettes (the first stage of the voxpose graph).
+
+Modules: `horprasert` (the background model), `cleanup` (silhouette clean-up, codec chroma
+bleed), `mog2` (OpenCV's MOG2, for comparison), `learned` (a learned person segmentation),
+`background` (one camera's stream: learning, backlog, retrain, lossy input), `node` (the ROS node).
+"""
+
+from voxpose_segmentation.background import METHODS, Event, InlineExecutor, Segmented, StreamParams, StreamSegmenter
+from voxpose_segmentation.cleanup import CleanupParams, clean_silhouette, clean_whole_frame
+from voxpose_segmentation.horprasert import (
+    BACKGROUND,
+    CLASS_COLOURS,
+    COMPRESSED_INPUT,
+    FOREGROUND,
+    HIGHLIGHT,
+    SHADOW,
+    HorprasertModel,
+    HorprasertParams,
+    for_lossy_input,
+)
+from voxpose_segmentation.learned import LearnedSegmenter, default_model_path
+from voxpose_segmentation.mog2 import Mog2Segmenter
+
+__all__ = [
+    "BACKGROUND", "CLASS_COLOURS", "COMPRESSED_INPUT", "FOREGROUND", "HIGHLIGHT", "METHODS", "SHADOW",
+    "CleanupParams", "Event", "HorprasertModel", "HorprasertParams", "InlineExecutor", "LearnedSegmenter",
+    "Mog2Segmenter", "Segmented", "StreamParams", "StreamSegmenter", "clean_silhouette", "clean_whole_frame",
+    "default_model_path", "for_lossy_input",
+]

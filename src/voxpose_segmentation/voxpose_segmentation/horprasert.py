@@ -37,10 +37,10 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-import cv2
 import numpy as np
 
 from voxpose_common.params import param
+from voxpose_segmentation.cleanup import without_chroma_bleed
 
 BACKGROUND, SHADOW, HIGHLIGHT, FOREGROUND = 0, 1, 2, 3
 CLASS_COLOURS = np.array([[0, 0, 0], [60, 60, 200], [230, 230, 60], [255, 255, 255]], np.uint8)
@@ -50,17 +50,20 @@ CLASS_COLOURS = np.array([[0, 0, 0], [60, 60, 200], [230, 230, 60], [255, 255, 2
 class HorprasertParams:
     """The background model's parameters (segmentation_node parameters of the same names)."""
 
-    detection_rate: float = param(0.999, "background samples that must stay background (sets the thresholds)")
-    alpha_min: float = param(0.4, "brightness below this fraction of the background: foreground, not shadow")
-    highlight_max: float = param(1.6, "mono8: brighter than this: foreground, not highlight")
+    detection_rate: float = param(0.999, "fraction (0 to 1) of the training's background samples that must stay "
+                                   "background (sets the thresholds)")
+    alpha_min: float = param(0.4, "brightness below this fraction (0 to 1) of the background's: foreground, not shadow")
+    highlight_max: float = param(1.6, "mono8: brighter than this many times the background: foreground, not highlight")
     sigma_floor: float = param(1.0, "lowest per-channel standard deviation, grey levels")
-    dark_level: float = param(45.0, "background darker than this (sum of means): intensity only, no chromaticity")
-    update_rate: float = param(0.0, "slow update of the model on background pixels (0: off)")
+    dark_level: float = param(45.0, "background darker than this sum of the channel means, grey levels: judged on "
+                                       "intensity only, no chromaticity")
+    update_rate: float = param(0.0, "slow update of the model on background pixels: fraction (0 to 1) of the "
+                                      "difference taken each frame (0: off)")
     # floors on the per-pixel RMS of the training distortions (a_i of alpha - 1, b_i of CD, the
     # latter in units of sigma): pixels that barely varied in training (compressed images, whose
     # codec removed the sensor noise) would otherwise flag any small change as foreground
-    a_floor: float = param(1e-3, "lowest per-pixel RMS brightness distortion of the training (compressed input: "
-                                 "0.02)")
+    a_floor: float = param(1e-3, "lowest per-pixel RMS brightness distortion of the training, a fraction of the "
+                                 "background's brightness (compressed input: 0.02)")
     b_floor: float = param(1e-3, "lowest per-pixel RMS chromaticity distortion of the training, in sigmas "
                                  "(compressed input: 1.0)")
     # a darker pixel (a shadow candidate, alpha < 1) is foreground only beyond this many times the
@@ -208,32 +211,11 @@ class HorprasertModel:
             fg |= self._chroma_foreground(alpha, cd2)
             if self.dark.any():
                 self._judge_dark(img, fg)
-            if self.p.chroma_bleed_px > 0:
-                fg = self._without_chroma_bleed(fg, alpha)
+            if self.p.chroma_bleed_px > 0:  # codec chroma bleed: background
+                fg = without_chroma_bleed(fg, alpha, self.bleed_lo, self.bleed_hi, self.dark, self.p.chroma_bleed_px)
         else:
             fg |= alpha > self.p.highlight_max
         return fg
-
-    def _without_chroma_bleed(self, fg: np.ndarray, alpha: np.ndarray) -> np.ndarray:
-        """The foreground without the codec's chroma bleed: after a 3 px closing (which gives back
-        outline pixels the codec darkened into shadow), the pixels at the background's brightness
-        (within chroma_bleed_band times its band; not the dark ones, judged on intensity) that lie
-        within chroma_bleed_px both of a foreground pixel whose brightness changed and of the
-        background: the rim between the two. Brightness survives the codec at full resolution, so
-        the outline is where brightness changed; a region at the background's brightness but of
-        another chromaticity keeps its inside (and, away from brightness changes, its rim)."""
-        r = self.p.chroma_bleed_px
-        box = padded_box(fg, r + 2)  # the closing and the dilation reach at most r + 1 px
-        if box is None:
-            return fg
-        m = cv2.morphologyEx(fg[box].astype(np.uint8), cv2.MORPH_CLOSE, _disc(3)) > 0
-        a = alpha[box]
-        quiet = (a > self.bleed_lo[box]) & (a < self.bleed_hi[box]) & ~self.dark[box]
-        near_change = cv2.dilate((m & ~quiet).astype(np.uint8), _disc(2 * r + 1)) > 0
-        near_outside = cv2.dilate((~m).astype(np.uint8), _disc(2 * r + 1)) > 0
-        out = np.zeros_like(fg)
-        out[box] = m & ~(quiet & near_change & near_outside)
-        return out
 
     def _chroma_foreground(self, alpha: np.ndarray, cd2: np.ndarray) -> np.ndarray:
         """CD^2 beyond the pixel's threshold (eq. of the chromaticity test), looser where darker."""
@@ -293,112 +275,3 @@ class HorprasertModel:
         m._thresholds()
         m.trained = True
         return m
-
-
-def padded_box(mask: np.ndarray, pad: int) -> tuple[slice, slice] | None:
-    """The (rows, columns) slices of mask's bounding box grown by pad px on every side, clipped
-    to the image; None when mask is empty."""
-    x, y, w, h = cv2.boundingRect(mask.astype(np.uint8))
-    if w == 0:
-        return None
-    return (slice(max(y - pad, 0), min(y + h + pad, mask.shape[0])),
-            slice(max(x - pad, 0), min(x + w + pad, mask.shape[1])))
-
-
-def _disc(size: int) -> np.ndarray:
-    return cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (size, size))
-
-
-@dataclass
-class CleanupParams:
-    """Clean-up of a silhouette (segmentation_node parameters of the same names, applied live)."""
-
-    # On the studio an opening lowered F1 (0.99 -> 0.96 with 3 / 5 px open / close). A 3 px closing
-    # with the filling of enclosed holes up to 50 px mends the speckled outline where clothes are
-    # the background's colour at shadow depth (called shadow by design: cam0 of `slow`): through
-    # the graph slow 45 -> 32 mm, walk head located 98 %; measured in the README.
-    open_size: int = param(0, "morphological opening kernel, px (0: none)", minimum=0, live=True)
-    close_size: int = param(3, "morphological closing kernel, px (0: none)", minimum=0, live=True)
-    min_blob_area: int = param(40, "blobs smaller than this are removed, px", minimum=0, live=True)
-    max_hole_area: int = param(50, "enclosed background regions up to this area are filled, px (0: none)",
-                               minimum=0, live=True)
-
-
-def fill_small_holes(m: np.ndarray, max_area: int) -> np.ndarray:
-    """Fill the background regions (4-connected) that touch no image border and are at most
-    max_area pixels: a person's silhouette has no small holes, a pixel whose colour happens to
-    match the background does. Unlike a closing, the outline never moves."""
-    n, labels, stats, _ = cv2.connectedComponentsWithStats(np.where(m > 0, 0, 255).astype(np.uint8), connectivity=4)
-    if n <= 1:
-        return m
-    x, y, w, h, area = (stats[:, k] for k in (cv2.CC_STAT_LEFT, cv2.CC_STAT_TOP, cv2.CC_STAT_WIDTH,
-                                               cv2.CC_STAT_HEIGHT, cv2.CC_STAT_AREA))
-    inner = (x > 0) & (y > 0) & (x + w < m.shape[1]) & (y + h < m.shape[0])
-    fill = inner & (area <= max_area)
-    fill[0] = False  # label 0: the silhouette itself
-    if not fill.any():
-        return m
-    out = m.copy()
-    out[fill[labels]] = 255
-    return out
-
-
-def clean_silhouette(fg: np.ndarray, p: CleanupParams) -> np.ndarray:
-    """Morphological opening and closing, removal of small blobs, then filling of small enclosed
-    holes; uint8 0/255. Done inside the bounding box of the foreground with a margin of background
-    wide enough that the result is that of the whole frame (`clean_whole_frame`), which the person
-    covers a tenth of."""
-    box = padded_box(fg, 2 * (max(p.open_size, p.close_size) // 2) + 2)  # closing grows a mask by the kernel radius
-    if box is None:
-        return np.zeros(fg.shape, np.uint8)
-    rows, cols = box
-    if (rows.stop - rows.start) * (cols.stop - cols.start) > 0.6 * fg.size:
-        return clean_whole_frame(fg, p)
-    # a crop that stops short of the image border has background all round: a region touching its
-    # border is connected to the outside, as in the whole frame
-    out = np.zeros(fg.shape, np.uint8)
-    out[box] = clean_whole_frame(fg[box], p)
-    return out
-
-
-def clean_whole_frame(fg: np.ndarray, p: CleanupParams) -> np.ndarray:
-    """clean_silhouette on the whole frame."""
-    m: np.ndarray = np.where(fg, 255, 0).astype(np.uint8)
-    if p.open_size > 1:
-        m = cv2.morphologyEx(m, cv2.MORPH_OPEN, cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (p.open_size,) * 2))
-    if p.close_size > 1:
-        m = cv2.morphologyEx(m, cv2.MORPH_CLOSE, cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (p.close_size,) * 2))
-    if p.min_blob_area > 0:
-        n, labels, stats, _ = cv2.connectedComponentsWithStats(m, connectivity=8)
-        keep = (stats[:, cv2.CC_STAT_AREA] >= p.min_blob_area).astype(np.uint8) * 255
-        keep[0] = 0
-        if n > 1 and not keep[1:].all():
-            m = keep[labels]
-    if p.max_hole_area > 0:
-        m = fill_small_holes(m, p.max_hole_area)
-    return m
-
-
-class Mog2Segmenter:
-    """OpenCV's MOG2 with shadow detection, for comparison: trained on the same empty frames,
-    then frozen (learning rate 0), so a still person is not absorbed into the background."""
-
-    def __init__(self, history: int = 100, var_threshold: float = 16.0) -> None:
-        self.mog = cv2.createBackgroundSubtractorMOG2(history=history, varThreshold=var_threshold, detectShadows=True)
-        self.trained = False
-
-    def train(self, frames: np.ndarray) -> None:
-        self.shape = np.asarray(frames[0]).shape[:2]
-        for f in frames:
-            self.mog.apply(np.ascontiguousarray(f), learningRate=-1)
-        self.trained = True
-
-    def foreground(self, image: np.ndarray) -> np.ndarray:
-        return self.classify(image) == FOREGROUND
-
-    def classify(self, image: np.ndarray) -> np.ndarray:
-        out = self.mog.apply(np.ascontiguousarray(image), learningRate=0)
-        cls = np.full(out.shape, BACKGROUND, np.uint8)
-        cls[out == 127] = SHADOW
-        cls[out == 255] = FOREGROUND
-        return cls

@@ -1,0 +1,299 @@
+"""The segmentation of one camera's stream, without ROS: learning the background from the first
+frames (or loading a saved model), then a silhouette per frame.
+
+Learning takes a few hundred ms (four cameras at once stall two cores): it runs in an executor
+(a worker thread by default), and the frames that arrive meanwhile wait in a backlog that is
+segmented, in order, once the model is ready (bounded: the oldest is dropped and counted;
+lossless: unbounded). `retrain()` learns again from the next frames and discards a training still
+running. A change of image size or encoding learns the background again.
+
+Frames that were lossy (JPEG) get the background model's settings for compressed input
+(`for_lossy_input`: COMPRESSED_INPUT for every parameter left at its default), as `lossy_input`
+says: auto: the frames that arrived as JPEG; true: all; false: none.
+
+What the node logs comes back as events (`take_events`): info, warn and error lines, and drops
+by reason (also counted in `counts`).
+"""
+
+from __future__ import annotations
+
+import time
+from collections import Counter, deque
+from collections.abc import Callable
+from concurrent.futures import Executor, Future, ThreadPoolExecutor
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import cv2
+import numpy as np
+
+from voxpose_common.params import param
+from voxpose_segmentation.cleanup import CleanupParams, clean_silhouette
+from voxpose_segmentation.horprasert import (
+    COMPRESSED_INPUT,
+    FOREGROUND,
+    HorprasertModel,
+    HorprasertParams,
+    for_lossy_input,
+)
+from voxpose_segmentation.learned import LearnedSegmenter
+from voxpose_segmentation.mog2 import Mog2Segmenter
+
+METHODS = ("horprasert", "opencv_mog2", "learned")
+LOSSY_MODES = ("auto", "true", "false")
+
+Segmenter = HorprasertModel | Mog2Segmenter | LearnedSegmenter
+
+
+@dataclass
+class StreamParams:
+    """How a camera's stream is segmented (segmentation_node parameters of the same names)."""
+
+    method: str = param("horprasert", "horprasert (background model), opencv_mog2, or learned (MediaPipe's selfie "
+                                      "segmentation: no empty frames needed)", choices=METHODS)
+    training_frames: int = param(20, "frames of the empty scene to learn from, frames (at least 2)")
+    background_model: str = param("", "load the background model from this .npz file if it exists (path; empty: "
+                                      "learn from the stream)")
+    save_background_model: str = param("", "save the learned background model to this .npz file (path; empty: "
+                                           "not saved)")
+    training_backlog: int = param(60, "most frames kept while the background model is being learned (segmented when "
+                                      "it is ready), frames (lossless: all)")
+    learned_model: str = param("", "learned: the .tflite model file (path; empty: the one setup installs)")
+    learned_threshold: float = param(0.5, "learned: person probability threshold, 0 to 1")
+    lossy_input: str = param("auto", "the background model's settings for lossy input (COMPRESSED_INPUT, for each of "
+                                     "its parameters left at the default): auto: when the frames arrive as JPEG; "
+                                     "true: always (a camera whose driver decoded MJPG, say); false: never",
+                             choices=LOSSY_MODES)
+
+
+@dataclass(frozen=True)
+class Event:
+    """A line for the node's log (level info, warn or error), or a drop (level drop) by reason."""
+
+    level: str
+    text: str
+    reason: str = ""
+
+
+@dataclass
+class Segmented:
+    """A frame's silhouette (uint8, 255 = person), its classes (with `classes`), the seconds it
+    took, and the tag the frame came with (the message header, say)."""
+
+    tag: Any
+    silhouette: np.ndarray
+    classes: np.ndarray | None
+    seconds: float
+
+
+class InlineExecutor(Executor):
+    """Runs what is submitted at once, in the caller's thread (a synchronous training)."""
+
+    def submit(self, fn: Callable, /, *args: Any, **kwargs: Any) -> Future:
+        future: Future = Future()
+        try:
+            future.set_result(fn(*args, **kwargs))
+        except BaseException as exc:  # noqa: BLE001 - handed to whoever reads the future
+            future.set_exception(exc)
+        return future
+
+
+class StreamSegmenter:
+    """One camera's frames in, silhouettes out, with the background learned in an executor."""
+
+    def __init__(self, p: StreamParams | None = None, params: HorprasertParams | None = None,
+                 cleanup: CleanupParams | None = None, lossless: bool = False, executor: Executor | None = None,
+                 classes: bool = False) -> None:
+        self.p = p or StreamParams()
+        self.method = self.p.method
+        self.training_frames = max(2, self.p.training_frames)
+        self.params = params or HorprasertParams()
+        self.lossy_params = for_lossy_input(self.params)
+        self.cleanup = cleanup or CleanupParams()  # read every frame (the node applies it live)
+        self.classes = classes  # also classify (the debug image of the classes)
+        self.backlog: deque = deque(maxlen=None if lossless else max(1, self.p.training_backlog))
+        self._own_executor = executor is None
+        self._executor = executor or ThreadPoolExecutor(max_workers=1, thread_name_prefix="training")
+        self._training: Future | None = None
+        self._training_generation = 0
+        self._training_count = 0
+        self._generation = 0  # a retrain discards a training already running
+        self.events: list[Event] = []
+        self.counts: Counter[str] = Counter()  # drops by reason
+        self.segmenter: Segmenter | None = None
+        self.collected: list[np.ndarray] = []  # training frames so far
+        self.layout: tuple | None = None  # (shape, encoding) the model is learned on
+        self.model_lossy: bool | None = None  # the settings the model has (None: its own)
+        self.frames = 0  # frames segmented
+        if self.method == "learned":
+            try:
+                self.segmenter = LearnedSegmenter(self.p.learned_model or None, self.p.learned_threshold)
+            except (FileNotFoundError, cv2.error) as exc:
+                self._log("error", f"learned segmentation unavailable ({exc}): using horprasert")
+                self.method = "horprasert"
+        model_file = self.p.background_model
+        if model_file and Path(model_file).exists():
+            try:
+                self.segmenter = HorprasertModel.load(model_file, self.params)
+                self._log("info", f"background model loaded from {model_file}")
+            except (OSError, KeyError, ValueError) as exc:
+                self._log("error", f"cannot load {model_file}: {exc}; learning from the stream")
+
+    # -- what the node calls -----------------------------------------------------------------
+    @property
+    def training(self) -> bool:
+        """A background model is being learned (poll() until it is not)."""
+        return self._training is not None
+
+    def push(self, tag: Any, img: np.ndarray, jpeg: bool = False) -> list[Segmented]:
+        """A frame (H, W, 3) RGB or (H, W) mono uint8, jpeg: it arrived as JPEG. Returns the frames
+        segmented now, in order: those that waited for a model that is ready, then this one (none
+        while the model is being learned: it waits too)."""
+        out = self.poll()
+        lossy = self._lossy(jpeg)
+        if self._training is not None:  # learning: the frame waits
+            if len(self.backlog) == self.backlog.maxlen:
+                self._drop("training_backlog_full", "background still being learned: oldest waiting frame dropped")
+            self.backlog.append((tag, img, lossy))
+            return out
+        out += self._drain_backlog()
+        out += self._handle(tag, img, lossy)
+        return out
+
+    def poll(self) -> list[Segmented]:
+        """The frames that waited, once a training has finished (its model in use from now)."""
+        if self._training is None or not self._training.done():
+            return []
+        future, self._training = self._training, None
+        if self._training_generation != self._generation:  # retrained meanwhile
+            self.backlog.clear()
+            return []
+        try:
+            seg, ms = future.result()
+        except (ValueError, MemoryError) as exc:
+            self._drop("training_failed", f"learning the background failed: {exc}; learning again")
+            self.layout = None
+            self.backlog.clear()
+            return []
+        self.segmenter, self.model_lossy = seg, None
+        self._log("info", f"background learned from {self._training_count} frames ({self.method}) in {ms:.0f} ms; "
+                          f"{len(self.backlog)} frames waited")
+        if self.p.save_background_model and isinstance(seg, HorprasertModel):
+            seg.save(self.p.save_background_model)
+            self._log("info", f"background model saved to {self.p.save_background_model}")
+        return self._drain_backlog()
+
+    def retrain(self) -> tuple[bool, str]:
+        """Learn the background again from the next frames (a training running is discarded)."""
+        if self.method == "learned":
+            return True, "learned segmentation: nothing to learn"
+        self.segmenter, self.collected, self.layout = None, [], None
+        self._generation += 1
+        self.backlog.clear()
+        message = f"learning the background from the next {self.training_frames} frames"
+        self._log("info", message)
+        return True, message
+
+    def take_events(self) -> list[Event]:
+        """The events since the last call, oldest first."""
+        events, self.events = self.events, []
+        return events
+
+    def shutdown(self) -> None:
+        """Stop the worker (a training running is finished, one waiting cancelled)."""
+        if self._own_executor:
+            self._executor.shutdown(wait=True, cancel_futures=True)
+
+    # -- the state machine -------------------------------------------------------------------
+    def _lossy(self, jpeg: bool) -> bool:
+        mode = self.p.lossy_input
+        return jpeg if mode == "auto" else mode == "true"
+
+    def _handle(self, tag: Any, img: np.ndarray, lossy: bool) -> list[Segmented]:
+        layout = (img.shape, "mono" if img.ndim == 2 else "colour")
+        if self.segmenter is not None and getattr(self.segmenter, "shape", img.shape[:2]) != img.shape[:2]:
+            self._log("warn", f"image size changed to {img.shape[1]}x{img.shape[0]}: learning the background again")
+            self.segmenter, self.collected = None, []
+        if self.segmenter is None:
+            if self.collected and self.layout != layout:
+                self._log("warn", "image size or encoding changed during training: starting again")
+                self.collected = []
+            self.layout = layout
+            self.collected.append(img)
+            if len(self.collected) >= self.training_frames:
+                self._start_training(lossy)
+            return []
+        if self.layout is not None and self.layout != layout:
+            self._log("warn", "image encoding changed: learning the background again")
+            self.segmenter, self.collected, self.layout = None, [img], layout
+            return []
+        if isinstance(self.segmenter, HorprasertModel) and self.model_lossy != lossy:
+            self._use_settings(self.segmenter, lossy)
+        self.frames += 1
+        return self._segment(tag, img)
+
+    def _use_settings(self, model: HorprasertModel, lossy: bool) -> None:
+        """The parameters for lossy input or the declared ones (a loaded model, or input whose kind
+        changed: the classification's part; a model learned here had them from the start)."""
+        if lossy:
+            changed = {k: getattr(self.lossy_params, k) for k in COMPRESSED_INPUT
+                       if getattr(self.lossy_params, k) != getattr(self.params, k)}
+            why = "JPEG frames" if self.p.lossy_input == "auto" else "lossy_input true"
+            self._log("info", f"lossy input ({why}): the settings for compressed input"
+                              + (f" ({', '.join(f'{k} {v}' for k, v in changed.items())})" if changed else ""))
+        elif self.model_lossy:
+            self._log("info", "lossless input: the declared settings")
+        if model.p is not self._params_for(lossy):  # (a model learned here has them already)
+            model.set_params(self._params_for(lossy))
+        self.model_lossy = lossy
+
+    def _params_for(self, lossy: bool) -> HorprasertParams:
+        return self.lossy_params if lossy else self.params
+
+    def _segment(self, tag: Any, img: np.ndarray) -> list[Segmented]:
+        seg = self.segmenter
+        if seg is None:
+            return []
+        t0 = time.perf_counter()
+        classes = None
+        try:
+            classify = getattr(seg, "classify", None)  # the background model's classes (debug image)
+            if self.classes and classify is not None:
+                classes = classify(img)
+                fg = classes == FOREGROUND
+            else:
+                fg = seg.foreground(img)
+        except ValueError as exc:
+            self._drop("model_mismatch", str(exc))
+            return []
+        sil = clean_silhouette(fg, self.cleanup)
+        return [Segmented(tag, sil, classes, time.perf_counter() - t0)]
+
+    def _learn(self, frames: np.ndarray, params: HorprasertParams) -> tuple[Segmenter, float]:
+        """The background model of frames and the ms it took (in the executor; numpy releases the GIL)."""
+        t0 = time.perf_counter()
+        seg = HorprasertModel(params) if self.method == "horprasert" else Mog2Segmenter()
+        seg.train(frames)
+        return seg, 1000.0 * (time.perf_counter() - t0)
+
+    def _start_training(self, lossy: bool) -> None:
+        frames = np.stack(self.collected)
+        self.collected = []
+        self._training_generation = self._generation
+        self._training_count = len(frames)
+        self._training = self._executor.submit(self._learn, frames, self._params_for(lossy))
+
+    def _drain_backlog(self) -> list[Segmented]:
+        """Segment the frames that came while the model was being learned, oldest first."""
+        out: list[Segmented] = []
+        while self.backlog and self._training is None:
+            out += self._handle(*self.backlog.popleft())
+        return out
+
+    def _log(self, level: str, text: str) -> None:
+        self.events.append(Event(level, text))
+
+    def _drop(self, reason: str, detail: str) -> None:
+        self.counts[reason] += 1
+        self.events.append(Event("drop", detail, reason))
