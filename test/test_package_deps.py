@@ -31,6 +31,7 @@ ROSDEP_KEYS = {
     "zstandard": "python3-zstandard",
     "PIL": "python3-pil",
     "pytest": "python3-pytest",
+    "hypothesis": "python3-hypothesis",
     "rclpy": "rclpy",
     "ament_index_python": "ament_index_python",
     "launch": "launch",

@@ -18,6 +18,7 @@
   <exec_depend>python3-zstandard</exec_depend>
 
   <test_depend>python3-pil</test_depend>
+  <test_depend>python3-hypothesis</test_depend>
   <test_depend>python3-pytest</test_depend>
   <test_depend>python3-scipy</test_depend>
 

@@ -24,7 +24,7 @@ from voxpose_carving.carve import VoxelCarver
 from voxpose_carving.sync import ApproximateTimeSync
 from voxpose_carving.volume import capture_volume
 from voxpose_common.camera_models import make_camera
-from voxpose_common.image_conversions import ImageFormatError, silhouette_to_array
+from voxpose_common.image_conversions import ImageFormatError, ImageSizeError, silhouette_to_array
 from voxpose_common.params import param
 from voxpose_common.qos import STAGE_INPUT_QOS, stage_qos
 from voxpose_common.rig import CameraSpec, RigError, load_rig
@@ -124,16 +124,16 @@ class CarvingNode(Node):
                                f"{voxel_size * 1000:.0f} mm voxels, grid {self.carver.shape}")
 
     def on_silhouette(self, camera: str, msg: Image | CompressedImage) -> None:
-        try:
-            sil = silhouette_to_array(msg)
-        except ImageFormatError as exc:
-            self.drops.drop("bad_silhouette", f"{camera}: {exc}")
-            return
         if self.carver is None:
             return
         cam = self.carver.cameras[camera]
-        if sil.shape != (cam.height, cam.width):
-            self.drops.drop("wrong_size", f"{camera}: {sil.shape[1]}x{sil.shape[0]}, rig says {cam.width}x{cam.height}")
+        try:  # the rig camera's size, checked before the data is read or decoded
+            sil = silhouette_to_array(msg, shape=(cam.height, cam.width))
+        except ImageSizeError as exc:
+            self.drops.drop("wrong_size", f"{camera}: {exc}, the rig's")
+            return
+        except ImageFormatError as exc:
+            self.drops.drop("bad_silhouette", f"{camera}: {exc}")
             return
         before, jumps = self.sync.counts["stale"], self.sync.counts["clock_jumps"]
         now = self.get_clock().now().nanoseconds
