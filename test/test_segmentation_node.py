@@ -6,7 +6,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from graph_helpers import executable
+from graph_helpers import ROOT, executable
 from voxpose_common.image_conversions import fill_image
 
 
@@ -102,3 +102,78 @@ def test_frames_during_training_are_kept_and_segmented_in_order(domain_id, probe
     assert [m.header.stamp.sec for m in got] == list(range(20, 35)), node.output()
     assert all(np.frombuffer(bytes(m.data), np.uint8).reshape(480, 640)[250, 280] == 255 for m in got)
     assert node.interrupt() == 0
+
+
+def _attackers_png() -> bytes:
+    """69 bytes: a PNG whose IHDR claims 100000x100000 (cv2.imdecode raises cv2.error on it)."""
+    import struct
+    import zlib
+
+    def chunk(kind: bytes, data: bytes) -> bytes:
+        return struct.pack(">I", len(data)) + kind + data + struct.pack(">I", zlib.crc32(kind + data))
+
+    ihdr = struct.pack(">IIBBBBB", 100000, 100000, 8, 0, 0, 0, 0)
+    return b"\x89PNG\r\n\x1a\n" + chunk(b"IHDR", ihdr) + chunk(b"IDAT", zlib.compress(bytes(4))) + chunk(b"IEND", b"")
+
+
+@pytest.mark.slow
+def test_the_attackers_png_is_dropped_and_the_node_segments_on(domain_id, probe, start_node) -> None:
+    """image_transport:=compressed: the 69-byte PNG claiming 100000x100000 (which made the node exit
+    with cv2.error) during the training and after is a counted drop; the node stays up and segments
+    the next valid frames."""
+    from rclpy.qos import QoSProfile, ReliabilityPolicy
+    from sensor_msgs.msg import CompressedImage, Image
+
+    from voxpose_common.image_conversions import array_to_compressed
+
+    node = start_node([executable("voxpose_segmentation", "segmentation_node"), "--ros-args", "-r", "__ns:=/cam0",
+                       "-p", "lossless:=true", "-p", "image_transport:=compressed"], domain_id, "seg")
+    got: list = []
+    qos = QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE)
+    probe.node.create_subscription(Image, "/cam0/silhouette", got.append, qos)
+    pub = probe.node.create_publisher(CompressedImage, "/cam0/image_raw/compressed", qos)
+    assert probe.spin_until(lambda: pub.get_subscription_count() > 0, 20), node.output()
+    png = _attackers_png()
+    assert len(png) == 69
+    rng = np.random.default_rng(0)
+    for k in range(25):
+        if k in (10, 20):
+            pub.publish(CompressedImage(format="rgb8; png compressed bgr8", data=png))
+        m = array_to_compressed(CompressedImage(), _frame(rng, k >= 20), "png")
+        m.header.stamp.sec = k
+        pub.publish(m)
+        probe.spin_until(lambda: False, 0.02)
+    assert probe.spin_until(lambda: len(got) >= 5, 15), node.output()
+    assert [m.header.stamp.sec for m in got] == [20, 21, 22, 23, 24]
+    sil = np.frombuffer(bytes(got[-1].data), np.uint8).reshape(48, 64)
+    assert sil[25, 28] == 255 and sil[2, 2] == 0
+    assert node.proc.poll() is None, node.output()
+    assert "dropped input (too_large, 1 so far)" in node.output() and "100000x100000" in node.output()
+    assert node.interrupt() == 0
+
+
+def test_rig_file_gives_the_size_every_frame_must_have(domain_id) -> None:
+    """rig_file: a frame that is not the rig camera's size (the namespace's camera) is a counted
+    drop before its data is read; without the camera in the rig, any size up to max_image_pixels."""
+    import rclpy
+    from sensor_msgs.msg import Image
+
+    from voxpose_segmentation.node import SegmentationNode
+
+    rig = ROOT / "bags" / "slow" / "rig.yaml"
+    for ns, shape in (("/cam1", (240, 320)), ("/cam9", None)):
+        rclpy.init(args=["t", "--ros-args", "-r", f"__ns:={ns}", "-p", f"rig_file:={rig}", "-p",
+                         "max_image_pixels:=1000000"], domain_id=domain_id)
+        try:
+            node = SegmentationNode()
+            try:
+                assert node.shape == shape
+                big = Image(encoding="rgb8", width=4000, height=3000, step=12000)  # no data: never read
+                node.on_image(big)
+                assert node.drops.counts["wrong_size" if shape else "too_large"] == 1
+                node.on_image(fill_image(Image(), np.zeros((240, 320, 3), np.uint8), "rgb8"))
+                assert len(node.core.collected) == 1 and node.drops.total() == 1
+            finally:
+                node.destroy_node()
+        finally:
+            rclpy.shutdown()

@@ -129,6 +129,7 @@ def test_launch_file_starts_the_supervisors_graph(monkeypatch, tmp_path, transpo
         assert launched_node == supervised[name], name
         assert launched_node[0] in NODE_EXECUTABLES, name
     assert launched["/carving"][2]["rig_file"] == str(rig_file.resolve())
+    assert launched["/cam0/segmentation"][2]["rig_file"] == str(rig_file.resolve())  # the camera's image size
     assert ("image_raw/compressed", "/cam0/image_raw/compressed") in launched["/cam0/segmentation"][1]
 
 

@@ -145,31 +145,69 @@ def test_retrain_after_learning_learns_the_next_frames() -> None:
     assert all(s.silhouette.max() == 0 for s in got)  # the person is background now
 
 
-def test_a_change_of_size_or_encoding_learns_the_background_again() -> None:
-    """A frame of another size after training, or of another encoding, starts the training frames
-    anew with that frame; a frame of another layout during the training does too."""
+def test_a_frame_of_another_size_or_encoding_is_dropped_not_relearned() -> None:
+    """After training and while the training frames are collected: a frame of another size or
+    encoding is dropped and counted (layout_mismatch), and the model stays the one of the frames
+    of the stream's layout."""
     rng = np.random.default_rng(5)
     core = StreamSegmenter(StreamParams(training_frames=4), executor=InlineExecutor())
     empty = [frame(rng) for _ in range(4)]
-    push_all(core, empty)
-    small = [frame(rng, shape=(24, 32)) for _ in range(4)]
-    assert core.push(10, small[0]) == []
-    assert any("image size changed to 32x24" in e.text for e in core.take_events())
-    push_all(core, small[1:], 11)
+    core.push(0, empty[0])
+    assert core.push(1, frame(rng, shape=(24, 32))) == [] and core.push(2, frame(rng)[..., 0]) == []
+    push_all(core, empty[1:], 3)
+    person = [frame(rng, True) for _ in range(3)]
+    got = core.push(10, person[0])
+    assert core.push(11, frame(rng, shape=(24, 32))) == [] and core.push(12, frame(rng)[..., 0]) == []
+    got += push_all(core, person[1:], 13)
+    assert_same(got, [10, 13, 14], expected(empty, person))
+    assert core.counts["layout_mismatch"] == 4
+    assert any("a 32x24 colour frame; the background is collected on 64x48 colour" in e.text for e in core.take_events())
+
+
+def test_a_stretch_of_a_new_layout_learns_the_background_on_it() -> None:
+    """relearn_after frames in a row of one new layout: learned again on it, from the frame that
+    made the stretch; a frame of the old layout in between starts the count again."""
+    rng = np.random.default_rng(11)
+    core = StreamSegmenter(StreamParams(training_frames=4, relearn_after=3), executor=InlineExecutor())
+    push_all(core, [frame(rng) for _ in range(4)])
+    small = [frame(rng, shape=(24, 32)) for _ in range(8)]
+    push_all(core, small[:2], 10)
+    core.push(12, frame(rng))  # the old layout again: no stretch
+    push_all(core, small[2:4], 13)
+    assert core.counts["layout_mismatch"] == 4 and core.segmenter is not None
+    core.push(15, small[4])  # the third in a row
+    assert core.segmenter is None and len(core.collected) == 1
+    assert any("3 frames in a row of 32x24 colour" in e.text and e.level == "warn" for e in core.take_events())
+    push_all(core, small[5:8], 16)
     test = frame(rng, shape=(24, 32))
-    assert_same(core.push(20, test), [20], expected(small, [test]))
-    mono = [frame(rng)[..., 0] for _ in range(5)]
-    assert core.push(30, mono[0][:24, :32]) == []
-    assert any("image encoding changed" in e.text for e in core.take_events())
-    core.push(31, mono[1])  # another size during the training: starts again
-    assert any("changed during training: starting again" in e.text for e in core.take_events())
-    push_all(core, mono[2:], 32)
-    m = HorprasertModel()
-    m.train(np.stack(mono[1:5]))  # the frames since the last change
-    test = frame(rng)[..., 0]
-    got = core.push(40, test)
-    assert len(core.collected) == 0 and got[0].tag == 40
-    np.testing.assert_array_equal(got[0].silhouette, clean_silhouette(m.foreground(test), CleanupParams()))
+    assert_same(core.push(20, test), [20], expected(small[4:8], [test]))
+
+
+def test_relearn_after_zero_learns_again_only_on_retrain() -> None:
+    rng = np.random.default_rng(12)
+    core = StreamSegmenter(StreamParams(training_frames=4, relearn_after=0), executor=InlineExecutor())
+    empty = [frame(rng) for _ in range(4)]
+    push_all(core, empty)
+    push_all(core, [frame(rng, shape=(24, 32)) for _ in range(50)], 10)
+    assert core.counts["layout_mismatch"] == 50
+    test = frame(rng, True)
+    assert_same(core.push(99, test), [99], expected(empty, [test]))
+    core.retrain()
+    small = [frame(rng, shape=(24, 32)) for _ in range(5)]
+    assert_same(push_all(core, small, 100), [104], expected(small[:4], small[4:]))
+
+
+def test_a_stray_first_frame_is_outvoted_by_a_stretch_of_the_streams_layout() -> None:
+    """A 1x1 frame first: the training frames collected on it give way once relearn_after frames
+    of the stream's layout have come in a row."""
+    rng = np.random.default_rng(13)
+    core = StreamSegmenter(StreamParams(training_frames=4, relearn_after=3), executor=InlineExecutor())
+    core.push(0, frame(rng, shape=(1, 1)))
+    empty = [frame(rng) for _ in range(6)]
+    push_all(core, empty, 1)  # two dropped, then the stretch: collected from the third
+    assert core.counts["layout_mismatch"] == 2
+    test = frame(rng, True)
+    assert_same(core.push(10, test), [10], expected(empty[2:6], [test]))
 
 
 @pytest.mark.parametrize(("mode", "jpeg", "lossy"), [("auto", True, True), ("auto", False, False),
@@ -226,7 +264,7 @@ def test_saved_model_is_loaded_and_a_mismatched_frame_is_dropped(tmp_path) -> No
     assert any("loaded from" in e.text for e in core.take_events())
     assert_same(push_all(core, person, 100), [100, 101], expected(empty, person))
     assert core.push(102, person[0][..., 0]) == []  # mono on a colour model of the same size
-    assert core.counts["model_mismatch"] == 1
+    assert core.counts["layout_mismatch"] == 1
 
 
 def test_a_failed_training_is_counted_and_learning_starts_again() -> None:

@@ -5,7 +5,13 @@ Learning takes a few hundred ms (four cameras at once stall two cores): it runs 
 (a worker thread by default), and the frames that arrive meanwhile wait in a backlog that is
 segmented, in order, once the model is ready (bounded: the oldest is dropped and counted;
 lossless: unbounded). `retrain()` learns again from the next frames and discards a training still
-running. A change of image size or encoding learns the background again.
+running.
+
+The first frame's layout (size and encoding) is the one the background is learned on. A frame of
+another layout, while the training frames are collected or after, is dropped and counted
+(`layout_mismatch`): a stray frame (1x1, mono8 in a colour stream, another size) must not make
+the model learn again from frames with the person in view. Only `relearn_after` frames in a row of
+one new layout (a camera that was reconfigured) learn the background again on it, or `retrain()`.
 
 Frames that were lossy (JPEG) get the background model's settings for compressed input
 (`for_lossy_input`: COMPRESSED_INPUT for every parameter left at its default), as `lossy_input`
@@ -61,6 +67,9 @@ class StreamParams:
                                       "it is ready), frames (lossless: all)")
     learned_model: str = param("", "learned: the .tflite model file (path; empty: the one setup installs)")
     learned_threshold: float = param(0.5, "learned: person probability threshold, 0 to 1")
+    relearn_after: int = param(30, "frames in a row of one other size or encoding (layout) after which the "
+                                   "background is learned again on it, frames (0: only on ~/retrain); until then "
+                                   "such frames are dropped (layout_mismatch)", minimum=0)
     lossy_input: str = param("auto", "the background model's settings for lossy input (COMPRESSED_INPUT, for each of "
                                      "its parameters left at the default): auto: when the frames arrive as JPEG; "
                                      "true: always (a camera whose driver decoded MJPG, say); false: never",
@@ -123,7 +132,8 @@ class StreamSegmenter:
         self.counts: Counter[str] = Counter()  # drops by reason
         self.segmenter: Segmenter | None = None
         self.collected: list[np.ndarray] = []  # training frames so far
-        self.layout: tuple | None = None  # (shape, encoding) the model is learned on
+        self.layout: tuple | None = None  # (shape, encoding) the model is learned (or the frames collected) on
+        self._run: tuple[tuple | None, int] = (None, 0)  # frames in a row of another layout: (it, how many)
         self.model_lossy: bool | None = None  # the settings the model has (None: its own)
         self.frames = 0  # frames segmented
         if self.method == "learned":
@@ -135,8 +145,9 @@ class StreamSegmenter:
         model_file = self.p.background_model
         if model_file and Path(model_file).exists():
             try:
-                self.segmenter = HorprasertModel.load(model_file, self.params)
-                self._log("info", f"background model loaded from {model_file}")
+                model = HorprasertModel.load(model_file, self.params)
+                self.segmenter, self.layout = model, _model_layout(model)
+                self._log("info", f"background model loaded from {model_file} ({describe(self.layout)})")
             except (OSError, KeyError, ValueError) as exc:
                 self._log("error", f"cannot load {model_file}: {exc}; learning from the stream")
 
@@ -188,7 +199,7 @@ class StreamSegmenter:
         """Learn the background again from the next frames (a training running is discarded)."""
         if self.method == "learned":
             return True, "learned segmentation: nothing to learn"
-        self.segmenter, self.collected, self.layout = None, [], None
+        self.segmenter, self.collected, self.layout, self._run = None, [], None, (None, 0)
         self._generation += 1
         self.backlog.clear()
         message = f"learning the background from the next {self.training_frames} frames"
@@ -211,27 +222,42 @@ class StreamSegmenter:
         return jpeg if mode == "auto" else mode == "true"
 
     def _handle(self, tag: Any, img: np.ndarray, lossy: bool) -> list[Segmented]:
-        layout = (img.shape, "mono" if img.ndim == 2 else "colour")
-        if self.segmenter is not None and getattr(self.segmenter, "shape", img.shape[:2]) != img.shape[:2]:
-            self._log("warn", f"image size changed to {img.shape[1]}x{img.shape[0]}: learning the background again")
-            self.segmenter, self.collected = None, []
+        layout = frame_layout(img)
+        if self.layout is not None and layout != self.layout:
+            if not self._stretch_of(layout):
+                return []
+        else:
+            self._run = (None, 0)
         if self.segmenter is None:
-            if self.collected and self.layout != layout:
-                self._log("warn", "image size or encoding changed during training: starting again")
-                self.collected = []
             self.layout = layout
             self.collected.append(img)
             if len(self.collected) >= self.training_frames:
                 self._start_training(lossy)
             return []
-        if self.layout is not None and self.layout != layout:
-            self._log("warn", "image encoding changed: learning the background again")
-            self.segmenter, self.collected, self.layout = None, [img], layout
-            return []
+        self.layout = layout  # (a learned segmentation: the first frame's)
         if isinstance(self.segmenter, HorprasertModel) and self.model_lossy != lossy:
             self._use_settings(self.segmenter, lossy)
         self.frames += 1
         return self._segment(tag, img)
+
+    def _stretch_of(self, layout: tuple) -> bool:
+        """A frame of another layout than the background's: dropped and counted (False), unless it
+        makes relearn_after in a row of that layout: then the background is learned again on it,
+        from this frame on (True)."""
+        other, count = self._run
+        count = count + 1 if other == layout else 1
+        self._run = (layout, count)
+        if self.p.relearn_after <= 0 or count < self.p.relearn_after:
+            state = "collected" if self.segmenter is None else "learned"
+            self._drop("layout_mismatch", f"a {describe(layout)} frame; the background is {state} on "
+                                          f"{describe(self.layout)}")
+            return False
+        self._log("warn", f"{count} frames in a row of {describe(layout)} (the background's: "
+                          f"{describe(self.layout)}): learning the background again")
+        if self.method != "learned":
+            self.segmenter, self.model_lossy = None, None
+        self.collected, self.layout, self._run = [], None, (None, 0)
+        return True
 
     def _use_settings(self, model: HorprasertModel, lossy: bool) -> None:
         """The parameters for lossy input or the declared ones (a loaded model, or input whose kind
@@ -264,8 +290,8 @@ class StreamSegmenter:
                 fg = classes == FOREGROUND
             else:
                 fg = seg.foreground(img)
-        except ValueError as exc:
-            self._drop("model_mismatch", str(exc))
+        except (ValueError, cv2.error) as exc:  # a frame the model cannot take (the layout rule keeps them out)
+            self._drop("model_mismatch", str(exc).strip().splitlines()[-1])
             return []
         sil = clean_silhouette(fg, self.cleanup)
         return [Segmented(tag, sil, classes, time.perf_counter() - t0)]
@@ -297,3 +323,21 @@ class StreamSegmenter:
     def _drop(self, reason: str, detail: str) -> None:
         self.counts[reason] += 1
         self.events.append(Event("drop", detail, reason))
+
+
+def frame_layout(img: np.ndarray) -> tuple:
+    """(shape, encoding) of a frame: what a background model is learned on."""
+    return img.shape, "mono" if img.ndim == 2 else "colour"
+
+
+def _model_layout(model: HorprasertModel) -> tuple:
+    h, w = (int(v) for v in model.shape)
+    return ((h, w), "mono") if model.channels == 1 else ((h, w, model.channels), "colour")
+
+
+def describe(layout: tuple | None) -> str:
+    """'640x480 colour' for a layout."""
+    if layout is None:
+        return "nothing"
+    shape, encoding = layout
+    return f"{shape[1]}x{shape[0]} {encoding}"

@@ -3,9 +3,15 @@
 Learns the empty scene from the first `training_frames` frames (or loads a saved background
 model), then classifies every pixel as background, shadow, highlight or foreground (Horprasert et
 al.); foreground, cleaned up, is the silhouette. `method: opencv_mog2` uses OpenCV's MOG2 instead,
-for comparison. ~/retrain (std_srvs/Trigger) learns the background again from the next frames; a
-change of image size or encoding does so automatically. JPEG frames (image_transport compressed)
-get the background model's settings for compressed input (`lossy_input`).
+for comparison. ~/retrain (std_srvs/Trigger) learns the background again from the next frames;
+frames of another size or encoding than the background's are dropped (`layout_mismatch`) unless
+`relearn_after` of them come in a row. JPEG frames (image_transport compressed) get the background
+model's settings for compressed input (`lossy_input`).
+
+Hostile input: with `rig_file`, every frame must be the rig camera's size (the camera is the
+namespace's last part), else at most `max_image_pixels`; both are checked before the data is read
+or decoded (a PNG's or JPEG's size from its header), and a frame that cannot be read is a counted
+drop, never an exception out of a callback.
 
 The stream's state machine (training in a worker thread, the backlog of frames that arrive
 meanwhile, retrain, the settings for lossy input) is `voxpose_segmentation.background`; this node
@@ -15,6 +21,7 @@ declares the parameters, converts the messages, and publishes and logs what that
 from __future__ import annotations
 
 import time
+from contextlib import nullcontext
 from dataclasses import dataclass
 
 from rclpy.node import Node
@@ -23,14 +30,16 @@ from sensor_msgs.msg import CompressedImage, Image
 from std_srvs.srv import Trigger
 
 from voxpose_common.image_conversions import (
+    DEFAULT_MAX_PIXELS,
     ImageFormatError,
-    compressed_to_array,
+    ImageSizeError,
     fill_image,
-    image_to_array,
+    frame_to_array,
     silhouette_to_compressed,
 )
 from voxpose_common.params import param
 from voxpose_common.qos import LOSSLESS_QOS, SENSOR_QOS, stage_qos
+from voxpose_common.rig import RigError, load_rig
 from voxpose_common.ros_node import DropCounter, LiveParameters, StageTimer, declare_params, run_node
 from voxpose_segmentation.background import Segmented, StreamParams, StreamSegmenter
 from voxpose_segmentation.cleanup import CleanupParams
@@ -45,6 +54,10 @@ class SegmentationSettings:
     publish_classes: bool = param(False, "publish ~/classes (rgb8 debug image of the pixel classes)")
     image_transport: str = param("raw", "raw: sensor_msgs/Image on image_raw; compressed: sensor_msgs/CompressedImage "
                                         "(JPEG or PNG) on image_raw/compressed", choices=("raw", "compressed"))
+    rig_file: str = param("", "rig file (path): the camera's image size, which every frame must have (the camera "
+                              "is the namespace's last part; empty: any size up to max_image_pixels)")
+    max_image_pixels: int = param(DEFAULT_MAX_PIXELS, "largest frame accepted when the rig gives no size, pixels "
+                                                      "(width x height; default 4096 x 4096)", minimum=1)
 
 
 class SegmentationNode(Node):
@@ -59,6 +72,9 @@ class SegmentationNode(Node):
         self.cleanup = declare_params(self, CleanupParams, live=self.live)
         self.input_qos, self.output_qos = stage_qos(self, SENSOR_QOS)
         self.drops = DropCounter(self)
+        self.camera = self.get_namespace().strip("/").split("/")[-1]
+        self.shape = self._rig_shape(self.settings.rig_file)  # (height, width) every frame must have, or None
+        self.max_pixels = self.settings.max_image_pixels
         self.core = StreamSegmenter(stream, self.params, self.cleanup, lossless=self.input_qos is LOSSLESS_QOS,
                                     classes=self.settings.publish_classes)
         self._training_poll: Timer | None = None
@@ -81,28 +97,45 @@ class SegmentationNode(Node):
         self.get_logger().info(f"segmentation ({self.core.method}) on '{self.sub.topic_name}' -> "
                                f"'{self.pub.topic_name}'")
 
+    def _rig_shape(self, rig_file: str) -> tuple[int, int] | None:
+        """The rig camera's (height, width), or None (no rig_file, or the camera is not in it)."""
+        if not rig_file:
+            return None
+        try:
+            spec = load_rig(rig_file).camera(self.camera)
+        except RigError as exc:
+            self.get_logger().error(f"{exc}: frames of any size up to {self.settings.max_image_pixels} pixels")
+            return None
+        except KeyError:
+            self.get_logger().error(f"camera {self.camera!r} is not in {rig_file}: frames of any size up to "
+                                    f"{self.settings.max_image_pixels} pixels")
+            return None
+        self.get_logger().info(f"{self.camera}: {spec.width}x{spec.height} frames (the rig's)")
+        return int(spec.height), int(spec.width)
+
     def on_retrain(self, request, response):
         response.success, response.message = self.core.retrain()
         self._after([])
         return response
 
     def on_compressed(self, msg: CompressedImage) -> None:
-        try:
-            with self.decode_timer.measure():
-                img = compressed_to_array(msg)
-        except ImageFormatError as exc:
-            self.drops.drop("bad_compressed_image", str(exc))
-            return
-        jpeg = bytes(msg.data[:2]) == b"\xff\xd8"  # JPEG's start-of-image marker
-        self._after(self.core.push(msg.header, img, jpeg=jpeg))
+        self._on_frame(msg, "bad_compressed_image", self.decode_timer)
 
     def on_image(self, msg: Image) -> None:
+        self._on_frame(msg, "bad_image")
+
+    def _on_frame(self, msg: Image | CompressedImage, bad: str, timer: StageTimer | None = None) -> None:
+        """A frame of the expected size (read, or decoded, only then) to the core; a drop otherwise."""
         try:
-            img = image_to_array(msg)
-        except ImageFormatError as exc:
-            self.drops.drop("bad_image", str(exc))
+            with timer.measure() if timer is not None else nullcontext():
+                img, jpeg = frame_to_array(msg, self.shape, self.max_pixels)
+        except ImageSizeError as exc:
+            self.drops.drop(exc.reason, str(exc))
             return
-        self._after(self.core.push(msg.header, img))
+        except ImageFormatError as exc:
+            self.drops.drop(bad, str(exc))
+            return
+        self._after(self.core.push(msg.header, img, jpeg=jpeg))
 
     def _poll_training(self) -> None:
         self._after(self.core.poll())

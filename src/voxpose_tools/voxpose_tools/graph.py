@@ -36,20 +36,24 @@ class GraphNode:
 def graph_nodes(rig: Rig, rig_path: str | Path, segmentation: bool = True, image_transport: str = "raw",
                 silhouette_transport: str = "raw") -> list[GraphNode]:
     """One segmentation node per camera of the rig (in the camera's namespace, its image and
-    silhouette topics remapped to the rig's, /compressed alike), then carving, then the tracker
-    (both given the rig file and the silhouettes' transport)."""
+    silhouette topics remapped to the rig's, /compressed alike, given the rig file), then carving,
+    then the tracker (both given the rig file and the silhouettes' transport)."""
     for what, value in (("image_transport", image_transport), ("silhouette_transport", silhouette_transport)):
         if value not in TRANSPORTS:
             raise ValueError(f"{what} must be one of {', '.join(TRANSPORTS)}, not {value!r}")
     nodes = []
+    rig_file = str(Path(rig_path).resolve())
     if segmentation:
         for cam in rig.cameras:
             remaps = tuple((local + suffix, topic + suffix)
                            for local, topic in (("image_raw", cam.image_topic), ("silhouette", cam.silhouette_topic))
                            for suffix in ("", "/compressed"))
+            seg: dict[str, Any] = {"rig_file": rig_file}  # the camera's image size, which every frame must have
+            if image_transport == "compressed":
+                seg["image_transport"] = "compressed"
             nodes.append(GraphNode("voxpose_segmentation", "segmentation_node", "segmentation", f"/{cam.name}",
-                                   remaps, {"image_transport": "compressed"} if image_transport == "compressed" else {}))
-    carving: dict[str, Any] = {"rig_file": str(Path(rig_path).resolve())}
+                                   remaps, seg))
+    carving: dict[str, Any] = {"rig_file": rig_file}
     if silhouette_transport == "compressed":
         carving["silhouette_transport"] = "compressed"
     nodes.append(GraphNode("voxpose_carving", "carving_node", "carving", parameters=carving))
