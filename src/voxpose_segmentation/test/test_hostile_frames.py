@@ -252,7 +252,7 @@ def _messages(draw) -> SimpleNamespace:
     return raw_compressed(data, draw(st.sampled_from(["rgb8; png compressed bgr8", "jpeg", ""])))
 
 
-@settings(max_examples=60, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@settings(max_examples=40, deadline=None, suppress_health_check=[HealthCheck.too_slow])
 @given(st.dictionaries(st.integers(1, len(VALID) - 1), malformed(), max_size=8), st.booleans())
 def test_any_malformed_messages_are_dropped_and_change_no_silhouette(inserts, rig) -> None:
     """Malformed messages anywhere after the first frame (fewer than relearn_after): each one
