@@ -36,7 +36,7 @@ from voxpose_common.camera_models import make_camera
 from voxpose_common.rig import STUDIO_VOLUME
 from voxpose_eval.figures import draw_labelled
 from voxpose_eval.metrics import evaluate_poses
-from voxpose_segmentation.horprasert import CleanupParams, HorprasertModel, clean_silhouette
+from voxpose_segmentation import CleanupParams, HorprasertModel, clean_silhouette
 from voxpose_sim.body import PoseParams, Subject, skeleton
 from voxpose_sim.studio import make_view, person_silhouette, render
 from voxpose_sim.variation import layout_rig, placed, suite

@@ -23,7 +23,7 @@ from voxpose_common.voxel_conversions import Grid
 from voxpose_eval.evaluate import pose_joints
 from voxpose_eval.figures import labelled_voxels_figure
 from voxpose_eval.metrics import evaluate_poses
-from voxpose_segmentation.horprasert import CleanupParams, clean_silhouette
+from voxpose_segmentation import CleanupParams, clean_silhouette
 from voxpose_tracker.acquisition import acquire
 from voxpose_tracker.fit_tracker import FitTracker
 from voxpose_tracker.skeleton_fit import Cameras
