@@ -151,12 +151,21 @@ def test_the_allowed_graph_has_no_cycle() -> None:
         visit(p, ())
 
 
-def public_modules(pkg: str) -> list[str] | None:
-    """The package's `__all__` (its modules that other packages and tests may use), or None."""
+def public_names(pkg: str) -> list[str] | None:
+    """The package's `__all__`, or None."""
     for node in ast.parse((SRC / pkg / pkg / "__init__.py").read_text()).body:
         if isinstance(node, ast.Assign) and any(getattr(t, "id", None) == "__all__" for t in node.targets):
             return list(ast.literal_eval(node.value))
     return None
+
+
+def public_modules(pkg: str) -> list[str] | None:
+    """The package's `__all__` when it names modules (the modules other packages and tests may
+    use), else None: a package whose `__all__` names functions and classes."""
+    names = public_names(pkg)
+    if names is None or not all((SRC / pkg / pkg / f"{m}.py").is_file() for m in names):
+        return None
+    return names
 
 
 def used_modules(files: list[Path], pkg: str) -> set[str]:
@@ -179,6 +188,7 @@ def used_modules(files: list[Path], pkg: str) -> set[str]:
 
 
 PUBLIC_API = [p for p in PYTHON_PACKAGES if public_modules(p) is not None]
+NAMED_API = [p for p in PYTHON_PACKAGES if public_names(p) is not None and public_modules(p) is None]
 
 
 def test_the_product_and_the_benchmarks_name_their_public_api() -> None:
@@ -196,6 +206,28 @@ def test_all_names_what_other_packages_and_tests_use(pkg: str) -> None:
     used = used_modules(users, pkg) | set(re.findall(rf"python -m {pkg}\.(\w+)", (ROOT / "ros2_ws" / "voxpose").read_text()))
     assert used - set(public) == set(), f"used from outside {pkg} but not in its __all__"
     assert set(public) - used == set(), f"in {pkg}.__all__ but used by no other package, test or the wrapper"
+
+
+@pytest.mark.parametrize("pkg", NAMED_API)
+def test_a_named_api_is_what_other_packages_import(pkg: str) -> None:
+    """A package whose `__all__` names functions and classes defines them all (in its
+    `__init__.py`), and the other packages' modules (not the tests) import from it those names only,
+    or its node executable."""
+    tree = ast.parse((SRC / pkg / pkg / "__init__.py").read_text())
+    defined = {a.asname or a.name for n in tree.body if isinstance(n, ast.ImportFrom) for a in n.names}
+    public = set(public_names(pkg) or [])
+    assert public <= defined, f"{pkg}.__all__ names what its __init__ does not define: {sorted(public - defined)}"
+    bad = []
+    for f in SRC.rglob("*.py"):
+        parts = f.relative_to(SRC).parts
+        if parts[0] == pkg or "test" in parts:
+            continue
+        for node in ast.walk(ast.parse(f.read_text(), str(f))):
+            if isinstance(node, ast.ImportFrom) and node.level == 0 and node.module == pkg:
+                bad += [f"{f.relative_to(ROOT)}: {a.name}" for a in node.names if a.name not in public]
+            elif isinstance(node, ast.ImportFrom) and node.level == 0 and (node.module or "").startswith(pkg + "."):
+                bad.append(f"{f.relative_to(ROOT)}: {node.module}")
+    assert not bad, f"imports past {pkg}'s API:\n" + "\n".join(bad)
 
 
 def test_pip_only_modules_are_pinned() -> None:

@@ -4,11 +4,11 @@ or a params file is refused with an error and the default used; live fields appl
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import pytest
 
-from voxpose_common.params import ParamInfo, check_value, param, param_fields
+from voxpose_common.params import check_value, param, param_fields
 
 
 @dataclass
@@ -17,13 +17,19 @@ class Example:
     size: int = param(3, "a size, px", minimum=0)
     mode: str = param("a", "a mode", choices=("a", "b"))
     corner: list = param([0.0, 0.0], "a corner")
-    plain: float = 0.25  # no metadata: the fallback
+    table: dict = field(default_factory=dict)  # not a parameter: not declared
+
+
+@dataclass
+class Undescribed:
+    plain: float = 0.25
 
 
 def test_fields_and_checks_without_ros() -> None:
-    fields = dict(param_fields(Example, ParamInfo("{cls}.{field} (see README)", minimum=0, live=True)))
-    assert list(fields) == ["gain", "size", "mode", "corner", "plain"]
-    assert fields["plain"] == ParamInfo("Example.plain (see README)", minimum=0, live=True)
+    fields = dict(param_fields(Example))
+    assert list(fields) == ["gain", "size", "mode", "corner"]
+    with pytest.raises(TypeError, match="Undescribed.plain is a parameter without a description"):
+        param_fields(Undescribed)
     assert fields["gain"].maximum == 10.0 and fields["mode"].choices == ("a", "b")
     assert Example().corner is not Example().corner  # lists are not shared between instances
     assert check_value(fields["gain"], 11.0) == "must be at most 10"
@@ -34,8 +40,8 @@ def test_fields_and_checks_without_ros() -> None:
 
 
 @pytest.mark.parametrize(("overrides", "expect"), [
-    ([], {"gain": 1.5, "size": 3, "mode": "a", "plain": 0.25}),
-    (["gain:=2.5", "size:=7", "mode:=b", "plain:=0.5"], {"gain": 2.5, "size": 7, "mode": "b", "plain": 0.5}),
+    ([], {"gain": 1.5, "size": 3, "mode": "a"}),
+    (["gain:=2.5", "size:=7", "mode:=b"], {"gain": 2.5, "size": 7, "mode": "b"}),
     (["gain:=-1.0", "size:=-4", "mode:=zzz"], {"gain": 1.5, "size": 3, "mode": "a"}),  # refused: defaults
     (["gain:=wide", "size:=2.5"], {"gain": 1.5, "size": 3}),  # the wrong type: defaults, no crash
 ])
@@ -51,13 +57,13 @@ def test_declared_from_the_dataclass(domain_id, overrides, expect) -> None:
     try:
         node = Node("params_test")
         live = LiveParameters(node)
-        p = declare_params(node, Example, live=live, fallback=ParamInfo(minimum=0))
+        p = declare_params(node, Example, live=live)
         live.activate()
         for key, value in expect.items():
             assert getattr(p, key) == value and node.get_parameter(key).value == value, key
-        d = {n: node.describe_parameters([n])[0] for n in ("gain", "size", "mode", "plain")}
+        d = {n: node.describe_parameters([n])[0] for n in ("gain", "size", "mode")}
         assert d["gain"].description == "a gain (applied live)" and not d["gain"].read_only
-        assert d["size"].read_only and d["mode"].read_only and d["plain"].description == "Example.plain"
+        assert d["size"].read_only and d["mode"].read_only and not node.has_parameter("table")
         rng = d["gain"].floating_point_range[0]
         assert (rng.from_value, rng.to_value) == (0.0, 10.0)
         assert d["size"].integer_range[0].from_value == 0

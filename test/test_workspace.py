@@ -134,8 +134,9 @@ def test_launch_file_starts_the_supervisors_graph(monkeypatch, tmp_path, transpo
 
 
 def test_example_parameters_file_names_declared_parameters(domain_id) -> None:
-    """ros2_ws/config/voxpose_params.yaml: every parameter it sets is one the node declares, and
-    the value reaches the node (nested keys are the dotted names, e.g. tracker.min_voxels)."""
+    """ros2_ws/config/voxpose_params.yaml (and voxpose_params_fit.yaml, the fit's): every parameter
+    it sets is one the node declares, and the value reaches the node (nested keys are the dotted
+    names, e.g. tracker.min_voxels)."""
     import rclpy
     import yaml
 
@@ -144,7 +145,6 @@ def test_example_parameters_file_names_declared_parameters(domain_id) -> None:
     from voxpose_tracker.node import TrackerNode
 
     path = ROOT / "ros2_ws" / "config" / "voxpose_params.yaml"
-    doc = yaml.safe_load(path.read_text())
 
     def flat(d: dict, prefix: str = "") -> dict:
         out = {}
@@ -152,18 +152,22 @@ def test_example_parameters_file_names_declared_parameters(domain_id) -> None:
             out.update(flat(v, f"{prefix}{k}.") if isinstance(v, dict) else {f"{prefix}{k}": v})
         return out
 
-    rclpy.init(args=["test", "--ros-args", "--params-file", str(path)], domain_id=domain_id)
-    try:
-        for cls, section in ((TrackerNode, "/tracker"), (CarvingNode, "/carving"), (SegmentationNode, "/**")):
-            node = cls()
-            try:
-                for name, value in flat(doc[section]["ros__parameters"]).items():
-                    assert node.has_parameter(name), f"{section}: {name} is not declared"
-                    assert node.get_parameter(name).value == value, name
-            finally:
-                node.destroy_node()
-    finally:
-        rclpy.shutdown()
+    for path in (path, path.with_name("voxpose_params_fit.yaml")):
+        doc = yaml.safe_load(path.read_text())
+        rclpy.init(args=["test", "--ros-args", "--params-file", str(path)], domain_id=domain_id)
+        try:
+            for cls, section in ((TrackerNode, "/tracker"), (CarvingNode, "/carving"), (SegmentationNode, "/**")):
+                if section not in doc:
+                    continue
+                node = cls()
+                try:
+                    for name, value in flat(doc[section]["ros__parameters"]).items():
+                        assert node.has_parameter(name), f"{path.name} {section}: {name} is not declared"
+                        assert node.get_parameter(name).value == value, name
+                finally:
+                    node.destroy_node()
+        finally:
+            rclpy.shutdown()
 
 
 def test_parameters_apply_live_or_are_refused(domain_id) -> None:
@@ -203,10 +207,12 @@ def test_parameters_apply_live_or_are_refused(domain_id) -> None:
 
 def test_tracker_node_fits_the_silhouettes_of_the_grids_set(domain_id) -> None:
     """`method: fit` with `silhouettes: true` (the default) and the rig: every grid is fitted with
-    the silhouettes of its set, a grid waits (silhouette_wait) for those still on their way, a bad
-    silhouette is counted and dropped, and without a rig the hull alone is fitted."""
+    exactly the silhouettes it says it was carved from (VoxelGrid.camera_stamps), a grid waits
+    (silhouette_wait) for those still on their way, a silhouette of another stamp is not taken for
+    one, a bad silhouette is counted and dropped, and without a rig the hull alone is fitted."""
     import numpy as np
     import rclpy
+    from builtin_interfaces.msg import Time
     from sensor_msgs.msg import Image
 
     from voxpose_common.image_conversions import fill_image
@@ -220,41 +226,51 @@ def test_tracker_node_fits_the_silhouettes_of_the_grids_set(domain_id) -> None:
     rclpy.init(args=["test", "--ros-args", "-p", "method:=fit", "-p", f"rig_file:={rig_file}"], domain_id=domain_id)
     try:
         node = TrackerNode()
-        calls: list = []  # the cameras each grid was fitted with
+        calls: list = []  # the views each grid was fitted with
         original = node.tracker.process
-        node.tracker.process = lambda grid, stamp, cameras=None: calls.append(cameras) or original(grid, stamp, cameras)
+        node.tracker.process = lambda grid, stamp, views=None: calls.append(views) or original(grid, stamp, views)
         try:
-            def silhouette(cam, sec: int, shape=None) -> Image:
-                msg = fill_image(Image(), np.zeros(shape or (cam.height, cam.width), np.uint8), "mono8")
-                msg.header.stamp.sec = sec
+            def silhouette(cam, ns: int, value: int = 0, shape=None) -> Image:
+                msg = fill_image(Image(), np.full(shape or (cam.height, cam.width), value, np.uint8), "mono8")
+                msg.header.stamp.sec, msg.header.stamp.nanosec = divmod(ns, 1_000_000_000)
                 return msg
 
-            def grid(sec: int) -> VoxelGrid:
+            def grid(ns: int, stamps: list[int] | None = None) -> VoxelGrid:
                 g = Grid(np.zeros((4, 4, 4), bool), np.zeros(3), 0.05, cameras_used=list(rig.names))
                 msg = grid_to_msg(g, VoxelGrid())
-                msg.header.stamp.sec = sec
+                msg.header.stamp.sec, msg.header.stamp.nanosec = divmod(ns, 1_000_000_000)
+                if stamps is not None:
+                    msg.camera_stamps = [Time(sec=s // 1_000_000_000, nanosec=s % 1_000_000_000) for s in stamps]
                 return msg
 
-            node.on_silhouette("cam0", silhouette(rig.cameras[0], 1, shape=(10, 10)))
+            s = 1_000_000_000
+            node.on_silhouette("cam0", silhouette(rig.cameras[0], s, shape=(10, 10)))
             assert node.drops.counts["bad_silhouette"] == 1
             for cam in rig.cameras:
-                node.on_silhouette(cam.name, silhouette(cam, 1))
-            node.on_voxels(grid(1))
+                node.on_silhouette(cam.name, silhouette(cam, s))
+            node.on_voxels(grid(s))  # no camera_stamps (an older producer): the header's stamp for all
             assert len(calls) == 1 and len(calls[0].models) == len(rig.cameras)
+            # carved from cam0..2 at 2 s and cam3's frame 10 ms earlier: exactly those are taken
+            for cam in rig.cameras:
+                node.on_silhouette(cam.name, silhouette(cam, 2 * s, value=1))
+            node.on_silhouette(rig.cameras[-1].name, silhouette(rig.cameras[-1], 2 * s - 10_000_000, value=7))
+            node.on_voxels(grid(2 * s, [2 * s] * (len(rig.cameras) - 1) + [2 * s - 10_000_000]))
+            assert len(calls) == 2 and [int(v[0, 0]) for v in calls[1].silhouettes] == [1, 1, 1, 7]
             for cam in rig.cameras[:-1]:  # the last camera's silhouette is late
-                node.on_silhouette(cam.name, silhouette(cam, 2))
-            node.on_voxels(grid(2))
-            assert len(calls) == 1 and node.pending is not None  # waits
-            node.on_silhouette(rig.cameras[-1].name, silhouette(rig.cameras[-1], 2))
-            assert len(calls) == 2 and node.pending is None  # fitted once its set was complete
+                node.on_silhouette(cam.name, silhouette(cam, 3 * s))
+            node.on_silhouette(rig.cameras[-1].name, silhouette(rig.cameras[-1], 3 * s + 1))  # another frame
+            node.on_voxels(grid(3 * s))
+            assert len(calls) == 2 and node.pending is not None  # waits
+            node.on_silhouette(rig.cameras[-1].name, silhouette(rig.cameras[-1], 3 * s))
+            assert len(calls) == 3 and node.pending is None  # fitted once its set was complete
             for cam in rig.cameras[:2]:
-                node.on_silhouette(cam.name, silhouette(cam, 3))
-            node.on_voxels(grid(3))
+                node.on_silhouette(cam.name, silhouette(cam, 4 * s))
+            node.on_voxels(grid(4 * s))
             node._flush_pending()  # silhouette_wait not yet passed: still waiting
-            assert len(calls) == 2
+            assert len(calls) == 3
             node.pending_since -= 1.0
             node._flush_pending()  # passed: fitted with the cameras that came
-            assert len(calls) == 3 and len(calls[2].models) == 2
+            assert len(calls) == 4 and len(calls[3].models) == 2
         finally:
             node.destroy_node()
     finally:
@@ -263,11 +279,44 @@ def test_tracker_node_fits_the_silhouettes_of_the_grids_set(domain_id) -> None:
     try:
         node = TrackerNode()
         try:
-            assert node.silhouettes is None
+            assert node.views is None
         finally:
             node.destroy_node()
     finally:
         rclpy.shutdown()
+
+
+def test_tracker_node_declares_its_methods_parameters_only(domain_id, capfd) -> None:
+    """The node declares the parameters of its `method` (voxpose_tracker.factory.PARAM_GROUPS) and
+    no other's; one given for another method is refused in one line naming that method; every
+    description says what the parameter is (no placeholder)."""
+    import rclpy
+
+    from voxpose_tracker import PARAM_GROUPS
+    from voxpose_tracker.node import TrackerNode, method_parameter_names
+
+    names = method_parameter_names()
+    for method in PARAM_GROUPS:
+        args = ["test", "--ros-args", "-p", f"method:={method}", "-p", "fit.inside_tol:=0.5", "-p",
+                "tracker.label_gate:=3.0"]
+        rclpy.init(args=args, domain_id=domain_id)
+        try:
+            node = TrackerNode()
+            try:
+                declared = set(node.list_parameters([], 10).names)
+                assert names[method] <= declared
+                others = set().union(*names.values()) - names[method]
+                assert not (others & declared), f"{method}: declares {sorted(others & declared)[:3]}"
+                descriptions = [d.description for d in node.describe_parameters(sorted(names[method]))]
+                assert all(len(d) > 20 and "see README" not in d for d in descriptions)
+            finally:
+                node.destroy_node()
+        finally:
+            rclpy.shutdown()
+        err = capfd.readouterr().err
+        refused = "fit.inside_tol" if method != "fit" else "tracker.label_gate"
+        owner = "fit" if method != "fit" else "ekf"
+        assert f"parameter {refused} belongs to method '{owner}', not to this node's method '{method}'" in err, err
 
 
 def test_a_sigint_while_a_node_starts_is_a_clean_stop(domain_id, monkeypatch) -> None:

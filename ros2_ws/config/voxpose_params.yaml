@@ -9,18 +9,12 @@
     min_cameras: 0          # 0: all cameras of the rig; N-1 keeps carving when one camera stalls
 /tracker:
   ros__parameters:
-    method: ekf             # ekf (the paper's tracker) | fit (whole-body skeleton fit); read-only
-    silhouettes: true       # method fit: fit the silhouettes too (rig_file comes from voxpose process / launch)
-    fit_tracker:            # voxpose_tracker.fit_tracker.FitTrackerParams (method fit)
-      headings: 8
-      limb_search: false
-    fit:                    # voxpose_tracker.skeleton_fit.FitParams (method fit)
-      inside_tol: 0.4
-    tracker:                # voxpose_tracker.tracker.TrackerParams (README: tracker parameters)
+    method: ekf             # ekf | paper | fit (read-only); the node declares that method's parameters only
+    tracker:                # voxpose_tracker.ekf.params.EkfParams (ekf, paper)
       min_voxels: 20
       multilevel: true
       verify_nis: 0.12
-    acquisition:
+    acquisition:            # voxpose_tracker.ekf.acquisition.AcquisitionParams
       min_head_score: 0.15
-    noise:
+    noise:                  # voxpose_tracker.ekf.filter.NoiseParams
       r_centroid: 0.045

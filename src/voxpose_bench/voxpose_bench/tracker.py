@@ -24,8 +24,7 @@ from voxpose_eval.evaluate import pose_joints
 from voxpose_eval.figures import labelled_voxels_figure
 from voxpose_eval.metrics import evaluate_poses
 from voxpose_segmentation import CleanupParams, clean_silhouette
-from voxpose_tracker import INITIALIZING, LOST, STATE_NAMES, TRACKING, Tracker, Views, make_tracker
-from voxpose_tracker.ekf.acquisition import acquire
+from voxpose_tracker import INITIALIZING, LOST, STATE_NAMES, TRACKING, Tracker, Views, acquire, make_tracker
 
 # a limb "reveals" its two parts (paper section 5: "at least a slight angle in the knees and
 # elbows or legs apart"): bent by at least this much, and away from the body by at least this much

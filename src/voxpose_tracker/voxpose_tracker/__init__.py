@@ -15,10 +15,11 @@ from voxpose_tracker.contract import (
     TrackResult,
     Views,
 )
+from voxpose_tracker.ekf.acquisition import Acquisition, acquire
 from voxpose_tracker.factory import DEFAULT_METHOD, METHODS, PARAM_GROUPS, default_params, make_tracker, with_overrides
 
 __all__ = [
     "DEFAULT_METHOD", "INITIALIZING", "LEVEL_COARSE", "LEVEL_FULL", "LEVEL_INTERMEDIATE", "LOST", "METHODS",
     "NO_PERSON", "PARAM_GROUPS", "STATE_NAMES", "TRACKING", "Configuration", "TrackResult", "Tracker", "Views",
-    "default_params", "make_tracker", "with_overrides",
+    "Acquisition", "acquire", "default_params", "make_tracker", "with_overrides",
 ]

@@ -135,8 +135,9 @@ class TrackerNode(Node):
     def on_silhouette(self, camera: str, msg: Image | CompressedImage) -> None:
         if self.views is None:
             return
+        cam = self.views.cameras.get(camera)
         try:
-            sil = silhouette_to_array(msg)
+            sil = silhouette_to_array(msg, shape=(cam.height, cam.width) if cam is not None else None)
         except ImageFormatError as exc:
             self.drops.drop("bad_silhouette", f"{camera}: {exc}")
             return
