@@ -144,7 +144,7 @@ def test_example_parameters_file_names_declared_parameters(domain_id) -> None:
     from voxpose_segmentation.node import SegmentationNode
     from voxpose_tracker.node import TrackerNode
 
-    path = ROOT / "ros2_ws" / "config" / "voxpose_params.yaml"
+    config = ROOT / "ros2_ws" / "config"
 
     def flat(d: dict, prefix: str = "") -> dict:
         out = {}
@@ -152,7 +152,7 @@ def test_example_parameters_file_names_declared_parameters(domain_id) -> None:
             out.update(flat(v, f"{prefix}{k}.") if isinstance(v, dict) else {f"{prefix}{k}": v})
         return out
 
-    for path in (path, path.with_name("voxpose_params_fit.yaml")):
+    for path in (config / "voxpose_params.yaml", config / "voxpose_params_fit.yaml"):
         doc = yaml.safe_load(path.read_text())
         rclpy.init(args=["test", "--ros-args", "--params-file", str(path)], domain_id=domain_id)
         try:
