@@ -36,7 +36,7 @@ def test_fit_tracker_holds_where_the_default_tracker_fails(sequences, name: str)
     max_mm, min_head = CASES[name]
     frames = sequences[name]
     fit = track_sequence(frames, "fit")
-    ekf = track_sequence(frames, "voxpose")
+    ekf = track_sequence(frames, "ekf")
     assert fit["mpjpe_swap_tolerant_mm"] <= max_mm, f"{name}: fit {fit['mpjpe_swap_tolerant_mm']:.0f} mm"
     assert fit["head_located_percent"] >= min_head, f"{name}: fit head located {fit['head_located_percent']:.0f} %"
     assert fit["longest_lost_run"] <= 5

@@ -48,4 +48,6 @@ def test_help_lists_topics_and_parameters(pkg, exe, domain_id) -> None:
     if exe not in ("bag_player", "bag_recorder"):  # their topics are the bag's, or given
         assert ("subscribes" in r.stdout) or ("publishes" in r.stdout)
     if exe == "tracker_node":
-        assert "  method = 'ekf' (read-only)" in r.stdout and "fit_tracker.limb_search = False" in r.stdout
+        assert "  method = 'ekf' (read-only)" in r.stdout and "tracker.label_gate = 3.5" in r.stdout
+        assert "fit_tracker." not in r.stdout  # the method's parameters only
+        assert "see README" not in r.stdout and "TrackerParams." not in r.stdout  # no placeholder description

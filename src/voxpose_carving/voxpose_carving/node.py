@@ -11,6 +11,7 @@ Extrinsics can change at run time (pan/tilt): geometry_msgs/TransformStamped on
 from __future__ import annotations
 
 import sys
+import time
 from dataclasses import dataclass
 from functools import partial
 
@@ -107,6 +108,7 @@ class CarvingNode(Node):
         self.live_cameras = set(self.rig.names)
         self.out_of_step: set[str] = set()
         self.last_set_ns: int | None = None
+        self._without_logged: dict[tuple[str, ...], float] = {}  # missing cameras -> when last logged
         self.subs = []
         for c in self.rig.cameras:
             if self.transport == "compressed":
@@ -197,9 +199,11 @@ class CarvingNode(Node):
             self.drops.drop("carve_error", str(exc))
             return
         if len(done.messages) < len(self.rig.cameras):
-            missing = sorted(set(self.rig.names) - set(done.messages))
-            self.get_logger().warn(f"carving without {', '.join(missing)} ({len(done.messages)} cameras)",
-                                   throttle_duration_sec=5.0)
+            missing = tuple(sorted(set(self.rig.names) - set(done.messages)))
+            now = time.monotonic()
+            if now - self._without_logged.get(missing, -1e9) >= 5.0:  # each set of missing cameras on its own throttle
+                self._without_logged[missing] = now
+                self.get_logger().warn(f"carving without {', '.join(missing)} ({len(done.messages)} cameras)")
         out = grid_to_msg(grid, VoxelGrid())
         set_stamp(out.header.stamp, done.stamp_ns)
         out.camera_stamps = [Time() for _ in grid.cameras_used]  # which silhouettes the grid came from
