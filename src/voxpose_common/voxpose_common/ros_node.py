@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import faulthandler
 import math
 import signal
@@ -69,13 +70,13 @@ def _setter(obj: Any, name: str) -> Callable[[Any], None]:
 
 
 def declare_params(node: Node, cls: type, prefix: str = "", live: LiveParameters | None = None,
-                   fallback: ParamInfo | None = None) -> Any:
+                   defaults: Any = None) -> Any:
     """Declare every parameter field of a core's parameter dataclass (voxpose_common.params) as
     prefix.field (or field), with its description, range, choices and read-only flag; return the
     filled instance. Live fields (with `live`) are applied to that instance when set, which the
-    core reads every frame."""
-    obj = cls()
-    for field_name, info in param_fields(cls, fallback):
+    core reads every frame. `defaults`: an instance whose values are the defaults (a preset)."""
+    obj = cls() if defaults is None else dataclasses.replace(defaults)
+    for field_name, info in param_fields(cls):
         name = f"{prefix}.{field_name}" if prefix else field_name
         default = getattr(obj, field_name)
         if live is not None and info.live:
@@ -161,7 +162,7 @@ class StageTimer:
     """Processing time of a node's per-frame work; `summary()` is printed at shutdown (and read
     by `voxpose bench graph`).
 
-    Bounded (issue 19): the newest `capacity` samples live in a preallocated ring (80 kB at the
+    Bounded: the newest `capacity` samples live in a preallocated ring (80 kB at the
     default 10 000, 11 minutes at 15 Hz), so a node's memory does not grow with its uptime; the
     median and p95 are over those, the frame count and the maximum over every sample."""
 
