@@ -8,12 +8,13 @@ import pytest
 
 from voxpose_common.body import JOINT_NAMES
 from voxpose_common.rotations import quaternion_to_matrix
+from voxpose_tracker.fit.cameras import Cameras
 from voxpose_tracker.fit.capsules import IH, NJ, body_forward, capsule_coefficients
 from voxpose_tracker.fit.fitter import HullField, SkeletonFitter
 from voxpose_tracker.fit.hypotheses import template
 from voxpose_tracker.fit.params import FitParams
 from voxpose_tracker.fit.pose import configuration_from_joints
-from voxpose_tracker.fit.terms import Cameras, image_blocks, inside_block, prior_block, voxel_block
+from voxpose_tracker.fit.terms import image_blocks, inside_block, prior_block, voxel_block
 
 H = 1.75
 

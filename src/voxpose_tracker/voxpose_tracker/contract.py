@@ -56,12 +56,24 @@ class TrackResult:
 
 
 @dataclass
+class Keypoints:
+    """One camera's 2D keypoints of the person (a learned pose model's landmarks): names, pixel
+    coordinates (u right, v down) in the rig camera's image, and a confidence in [0, 1] each."""
+
+    names: Sequence[str]
+    uv: np.ndarray  # (N, 2) px
+    confidence: np.ndarray  # (N,)
+
+
+@dataclass
 class Views:
     """The silhouettes one grid was carved from, each with its camera model (an object with
-    `project(points) -> (uv, depth)`, voxpose_common.camera_models)."""
+    `project(points) -> (uv, depth)` and `ray(u, v)`, voxpose_common.camera_models), and, where a
+    person model runs per camera, each camera's keypoints of the same image (None: none)."""
 
     models: Sequence[Any]
     silhouettes: Sequence[np.ndarray]
+    keypoints: Sequence[Keypoints | None] | None = None
 
 
 class Tracker(Protocol):

@@ -26,9 +26,10 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.spatial import cKDTree
 
+from voxpose_tracker.fit.cameras import Cameras
 from voxpose_tracker.fit.capsules import IGT, IH, NJ, body_forward, capsule_coefficients
 from voxpose_tracker.fit.params import FitParams
-from voxpose_tracker.fit.terms import Cameras, image_blocks, inside_block, prior_block, voxel_block
+from voxpose_tracker.fit.terms import image_blocks, inside_block, keypoint_block, prior_block, voxel_block
 
 
 class HullField:
@@ -57,6 +58,7 @@ class FitResult:
     outside: float  # mean distance outside the hull of the axis samples beyond the tolerance, m
     coverage: float  # fraction of sampled silhouette pixels near a projected capsule (1 without cameras)
     girth: tuple[float, float] = (1.0, 1.0)  # torso and limb radii over the lean adult's
+    keypoint_distance: float = 0.0  # mean distance of the observed joints from their keypoints' rays, m
 
 
 class SkeletonFitter:
@@ -75,16 +77,21 @@ class SkeletonFitter:
         ri, Ji, ci, outside = inside_block(self.p, X, field, caps, vs)
         blocks_r, blocks_J = [rv, ri], [Jv, Ji]
         cost = cv + ci
-        coverage = 1.0
+        coverage, kp_dist = 1.0, 0.0
         if cams is not None:
             rs, Js, cc, coverage = image_blocks(self.p, X, cams, caps)
             blocks_r += rs
             blocks_J += Js
             cost += cc
+            if cams.keypoints:
+                rs, Js, cc, kp_dist = keypoint_block(self.p, X, cams)
+                blocks_r += rs
+                blocks_J += Js
+                cost += cc
         sp = prior.get("sigma_pred")
         rp, Jp, cp = prior_block(self.p, X, H, prior["H0"], prior.get("pred"), sp if sp is not None else np.ones(NJ),
-                                       prior["height_sigma"], girth, prior["girth0"], prior["girth_sigma"])
-        res = FitResult(X.copy(), H, cost + cp, expl, outside, coverage, (float(girth[0]), float(girth[1])))
+                                 prior["height_sigma"], girth, prior["girth0"], prior["girth_sigma"])
+        res = FitResult(X.copy(), H, cost + cp, expl, outside, coverage, (float(girth[0]), float(girth[1])), kp_dist)
         return np.concatenate(blocks_r + [rp]), np.concatenate(blocks_J + [Jp]), res
 
     def fit(self, X0: np.ndarray, H0: float, pts: np.ndarray, field: HullField, vs: float,

@@ -19,6 +19,7 @@ from voxpose_tracker.fit.capsules import (
     J,
 )
 from voxpose_tracker.head import Head
+from voxpose_tracker.keypoints import skeleton_from_triangulated
 
 ARM_POSES = ((0.15, 0.0, 0.1), (0.7, 0.0, 0.4), (0.2, 0.6, 1.4))  # (abduction, flexion, elbow), radians
 
@@ -78,3 +79,20 @@ def standing_hypotheses(pts: np.ndarray, head: Head | None, H: float, headings: 
             for arm in ARM_POSES:
                 cands.append(template(neck, up, fwd, H, *arm))
     return cands
+
+
+def keypoint_hypothesis(tri: dict[int, tuple[np.ndarray, int]], H: float, min_joints: int) -> np.ndarray | None:
+    """The skeleton (14, 3) of the triangulated joints, the rest from a standing template of height
+    H at the shoulders' midpoint facing the way the shoulders and hips say; None with fewer than
+    `min_joints` triangulated or without both shoulders."""
+    sl, sr, hl, hr = (J[n] for n in ("shoulder_left", "shoulder_right", "hip_left", "hip_right"))
+    if len(tri) < min_joints or sl not in tri or sr not in tri:
+        return None
+    P = {j: p for j, (p, _) in tri.items()}
+    mid_sh = 0.5 * (P[sl] + P[sr])
+    up = mid_sh - 0.5 * (P[hl] + P[hr]) if hl in P and hr in P else np.array([0.0, 0.0, 1.0])
+    up = up / (np.linalg.norm(up) + 1e-9)
+    left = P[sl] - P[sr] + (P[hl] - P[hr] if hl in P and hr in P else 0.0)
+    fwd = np.cross(left, up)
+    neck = mid_sh + up * (NECK_Z - SHOULDER_Z) * H
+    return skeleton_from_triangulated(tri, template(neck, up, fwd, H))

@@ -31,6 +31,13 @@ class FitParams:
     pixel_stride: int = live_param(4, "silhouette pixels sampled on a grid of this spacing for the coverage term, px")
     sigma_girth: float = live_param(1e-4, "scale of the prior on the torso's and limbs' girth factors (radii over "
                                           "the lean adult's)")
+    sigma_keypoint: float = live_param(0.01, "scale of a joint's distance from its keypoint's ray, m at the joint's depth")
+    keypoint_robust: float = live_param(0.05, "Cauchy scale of the keypoint term: a joint this far from its keypoint's "
+                                             "ray pulls half as much, m")
+    min_keypoint_confidence: float = live_param(0.5, "keypoints of lower confidence (visibility x presence) are "
+                                                     "not used", maximum=1.0)
+    working_resolution: int = live_param(480, "the image terms see each camera's silhouette with its longer side "
+                                              "resampled to at most this many pixels (0: the camera's own)")
     iterations: int = live_param(6, "Gauss-Newton iterations of a fit when the caller does not say")
     damping: float = live_param(1e-3, "Levenberg-Marquardt damping, relative to the normal matrix's diagonal")
 
@@ -72,3 +79,7 @@ class FitTrackerParams:
                                            "every reacquire_every frames)")
     camera_hypotheses: int = live_param(4, "with silhouettes: acquisition fits every hypothesis to the hull and this "
                                            "many of the best again with the silhouettes")
+    keypoint_agree: float = live_param(0.1, "with keypoints: a joint is triangulated from the largest subset of "
+                                            "cameras whose keypoints' rays all pass within this distance of it, m")
+    keypoint_joints: int = live_param(8, "with keypoints: acquisition starts from the triangulated skeleton when at "
+                                         "least this many joints are triangulated (else the standing hypotheses)")

@@ -4,11 +4,9 @@ parameters, cost, and a figure): the hull explained, the model inside the hull, 
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
-
 import numpy as np
-from scipy import ndimage
 
+from voxpose_tracker.fit.cameras import Cameras
 from voxpose_tracker.fit.capsules import (
     AXIS_T,
     BONE_A,
@@ -30,24 +28,6 @@ from voxpose_tracker.fit.capsules import (
     point_segment,
 )
 from voxpose_tracker.fit.params import FitParams
-
-
-@dataclass
-class Cameras:
-    """Cameras (with .project(points) -> (uv, z)) and their silhouettes for the image terms."""
-
-    models: list
-    silhouettes: list[np.ndarray]
-    outside_edt: list[np.ndarray] = field(default_factory=list)  # px to the silhouette, per pixel
-    samples: list[np.ndarray] = field(default_factory=list)  # (M, 2) silhouette pixels (u, v)
-
-    def prepare(self, stride: int) -> None:
-        self.outside_edt, self.samples = [], []
-        for s in self.silhouettes:
-            fg = s > 0
-            self.outside_edt.append(ndimage.distance_transform_edt(~fg).astype(np.float32))
-            v, u = np.nonzero(fg[::stride, ::stride])
-            self.samples.append(np.stack([u * stride, v * stride], axis=1).astype(float))
 
 
 def project_with_jacobian(cam, pts: np.ndarray, eps: float) -> tuple[np.ndarray, np.ndarray]:
@@ -165,6 +145,9 @@ def image_blocks(p: FitParams, X, cams: Cameras, caps: Capsules):
 
 
 def prior_block(p: FitParams, X, H, H0, pred, sigma_pred, height_sigma, girth, girth0, girth_sigma):
+    """The body's priors (bone lengths from the height, the shoulders on the spine, shoulder and
+    hip lines across it, knees that bend backwards, the height and girth near their priors) and the
+    motion term (joints near `pred`)."""
     rs, rows = [], []
 
     def row() -> np.ndarray:
@@ -236,3 +219,27 @@ def prior_block(p: FitParams, X, H, H0, pred, sigma_pred, height_sigma, girth, g
         Jmot[np.arange(3 * NJ), np.arange(3 * NJ)] = inv
         Jp = np.concatenate([Jp, Jmot])
     return r_all, Jp, prior_cost
+
+
+def keypoint_block(p: FitParams, X, cams: Cameras):
+    """Each camera's keypoint observations: the projected joint off its observed pixel, in metres
+    at the joint's depth, robust (Cauchy, `keypoint_robust`) and weighted by the confidence;
+    (residuals, Jacobian, cost, mean distance of the observed joints in metres)."""
+    rs, Js, cost, dist = [], [], 0.0, []
+    c, sig = p.keypoint_robust, p.sigma_keypoint
+    for cam, obs in zip(cams.models, cams.keypoints, strict=True):
+        if obs is None:
+            continue
+        uv, duv = project_with_jacobian(cam, X[obs.joints], 1e-3)
+        m_px = 1.0 / np.maximum(np.linalg.norm(duv[:, 0, :], axis=1), 1e-9)  # metres per pixel at the joint
+        e = (uv - obs.uv) * m_px[:, None]  # (k, 2) m
+        o = np.linalg.norm(e, axis=1)
+        w = obs.confidence / np.sqrt(1.0 + (o / c) ** 2) / sig  # IRLS weight of a Cauchy loss
+        rs.append((e * w[:, None]).ravel())
+        Jm = np.zeros((2 * len(obs.joints), NP))
+        for k, j in enumerate(obs.joints):
+            Jm[2 * k:2 * k + 2, 3 * j:3 * j + 3] = duv[k] * (m_px[k] * w[k])
+        Js.append(Jm)
+        cost += float(np.sum(obs.confidence**2 * c**2 * np.log1p((o / c) ** 2))) / sig**2
+        dist.append(o)
+    return rs, Js, cost, (float(np.mean(np.concatenate(dist))) if dist else 0.0)

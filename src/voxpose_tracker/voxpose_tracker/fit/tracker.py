@@ -13,12 +13,13 @@ import numpy as np
 from voxpose_common.body import JOINT_ID, JOINT_NAMES, PARTS, UNLABELLED, mirror_name
 from voxpose_common.voxel_conversions import Grid
 from voxpose_tracker.contract import INITIALIZING, LOST, TRACKING, Frame, FrameStart, TrackResult, Views
+from voxpose_tracker.fit.cameras import Cameras, cameras_from_views
 from voxpose_tracker.fit.fitter import FitResult, HullField, SkeletonFitter
-from voxpose_tracker.fit.hypotheses import standing_hypotheses
+from voxpose_tracker.fit.hypotheses import keypoint_hypothesis, standing_hypotheses
 from voxpose_tracker.fit.params import FitParams, FitTrackerParams
 from voxpose_tracker.fit.pose import capsule_labels, configuration_from_joints
-from voxpose_tracker.fit.terms import Cameras
 from voxpose_tracker.head import HeadParams, crust_score_at, find_head
+from voxpose_tracker.keypoints import joint_observations, triangulate
 
 J = JOINT_ID
 MIRROR = np.array([J[mirror_name(n)] for n in JOINT_NAMES])
@@ -36,6 +37,8 @@ class _Data:
     pts: np.ndarray  # the even subsample the fit's voxel term uses
     field: HullField
     cameras: Cameras | None
+    views: Views | None  # as given (the cameras' own resolution: triangulation)
+    triangulated: dict[int, tuple[np.ndarray, int]]  # joint id -> (position, cameras): from the keypoints
 
     @property
     def vs(self) -> float:
@@ -84,10 +87,14 @@ class FitTracker:
         # the fit's voxel term weighs as a fixed number of voxels: an even subsample is enough
         pts = all_pts[::max(1, int(np.ceil(len(all_pts) / self.p.max_fit_voxels)))]
         cameras = None
+        tri: dict[int, tuple[np.ndarray, int]] = {}
         if views is not None:
-            cameras = Cameras(list(views.models), list(views.silhouettes))
+            cameras = cameras_from_views(views, self.fitter.p.working_resolution, self.fitter.p.min_keypoint_confidence)
             cameras.prepare(self.fitter.p.pixel_stride)
-        return _Data(grid, all_pts, pts, HullField(grid.occupancy, grid.origin, grid.voxel_size), cameras)
+            if views.keypoints:
+                obs = [joint_observations(kp, self.fitter.p.min_keypoint_confidence) for kp in views.keypoints]
+                tri = triangulate(views.models, obs, self.p.keypoint_agree)
+        return _Data(grid, all_pts, pts, HullField(grid.occupancy, grid.origin, grid.voxel_size), cameras, views, tri)
 
     def _process(self, d: _Data, frame: Frame) -> TrackResult:
         dt = frame.dt
@@ -173,7 +180,11 @@ class FitTracker:
         top = pts[:, 2].max() + 0.5 * vs
         floor = pts[:, 2].min() - 0.5 * vs
         H0 = float(np.clip((top - floor) if keep is None else self.H, 1.45, 2.05))
-        cands = standing_hypotheses(pts, find_head(d.grid, self.head_params), H0, self.p.headings)
+        from_keypoints = self._keypoint_hypothesis(d, H0)
+        if from_keypoints is not None:  # the cameras' keypoints say where the joints are
+            cands = [from_keypoints]
+        else:
+            cands = standing_hypotheses(pts, find_head(d.grid, self.head_params), H0, self.p.headings)
         if keep is not None:
             cands += [keep.X, keep.X[MIRROR]]
         g0 = (1.0, 1.0) if keep is None else self.girth
@@ -191,6 +202,11 @@ class FitTracker:
                                   iterations=self.p.refine_iterations, height_sigma=hs, girth0=best.girth,
                                   girth_sigma=gs)
         return refined if refined.cost < best.cost else best
+
+    def _keypoint_hypothesis(self, d: _Data, H: float) -> np.ndarray | None:
+        """The skeleton triangulated from the views' keypoints, or None (no keypoints, too few
+        joints agreed on)."""
+        return keypoint_hypothesis(d.triangulated, H, self.p.keypoint_joints) if d.triangulated else None
 
     def _acquire(self, d: _Data, event: str, keep: FitResult | None = None) -> TrackResult:
         self.counters["acquisitions"] += 1

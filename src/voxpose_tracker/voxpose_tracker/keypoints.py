@@ -1,0 +1,129 @@
+"""Keypoints as evidence of the contract's joints, shared by the methods that use them: which of a
+person model's landmarks stand for which joint (in one place), a camera's joint observations, and
+the joints triangulated from the largest agreeing subset of cameras; no ROS."""
+
+from __future__ import annotations
+
+import itertools
+from collections.abc import Sequence
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+from voxpose_common.body import ANTHROPOMETRY, JOINT_ID, JOINT_NAMES
+from voxpose_tracker.contract import Keypoints
+
+# contract joint -> the landmarks (MediaPipe Pose's names) whose mean stands for it; the neck has
+# none (the skeleton places it); the head's centre is between the ears
+LANDMARK_JOINTS: dict[str, tuple[str, ...]] = {
+    "head": ("left_ear", "right_ear"),
+    **{f"{j}_{s}": (f"{s}_{j}",) for j in ("shoulder", "elbow", "wrist", "hip", "knee", "ankle")
+       for s in ("left", "right")},
+}
+# the neck between the shoulders' midpoint and the head's centre (anthropometry: chin height)
+NECK_FROM_SHOULDERS = (ANTHROPOMETRY["neck_z"] - ANTHROPOMETRY["shoulder_z"]) / (
+    ANTHROPOMETRY["neck_z"] + ANTHROPOMETRY["head_neck"] - ANTHROPOMETRY["shoulder_z"])
+
+
+@dataclass
+class JointObservations:
+    """One camera's observations of contract joints: joint ids, pixels (k, 2), confidences (k,)."""
+
+    joints: np.ndarray
+    uv: np.ndarray
+    confidence: np.ndarray
+
+    def scaled(self, scale: float) -> JointObservations:
+        """The same at a working resolution `scale` times the camera's (pixel centres kept)."""
+        return JointObservations(self.joints, (self.uv + 0.5) * scale - 0.5, self.confidence)
+
+
+def joint_observations(kp: Keypoints | None, min_confidence: float) -> JointObservations | None:
+    """The joints a camera's keypoints observe (each the mean of its landmarks, its confidence
+    their least), those at least `min_confidence`; None without any."""
+    if kp is None or len(kp.names) == 0:
+        return None
+    index = {n: i for i, n in enumerate(kp.names)}
+    joints, uv, conf = [], [], []
+    for name, marks in LANDMARK_JOINTS.items():
+        idx = [index[m] for m in marks if m in index]
+        if len(idx) != len(marks):
+            continue
+        c = float(np.min(kp.confidence[idx]))
+        p = np.mean(kp.uv[idx], axis=0)
+        if c >= min_confidence and np.all(np.isfinite(p)):
+            joints.append(JOINT_ID[name])
+            uv.append(p)
+            conf.append(c)
+    if not joints:
+        return None
+    return JointObservations(np.array(joints), np.array(uv, float), np.array(conf, float))
+
+
+def _closest_to_rays(centres: np.ndarray, dirs: np.ndarray) -> np.ndarray:
+    """The point nearest (least squares) to the rays (centre, unit direction)."""
+    A = np.zeros((3, 3))
+    b = np.zeros(3)
+    for c, d in zip(centres, dirs, strict=True):
+        M = np.eye(3) - np.outer(d, d)
+        A += M
+        b += M @ c
+    return np.linalg.lstsq(A, b, rcond=None)[0]
+
+
+def _ray_distance(X: np.ndarray, centre: np.ndarray, direction: np.ndarray) -> float:
+    d = X - centre
+    return float(np.linalg.norm(d - (d @ direction) * direction))
+
+
+def triangulate(models: Sequence[Any], observations: Sequence[JointObservations | None],
+                agree: float) -> dict[int, tuple[np.ndarray, int]]:
+    """Joint id -> (position, cameras used): for each joint seen by two cameras or more, the point
+    nearest the rays of the largest subset of cameras whose rays all pass within `agree` metres of
+    it (of equal subsets, the one of least mean distance)."""
+    per_joint: dict[int, list[tuple[int, np.ndarray]]] = {}
+    for ci, obs in enumerate(observations):
+        if obs is None:
+            continue
+        for j, uv in zip(obs.joints, obs.uv, strict=True):
+            per_joint.setdefault(int(j), []).append((ci, uv))
+    rays = {}
+    for j, seen in per_joint.items():
+        for ci, uv in seen:
+            c, d = models[ci].ray(np.array([uv[0]]), np.array([uv[1]]))
+            rays[(j, ci)] = (np.asarray(c, float), d[0])
+    out: dict[int, tuple[np.ndarray, int]] = {}
+    for j, seen in per_joint.items():
+        best: tuple[np.ndarray, int, float] | None = None
+        for k in range(len(seen), 1, -1):
+            for sub in itertools.combinations(seen, k):
+                X = _closest_to_rays(np.array([rays[(j, ci)][0] for ci, _ in sub]),
+                                     np.array([rays[(j, ci)][1] for ci, _ in sub]))
+                err = [_ray_distance(X, *rays[(j, ci)]) for ci, _ in sub]
+                if max(err) <= agree and (best is None or np.mean(err) < best[2]):
+                    best = (X, k, float(np.mean(err)))
+            if best is not None:
+                break
+        if best is not None:
+            out[j] = (best[0], best[1])
+    return out
+
+
+def skeleton_from_triangulated(tri: dict[int, tuple[np.ndarray, int]], template: np.ndarray) -> np.ndarray:
+    """A (14, 3) skeleton: the triangulated joints, the neck between the shoulders and the head,
+    and the rest from `template` (a standing skeleton placed at the same neck)."""
+    X = template.copy()
+    for j, (p, _) in tri.items():
+        X[j] = p
+    head, neck, sh = JOINT_ID["head"], JOINT_ID["neck"], [JOINT_ID["shoulder_left"], JOINT_ID["shoulder_right"]]
+    if all(j in tri for j in sh):
+        mid = 0.5 * (X[sh[0]] + X[sh[1]])
+        if head in tri:
+            X[neck] = mid + NECK_FROM_SHOULDERS * (X[head] - mid)
+        else:
+            X[neck] = mid + template[neck] - 0.5 * (template[sh[0]] + template[sh[1]])
+    return X
+
+
+assert JOINT_NAMES[0] == "head" and JOINT_NAMES[1] == "neck"
