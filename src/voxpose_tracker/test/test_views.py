@@ -53,3 +53,38 @@ def test_only_the_last_few_are_kept() -> None:
         b.add("cam0", k, _sil(k))
     assert [s for s, _ in b.recent["cam0"]] == [7, 8, 9]
     assert b.silhouettes(["cam0"], [2]) == {}
+
+
+class _Msg:
+    def __init__(self, names, u, v, conf) -> None:
+        self.names, self.u, self.v, self.confidence = names, u, v, conf
+
+
+def test_keypoints_of_the_grids_images_come_with_its_views() -> None:
+    from voxpose_tracker.views import keypoints_from_msg
+
+    b = _buffer()
+    for cam in ("cam0", "cam1"):
+        b.add(cam, 5, _sil(1))
+    kp = keypoints_from_msg(_Msg(["left_wrist", "right_wrist"], [10.0, 20.0], [30.0, 40.0], [0.9, 1.2]))
+    np.testing.assert_allclose(kp.uv, [[10, 30], [20, 40]])
+    np.testing.assert_allclose(kp.confidence, [0.9, 1.0])  # clipped to [0, 1]
+    assert b.add_keypoints("cam1", 5, kp) is None
+    assert b.add_keypoints("cam1", 6, kp) is None  # another image's: not this grid's
+    # cam1 sends keypoints: the grid is complete only with cam1's keypoints of stamp 5
+    assert b.missing(["cam0", "cam1"], [5, 5], {"cam1"}) == []
+    assert b.missing(["cam0", "cam1"], [5, 6], {"cam0", "cam1"}) == ["cam0", "cam1"]  # cam1's silhouette 6 is not here
+    assert b.missing(["cam0", "cam1"], [5, 5], {"cam0"}) == ["cam0"]  # cam0's keypoints are awaited
+    views = b.views_for(["cam0", "cam1"], [5, 5])
+    assert views is not None and views.keypoints is not None
+    assert views.keypoints[0] is None and views.keypoints[1] is kp
+    assert b.views_for(["cam0"], [5], min_cameras=1).keypoints is None  # type: ignore[union-attr]
+    empty = keypoints_from_msg(_Msg([], [], [], []))
+    assert empty.uv.shape == (0, 2)
+    for bad in (_Msg(["a"], [1.0, 2.0], [1.0], [1.0]), _Msg(["a"], [float("nan")], [1.0], [1.0])):
+        try:
+            keypoints_from_msg(bad)
+        except ValueError:
+            continue
+        raise AssertionError("a malformed keypoints message was accepted")
+    assert "not in the rig" in (b.add_keypoints("cam9", 1, kp) or "")

@@ -33,11 +33,13 @@ from voxpose_common.rig import RigError, load_rig  # noqa: E402
 from voxpose_common.ros_node import DropCounter, LiveParameters, StageTimer, declare_params, run_node  # noqa: E402
 from voxpose_common.stamps import stamp_to_ns  # noqa: E402
 from voxpose_common.voxel_conversions import camera_stamps_ns, fill_point_cloud, msg_to_grid  # noqa: E402
-from voxpose_msgs.msg import BodyPose, VoxelGrid  # noqa: E402
+from voxpose_msgs.msg import BodyPose, Keypoints2D, VoxelGrid  # noqa: E402
 from voxpose_tracker.contract import LOST, STATE_NAMES, TRACKING, TrackResult, Views  # noqa: E402
 from voxpose_tracker.factory import DEFAULT_METHOD, METHODS, PARAM_GROUPS, default_params, make_tracker  # noqa: E402
 from voxpose_tracker.pose_messages import marker_array, pose_message  # noqa: E402
-from voxpose_tracker.views import ViewsBuffer  # noqa: E402
+from voxpose_tracker.views import ViewsBuffer, keypoints_from_msg  # noqa: E402
+
+KEYPOINTS_EXPECTED_S = 2.0  # a camera that sent keypoints this recently is waited for
 
 
 @dataclass
@@ -55,8 +57,11 @@ class TrackerSettings:
     rig_file: str = param("", "rig calibration file (contract section 2): the cameras of the silhouettes")
     silhouette_transport: str = param("raw", "raw: sensor_msgs/Image (mono8) on each camera's silhouette topic; "
                                              "compressed: its /compressed (as carving's)", choices=("raw", "compressed"))
-    silhouette_wait: float = param(0.1, "how long a grid waits for the silhouettes it was carved from that are still "
-                                        "on their way, s", minimum=0.0)
+    silhouette_wait: float = param(0.1, "how long a grid waits for the silhouettes it was carved from (and their "
+                                        "keypoints) that are still on their way, s", minimum=0.0)
+    keypoints: bool = param(True, "method 'fit' with silhouettes: also hear every rig camera's keypoints (voxpose_msgs/"
+                                  "Keypoints2D on <camera>/keypoints, from segmentation's method 'person') and fit the "
+                                  "joints to them; a camera's keypoints are waited for once it has sent some")
 
 
 def method_parameter_names() -> dict[str, set[str]]:
@@ -93,6 +98,7 @@ class TrackerNode(Node):
         self.pending: VoxelGrid | None = None  # a grid waiting for the silhouettes it was carved from
         self.pending_since = 0.0  # time.monotonic() when it began to wait
         self.wait = settings.silhouette_wait
+        self.keypoints_seen: dict[str, float] = {}  # camera -> time.monotonic() of its last keypoints
         if self.method == "fit" and settings.silhouettes:
             self.views = self._subscribe_silhouettes(settings)
             if self.views is not None:
@@ -129,8 +135,28 @@ class TrackerNode(Node):
                                          self.input_qos)
             else:
                 self.create_subscription(Image, topic, partial(self.on_silhouette, c.name), self.input_qos)
-        self.get_logger().info(f"fitting the silhouettes of {', '.join(rig.names)} as well as the hull")
+            if s.keypoints:
+                self.create_subscription(Keypoints2D, c.keypoints_topic.lstrip("/"), partial(self.on_keypoints, c.name),
+                                         self.input_qos)
+        self.get_logger().info(f"fitting the silhouettes of {', '.join(rig.names)} as well as the hull"
+                               + (" (and their keypoints, where a camera sends them)" if s.keypoints else ""))
         return buffer
+
+    def on_keypoints(self, camera: str, msg: Keypoints2D) -> None:
+        if self.views is None:
+            return
+        try:
+            why = self.views.add_keypoints(camera, stamp_to_ns(msg.header.stamp), keypoints_from_msg(msg))
+        except ValueError as exc:
+            why = f"{camera}: {exc}"
+        if why:
+            self.drops.drop("bad_keypoints", why)
+            return
+        if camera not in self.keypoints_seen:
+            self.get_logger().info(f"{camera}: keypoints arrive: fitted as well")
+        self.keypoints_seen[camera] = time.monotonic()
+        if self.pending is not None and self._set_complete(self.pending):
+            self.on_voxels(self._take_pending())
 
     def on_silhouette(self, camera: str, msg: Image | CompressedImage) -> None:
         if self.views is None:
@@ -149,9 +175,12 @@ class TrackerNode(Node):
             self.on_voxels(self._take_pending())
 
     def _set_complete(self, msg: VoxelGrid) -> bool:
-        """Every silhouette the grid was carved from is here."""
+        """Every silhouette the grid was carved from is here, and the keypoints of those images from
+        the cameras that send keypoints."""
         assert self.views is not None
-        return not self.views.missing(list(msg.cameras_used), camera_stamps_ns(msg))
+        now = time.monotonic()
+        senders = {c for c, t in self.keypoints_seen.items() if now - t <= KEYPOINTS_EXPECTED_S}
+        return not self.views.missing(list(msg.cameras_used), camera_stamps_ns(msg), senders)
 
     def _take_pending(self) -> VoxelGrid:
         msg, self.pending = self.pending, None
