@@ -17,6 +17,7 @@
   <exec_depend>python3-opencv</exec_depend>
 
   <test_depend>voxpose_sim</test_depend>
+  <test_depend>python3-hypothesis</test_depend>
   <test_depend>python3-pytest</test_depend>
 
   <export>

@@ -18,6 +18,7 @@
 
   <test_depend>voxpose_carving</test_depend>
   <test_depend>voxpose_sim</test_depend>
+  <test_depend>python3-hypothesis</test_depend>
   <test_depend>python3-pytest</test_depend>
 
   <export>

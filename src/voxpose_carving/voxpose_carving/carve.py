@@ -38,6 +38,8 @@ class VoxelCarver:
                  voxel_size: float = 0.05, block: int = 4) -> None:
         if voxel_size <= 0:
             raise ValueError("voxel_size must be positive")
+        if len(cameras) > 255:  # VoxelGrid.cameras_expected is a uint8
+            raise ValueError(f"{len(cameras)} cameras: a VoxelGrid counts at most 255")
         self.cameras = {c.name: c for c in cameras}
         self.tables = {c.name: LookupTable(c) for c in cameras}
         self.voxel_size = float(voxel_size)
@@ -113,6 +115,16 @@ class VoxelCarver:
         """A camera moved (pan/tilt): new R, T; its lookup table stays, its caches are recomputed."""
         self.cameras[name].set_extrinsics(R, T)
         self._cache(name)
+
+    def set_camera(self, camera: CameraModel) -> None:
+        """New intrinsics for a camera of the same name and image size: its lookup table and caches
+        are recomputed, the other cameras' stay. ValueError for another name or size."""
+        old = self.cameras.get(camera.name)
+        if old is None or (old.width, old.height) != (camera.width, camera.height):
+            raise ValueError(f"{camera.name}: not a camera of this carver at {camera.width}x{camera.height}")
+        self.cameras[camera.name] = camera
+        self.tables[camera.name] = LookupTable(camera)
+        self._cache(camera.name)
 
     # -- per frame set ----------------------------------------------------------------------
     def _bbox(self, sil: np.ndarray) -> tuple[int, int, int, int]:

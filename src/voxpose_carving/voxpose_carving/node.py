@@ -5,7 +5,10 @@ through the cameras' lookup tables over the person's bounding volume, and publis
 stamp of the newest silhouette of the set. With min_cameras < N, a camera that stalls for more
 than camera_timeout is left out and the grid says which cameras it was carved from.
 Extrinsics can change at run time (pan/tilt): geometry_msgs/TransformStamped on
-<camera>/extrinsics, the world -> camera transform (x_c = R x_w + T: rotation R, translation T).
+<camera>/extrinsics, the world -> camera transform (x_c = R x_w + T: rotation R, translation T);
+with use_camera_info, intrinsics from <camera>/camera_info. Either is checked first
+(voxpose_carving.inputs): what is not a rotation, a sane translation or a camera matrix is a counted
+drop, and the camera keeps what it had.
 """
 
 from __future__ import annotations
@@ -23,16 +26,16 @@ from rclpy.qos import HistoryPolicy
 from sensor_msgs.msg import CameraInfo, CompressedImage, Image, PointCloud2, PointField
 
 from voxpose_carving.carve import VoxelCarver
+from voxpose_carving.inputs import extrinsics_from, intrinsics_from
 from voxpose_carving.sync import ApproximateTimeSync
-from voxpose_carving.volume import capture_volume
 from voxpose_common.camera_models import make_camera
 from voxpose_common.image_conversions import ImageFormatError, ImageSizeError, silhouette_to_array
 from voxpose_common.params import param
 from voxpose_common.qos import STAGE_INPUT_QOS, stage_qos
 from voxpose_common.rig import CameraSpec, RigError, load_rig
 from voxpose_common.ros_node import DropCounter, StageTimer, declare_params, run_node
-from voxpose_common.rotations import quaternion_from_msg, quaternion_to_matrix
 from voxpose_common.stamps import set_stamp, stamp_to_ns
+from voxpose_common.volume import capture_volume
 from voxpose_common.voxel_conversions import fill_point_cloud, grid_to_msg
 from voxpose_msgs.msg import VoxelGrid
 
@@ -59,6 +62,8 @@ class CarvingSettings:
                                              "topic>/compressed, 0.5 kB instead of 77 kB a frame (across hosts)",
                                       choices=("raw", "compressed"))
     publish_points: bool = param(True, "also publish voxpose/voxels/points")
+    max_camera_distance: float = param(1000.0, "extrinsics that put a camera farther than this from the world "
+                                                "origin (|T|) are refused, m", minimum=0.0)
 
 
 STOPPED_SETS_S = 2.0  # every camera delivering and no set for this long: the stamps' offsets are logged
@@ -74,6 +79,7 @@ class CarvingNode(Node):
         slop, queue_size, timeout, clock_jump = p.slop, p.queue_size, p.camera_timeout, p.clock_jump
         self.min_cameras, self.coarse_to_fine, use_info = p.min_cameras, p.coarse_to_fine, p.use_camera_info
         self.transport, self.publish_points = p.silhouette_transport, p.publish_points
+        self.max_camera_distance = p.max_camera_distance
         self.input_qos, self.output_qos = stage_qos(self, STAGE_INPUT_QOS)
         self.drops = DropCounter(self)
         self.timer = StageTimer("carving")
@@ -217,35 +223,31 @@ class CarvingNode(Node):
             self.pub_points.publish(pts)
 
     def on_extrinsics(self, camera: str, msg: TransformStamped) -> None:
-        t = msg.transform.translation
-        try:
-            R = quaternion_to_matrix(quaternion_from_msg(msg.transform.rotation))
-        except ValueError as exc:
-            self.get_logger().error(f"{camera}: extrinsics ignored: {exc}")
-            return
         if self.carver is None:
             return
-        self.carver.set_extrinsics(camera, R, np.array([t.x, t.y, t.z]))
+        try:  # the previous extrinsics stay unless the new ones are a rotation and a sane translation
+            R, T = extrinsics_from(msg.transform, self.max_camera_distance)
+        except ValueError as exc:
+            self.drops.drop("bad_extrinsics", f"{camera}: {exc}; the previous extrinsics kept")
+            return
+        self.carver.set_extrinsics(camera, R, T)
         self.get_logger().info(f"{camera}: new extrinsics")
 
     def on_camera_info(self, camera: str, msg: CameraInfo) -> None:
         if self.carver is None:
             return
         spec = self.rig.camera(camera)
-        if msg.distortion_model not in ("plumb_bob", "") or msg.width != spec.width or msg.height != spec.height:
-            self.drops.drop("bad_camera_info", f"{camera}: {msg.distortion_model} {msg.width}x{msg.height}")
+        try:
+            K, D = intrinsics_from(msg, spec)
+        except ValueError as exc:
+            self.drops.drop("bad_camera_info", f"{camera}: {exc}; the previous intrinsics kept")
             return
-        K = np.asarray(msg.k, float).reshape(3, 3)
-        D = list(msg.d) or [0.0] * 5
-        if spec.model == "pinhole" and np.allclose(spec.intrinsics["K"], K) and np.allclose(spec.intrinsics["D"], D[:5]):
+        if spec.model == "pinhole" and np.allclose(spec.intrinsics["K"], K) and np.allclose(spec.intrinsics["D"], D):
             return
-
-        new = CameraSpec(camera, spec.width, spec.height, "pinhole", {"K": K, "D": D[:5]}, self.carver.cameras[camera].R,
-                         self.carver.cameras[camera].T)
+        current = self.carver.cameras[camera]
+        new = CameraSpec(camera, spec.width, spec.height, "pinhole", {"K": K, "D": D}, current.R, current.T)
         self.rig.cameras[self.rig.names.index(camera)] = new
-        self.carver = VoxelCarver([make_camera(c) for c in self.rig.cameras],
-                                  self.carver.origin, self.carver.origin + np.array(self.carver.shape) * self.carver.voxel_size,
-                                  self.carver.voxel_size)
+        self.carver.set_camera(make_camera(new))
         self.get_logger().info(f"{camera}: intrinsics from CameraInfo")
 
     def destroy_node(self) -> None:

@@ -14,5 +14,6 @@ __all__ = [
     "ros_node",  # node helpers (rclpy)
     "rotations",  # the one quaternion convention
     "stamps",  # ROS stamps <-> nanoseconds
-    "voxel_conversions",  # VoxelGrid / PointCloud2 <-> numpy
+    "volume",  # the capture volume
+    "voxel_conversions",  # VoxelGrid / PointCloud2 <-> numpy, the grids' limits
 ]

@@ -1,16 +1,92 @@
 """VoxelGrid occupancy <-> numpy (the encoding documented in VoxelGrid.msg), surface voxels,
 and PointCloud2 of voxel centres. Duck typed over rclpy and rosbags messages; no rclpy import.
+
+A VoxelGrid from the network is checked against `GridLimits` before its occupancy is unpacked:
+voxel size, origin and dimensions finite and within limits (the capture volume when known), the
+cameras it names countable by its uint8 fields.
 """
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
 
+from voxpose_common.params import param
+
 ENCODING_PACKED_BITS = 0
 LABEL_UNLABELLED = 255
+UINT8_MAX, UINT32_MAX = 255, 2**32 - 1
+
+
+class GridLimitError(ValueError):
+    """A VoxelGrid beyond the limits (refused before its occupancy is unpacked)."""
+
+
+@dataclass
+class GridLimits:
+    """What a VoxelGrid may be; `volume` and `cameras` (not parameters) come from the rig."""
+
+    max_voxels: int = param(16_000_000, "most voxels a grid may hold (size_x * size_y * size_z): 16 M is the "
+                                        "studio's volume at 12 mm voxels, 2 MB of packed bits", minimum=1)
+    min_voxel_size: float = param(0.005, "smallest voxel edge accepted, m", minimum=0.0)
+    max_voxel_size: float = param(0.25, "largest voxel edge accepted, m (a person must span several voxels)",
+                                  minimum=0.0)
+    volume_margin: float = param(0.5, "a grid must lie inside the capture volume widened by this on every side, m",
+                                 minimum=0.0)
+    max_distance: float = param(1000.0, "without a capture volume: the farthest a grid's corner may lie from the "
+                                        "world origin, m", minimum=0.0)
+    volume: tuple[np.ndarray, np.ndarray] | None = None  # the capture volume (min, max corners), m
+    cameras: frozenset[str] | None = None  # the rig's camera names: a grid may name no other
+
+
+def check_grid_header(msg: Any, limits: GridLimits | None = None) -> None:
+    """GridLimitError when the grid's encoding, voxel size, origin, dimensions or cameras are not
+    what `limits` (default: GridLimits()) allow; reads nothing but the header fields."""
+    lim = limits or GridLimits()
+    if int(msg.encoding) != ENCODING_PACKED_BITS:
+        raise GridLimitError(f"unsupported VoxelGrid encoding {msg.encoding}")
+    vs = float(msg.voxel_size)
+    if not (math.isfinite(vs) and lim.min_voxel_size <= vs <= lim.max_voxel_size and vs > 0):
+        raise GridLimitError(f"voxel_size {vs:g} m outside {lim.min_voxel_size:g}..{lim.max_voxel_size:g} m")
+    origin = [float(msg.origin.x), float(msg.origin.y), float(msg.origin.z)]
+    if not all(math.isfinite(v) for v in origin):
+        raise GridLimitError(f"origin {origin} is not finite")
+    shape = [int(msg.size_x), int(msg.size_y), int(msg.size_z)]
+    if min(shape) < 0 or math.prod(shape) > lim.max_voxels:
+        raise GridLimitError(f"grid {shape[0]}x{shape[1]}x{shape[2]}: more than {lim.max_voxels} voxels "
+                             "(grid.max_voxels)")
+    lo = np.array(origin)
+    hi = lo + np.array(shape) * vs
+    if lim.volume is not None:
+        vlo, vhi = np.asarray(lim.volume[0], float), np.asarray(lim.volume[1], float)
+        # carving's grids are boxes of its volume, rounded up to whole voxels
+        if np.any(lo < vlo - lim.volume_margin) or np.any(hi > vhi + vs + lim.volume_margin):
+            raise GridLimitError(f"grid {_metres(lo)} to {_metres(hi)} m is not inside the capture volume "
+                                 f"{_metres(vlo)} to {_metres(vhi)} m")
+    elif max(np.abs(lo).max(), np.abs(hi).max()) > lim.max_distance:
+        raise GridLimitError(f"grid {_metres(lo)} to {_metres(hi)} m reaches farther than {lim.max_distance:g} m from "
+                             "the world origin (grid.max_distance)")
+    _check_cameras(list(msg.cameras_used), lim.cameras)
+
+
+def _metres(v: np.ndarray) -> str:
+    return "[" + ", ".join(f"{float(x):.4g}" for x in v) + "]"
+
+
+def _check_cameras(names: list[str], rig: frozenset[str] | None) -> None:
+    # VoxelGrid.cameras_expected and BodyPose.cameras_used are uint8: more cannot be counted
+    if len(names) > UINT8_MAX:
+        raise GridLimitError(f"names {len(names)} cameras: more than the uint8 cameras_expected of a VoxelGrid "
+                             f"can count ({UINT8_MAX})")
+    if len(set(names)) != len(names):
+        raise GridLimitError("names a camera more than once")
+    unknown = sorted(set(names) - rig) if rig is not None else []
+    if unknown:
+        raise GridLimitError(f"names cameras that are not the rig's: {', '.join(unknown[:3])}"
+                             f"{' ...' if len(unknown) > 3 else ''}")
 
 
 @dataclass
@@ -67,8 +143,12 @@ def surface_voxels(occ: np.ndarray) -> np.ndarray:
 
 
 def grid_to_msg(grid: Grid, msg: Any) -> Any:
-    """Fill a voxpose_msgs/VoxelGrid (rclpy or rosbags-constructed fields) from a Grid."""
+    """Fill a voxpose_msgs/VoxelGrid (rclpy or rosbags-constructed fields) from a Grid; ValueError
+    for a grid its unsigned fields cannot hold."""
     nx, ny, nz = grid.shape
+    if max(nx, ny, nz) > UINT32_MAX or len(grid.cameras_used) > UINT8_MAX or not 0 <= grid.cameras_expected <= UINT8_MAX:
+        raise ValueError(f"a grid of {nx}x{ny}x{nz} voxels from {len(grid.cameras_used)} of "
+                         f"{grid.cameras_expected} cameras does not fit a VoxelGrid")
     msg.origin.x, msg.origin.y, msg.origin.z = (float(v) for v in grid.origin)
     msg.voxel_size = float(grid.voxel_size)
     msg.size_x, msg.size_y, msg.size_z = nx, ny, nz
@@ -81,12 +161,11 @@ def grid_to_msg(grid: Grid, msg: Any) -> Any:
     return msg
 
 
-def msg_to_grid(msg: Any) -> Grid:
-    """voxpose_msgs/VoxelGrid -> Grid, validating encoding, sizes and label count."""
-    if int(msg.encoding) != ENCODING_PACKED_BITS:
-        raise ValueError(f"unsupported VoxelGrid encoding {msg.encoding}")
-    if not msg.voxel_size > 0:
-        raise ValueError(f"voxel_size must be positive, got {msg.voxel_size}")
+def msg_to_grid(msg: Any, limits: GridLimits | None = None) -> Grid:
+    """voxpose_msgs/VoxelGrid -> Grid: GridLimitError for a header beyond `limits` (default:
+    GridLimits(), sane maxima) before anything is unpacked, ValueError for occupancy or labels
+    that do not match it."""
+    check_grid_header(msg, limits)
     shape = (int(msg.size_x), int(msg.size_y), int(msg.size_z))
     occ = unpack_occupancy(msg.occupancy, shape)
     labels = None

@@ -10,12 +10,13 @@ from dataclasses import dataclass
 from functools import partial
 from pathlib import Path
 
-from voxpose_carving.volume import capture_volume, touches_faces
+from voxpose_carving.volume import touches_faces
 from voxpose_common.bag_io import open_reader
 from voxpose_common.camera_models import make_camera
 from voxpose_common.dds import claim_domain
 from voxpose_common.rig import Rig, RigError, load_rig
 from voxpose_common.stamps import stamp_to_ns
+from voxpose_common.volume import capture_volume
 from voxpose_common.voxel_conversions import msg_to_grid
 from voxpose_tools.supervisor import (
     Graph,

@@ -1,9 +1,11 @@
 """What every tracking method gives and takes: the states, the result of a frame, the views (the
-silhouettes a grid was carved from), the shared start of a frame and the `Tracker` protocol; no ROS.
+silhouettes a grid was carved from), the shared start and end of a frame and the `Tracker`
+protocol; no ROS.
 
 States follow voxpose_msgs/BodyPose: NO_PERSON (too few voxels), INITIALIZING (this frame's model
-was acquired afresh), TRACKING, LOST (frame skipped: no model explains the voxels, or the stamp was
-not after the previous frame's).
+was acquired afresh), TRACKING, LOST (frame skipped: no model explains the voxels, the grid cannot
+be one person (voxpose_tracker.plausibility), the stamp was not after the previous frame's, or the
+result had a non-finite number).
 """
 
 from __future__ import annotations
@@ -15,6 +17,7 @@ from typing import Any, Protocol
 import numpy as np
 
 from voxpose_common.voxel_conversions import Grid
+from voxpose_tracker.plausibility import PlausibilityParams, implausible, pose_fault
 
 NO_PERSON, INITIALIZING, TRACKING, LOST = 0, 1, 2, 3  # BodyPose.STATE_*
 STATE_NAMES = {NO_PERSON: "no person", INITIALIZING: "initializing", TRACKING: "tracking", LOST: "lost"}
@@ -98,23 +101,32 @@ class Frame:
 
 
 class FrameStart:
-    """The start every method shares: too few voxels is no person (and a reset), a stamp that
-    jumped back by more than `clock_jump` resets the model, one not after the previous is stale."""
+    """The start and end every method shares. Start: too few voxels is no person (and a reset); a
+    grid that cannot be one person is skipped (LOST, counted as `implausible`) as if it had not
+    come, the model kept; a stamp that jumped back by more than `clock_jump` resets the model, one
+    not after the previous is stale. End: a result with a number that is not finite (or a joint
+    out of the world) is not a pose: LOST, counted as `non_finite`, and the model reset."""
 
-    def __init__(self, counters: dict[str, int]) -> None:
+    def __init__(self, counters: dict[str, int], plausibility: PlausibilityParams | None = None) -> None:
         self.counters = counters
+        self.plausibility = plausibility or PlausibilityParams()
         self.last_stamp: float | None = None
-        for key in ("frames", "clock_jumps"):
+        for key in ("frames", "clock_jumps", "implausible", "non_finite"):
             counters.setdefault(key, 0)
 
     def begin(self, grid: Grid, stamp: float, min_voxels: int, clock_jump: float,
               reset: Any) -> Frame | TrackResult:
         """The frame, or the result that ends it here; `reset()` forgets the method's model."""
         self.counters["frames"] += 1
-        idx = grid.occupied_indices()
-        if len(idx) < min_voxels:
+        occupied = int(np.count_nonzero(grid.occupancy))
+        if occupied < min_voxels:
             reset()
             return TrackResult(NO_PERSON, event="no person in view")
+        why = implausible(grid, occupied, self.plausibility)
+        if why:
+            self.counters["implausible"] += 1
+            return TrackResult(LOST, event=f"not one person: {why}: frame skipped")
+        idx = grid.occupied_indices()
         dt = None if self.last_stamp is None else stamp - self.last_stamp
         jump = jumped_back(dt, clock_jump)
         if jump:  # a clock corrected, a recording restarted: start again
@@ -125,3 +137,18 @@ class FrameStart:
             return TrackResult(LOST, stale=True, event=f"stamp not after the previous one (dt {dt:.3f} s): frame skipped")
         self.last_stamp = stamp
         return Frame(idx, grid.centres(idx), dt, jump)
+
+    def finish(self, res: TrackResult, reset: Any) -> TrackResult:
+        """The method's result, or LOST (the model reset) when a number of it is not finite."""
+        values: dict[str, object] = {"head_score": res.head_score, "unexplained_fraction": res.unexplained_fraction,
+                                     "centroids": res.centroids}
+        if res.config is not None:
+            values.update({"centroid of the torso": res.config.mu0, "orientations": res.config.q, "half-lengths": res.config.l})
+        values.update({f"joint {n}": p for n, p in res.joints.items()})
+        values.update({f"covariance of part {i}": c for i, c in res.covariance.items()})
+        why = pose_fault(values, self.plausibility.max_distance)
+        if not why:
+            return res
+        self.counters["non_finite"] += 1
+        reset()
+        return TrackResult(LOST, event=f"{why}: no pose published, model reset")

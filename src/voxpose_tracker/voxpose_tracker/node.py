@@ -2,9 +2,11 @@
 
 One BodyPose per VoxelGrid, with the grid's stamp and frame: NO_PERSON for an (almost) empty grid,
 INITIALIZING when the model was (re-)acquired in this frame, TRACKING, or LOST when the frame was
-skipped. `method` picks the tracker (voxpose_tracker.factory: ekf, paper, fit) and the node declares
-that method's parameters only. With `method: fit` and `silhouettes: true` it also hears every rig
-camera's <camera>/silhouette and fits each grid to the silhouettes it was carved from
+skipped (a grid that cannot be one person, `person.*`, included). A grid beyond the limits
+(`grid.*`, the rig's capture volume and cameras) is a counted drop before it is unpacked, with no
+BodyPose. `method` picks the tracker (voxpose_tracker.factory: ekf, paper, fit) and the node
+declares that method's parameters only. With `method: fit` and `silhouettes: true` it also hears
+every rig camera's <camera>/silhouette and fits each grid to the silhouettes it was carved from
 (VoxelGrid.camera_stamps) as well as to the hull.
 """
 
@@ -29,10 +31,18 @@ from voxpose_common.camera_models import make_camera  # noqa: E402
 from voxpose_common.image_conversions import ImageFormatError, silhouette_to_array  # noqa: E402
 from voxpose_common.params import param, param_fields  # noqa: E402
 from voxpose_common.qos import STAGE_INPUT_QOS, stage_qos  # noqa: E402
-from voxpose_common.rig import RigError, load_rig  # noqa: E402
+from voxpose_common.rig import Rig, RigError, load_rig  # noqa: E402
 from voxpose_common.ros_node import DropCounter, LiveParameters, StageTimer, declare_params, run_node  # noqa: E402
 from voxpose_common.stamps import stamp_to_ns  # noqa: E402
-from voxpose_common.voxel_conversions import camera_stamps_ns, fill_point_cloud, msg_to_grid  # noqa: E402
+from voxpose_common.volume import capture_volume  # noqa: E402
+from voxpose_common.voxel_conversions import (  # noqa: E402
+    GridLimitError,
+    GridLimits,
+    camera_stamps_ns,
+    check_grid_header,
+    fill_point_cloud,
+    msg_to_grid,
+)
 from voxpose_msgs.msg import BodyPose, VoxelGrid  # noqa: E402
 from voxpose_tracker.contract import LOST, STATE_NAMES, TRACKING, TrackResult, Views  # noqa: E402
 from voxpose_tracker.factory import DEFAULT_METHOD, METHODS, PARAM_GROUPS, default_params, make_tracker  # noqa: E402
@@ -52,7 +62,11 @@ class TrackerSettings:
                                                 "field)")
     silhouettes: bool = param(True, "method 'fit': fit the model to the silhouettes each grid was carved from (every "
                                     "rig camera's <camera>/silhouette) as well as to the hull; needs rig_file")
-    rig_file: str = param("", "rig calibration file (contract section 2): the cameras of the silhouettes")
+    rig_file: str = param("", "rig calibration file (contract section 2): the cameras of the silhouettes, the "
+                              "capture volume and the camera names a grid may have")
+    room_min: list = param([0.0, 0.0, 0.0], "capture volume the grids must lie in, min corner (m), as carving's: "
+                                            "both corners [0, 0, 0]: the rig's volume, else where every camera sees")
+    room_max: list = param([0.0, 0.0, 0.0], "capture volume the grids must lie in, max corner (m)")
     silhouette_transport: str = param("raw", "raw: sensor_msgs/Image (mono8) on each camera's silhouette topic; "
                                              "compressed: its /compressed (as carving's)", choices=("raw", "compressed"))
     silhouette_wait: float = param(0.1, "how long a grid waits for the silhouettes it was carved from that are still "
@@ -84,6 +98,8 @@ class TrackerNode(Node):
         self.publish_labelled = settings.publish_labelled_voxels
         self.drops = DropCounter(self)
         self.timer = StageTimer("tracker")
+        self.limits = declare_params(self, GridLimits, "grid")
+        rig = self._load_rig(settings)
         self.input_qos, self.output_qos = stage_qos(self, STAGE_INPUT_QOS)
         self.pub = self.create_publisher(BodyPose, "voxpose/body_pose", self.output_qos)
         self.pub_markers = self.create_publisher(MarkerArray, "voxpose/body_markers", self.output_qos)
@@ -94,7 +110,7 @@ class TrackerNode(Node):
         self.pending_since = 0.0  # time.monotonic() when it began to wait
         self.wait = settings.silhouette_wait
         if self.method == "fit" and settings.silhouettes:
-            self.views = self._subscribe_silhouettes(settings)
+            self.views = self._subscribe_silhouettes(settings, rig)
             if self.views is not None:
                 self.create_timer(max(0.5 * self.wait, 0.005), self._flush_pending)
         self.state: int | None = None
@@ -111,17 +127,29 @@ class TrackerNode(Node):
                 self.get_logger().error(f"parameter {name} belongs to method '{others[0]}', not to this node's method "
                                         f"'{self.method}': ignored")
 
-    def _subscribe_silhouettes(self, s: TrackerSettings) -> ViewsBuffer | None:
-        """Every rig camera's silhouette topic, as carving subscribes them."""
+    def _load_rig(self, s: TrackerSettings) -> Rig | None:
+        """The rig; its capture volume and camera names become the grids' limits."""
         if not s.rig_file:
-            self.get_logger().warn("method fit with silhouettes needs rig_file: fitting the hull only")
+            self.get_logger().info(f"no rig_file: grids are checked against sane maxima only (within "
+                                   f"{self.limits.max_distance:g} m of the world origin)")
             return None
         try:
             rig = load_rig(s.rig_file)
-            buffer = ViewsBuffer({c.name: make_camera(c) for c in rig.cameras})
+            lo, hi, source = capture_volume(rig, [make_camera(c) for c in rig.cameras], s.room_min, s.room_max)
         except (RigError, ValueError) as exc:
-            self.get_logger().error(f"cannot use rig_file for the silhouettes: {exc}; fitting the hull only")
+            self.get_logger().error(f"cannot use rig_file: {exc}; grids are checked against sane maxima only")
             return None
+        self.limits.volume, self.limits.cameras = (lo, hi), frozenset(rig.names)
+        self.get_logger().info(f"grids must lie in {np.round(lo, 3).tolist()} to {np.round(hi, 3).tolist()} m "
+                               f"({source}) widened by {self.limits.volume_margin:g} m")
+        return rig
+
+    def _subscribe_silhouettes(self, s: TrackerSettings, rig: Rig | None) -> ViewsBuffer | None:
+        """Every rig camera's silhouette topic, as carving subscribes them."""
+        if rig is None:
+            self.get_logger().warn("method fit with silhouettes needs a usable rig_file: fitting the hull only")
+            return None
+        buffer = ViewsBuffer({c.name: make_camera(c) for c in rig.cameras})
         for c in rig.cameras:
             topic = c.silhouette_topic.lstrip("/")
             if s.silhouette_transport == "compressed":
@@ -164,6 +192,12 @@ class TrackerNode(Node):
             self.on_voxels(self._take_pending(), waited=True)
 
     def on_voxels(self, msg: VoxelGrid, waited: bool = False) -> None:
+        if not waited:
+            try:  # before it can wait or push a waiting grid out
+                check_grid_header(msg, self.limits)
+            except GridLimitError as exc:
+                self.drops.drop("grid_beyond_limits", str(exc))
+                return
         if self.views is not None and not waited:
             if self.pending is not None:  # the next grid is here: the waiting one goes with what it has
                 self.on_voxels(self._take_pending(), waited=True)
@@ -175,13 +209,13 @@ class TrackerNode(Node):
 
     def _on_voxels(self, msg: VoxelGrid) -> None:
         try:
-            grid = msg_to_grid(msg)
+            grid = msg_to_grid(msg, self.limits)
         except ValueError as exc:
             self.drops.drop("bad_grid", str(exc))
             return
         stamp_ns = stamp_to_ns(msg.header.stamp)
         stamp = stamp_ns * 1e-9
-        jumps = self.tracker.counters["clock_jumps"]
+        counts = {k: self.tracker.counters[k] for k in ("clock_jumps", "implausible", "non_finite")}
         views: Views | None = None
         if self.views is not None:
             views = self.views.views_for(grid.cameras_used, grid.camera_stamps_ns)
@@ -196,7 +230,10 @@ class TrackerNode(Node):
             res = TrackResult(LOST, event="internal error: frame skipped")
         if res.stale:
             self.drops.drop("stale_stamp", res.event)
-        if self.tracker.counters["clock_jumps"] > jumps:
+        for key, reason in (("implausible", "implausible_grid"), ("non_finite", "non_finite_pose")):
+            if self.tracker.counters[key] > counts[key]:
+                self.drops.drop(reason, res.event)
+        if self.tracker.counters["clock_jumps"] > counts["clock_jumps"]:
             self.get_logger().warn(f"{res.event} ({self.tracker.counters['clock_jumps']} so far)")
         self.states[STATE_NAMES[res.state]] += 1
         if res.state != self.state or (res.reacquired and res.state != TRACKING):

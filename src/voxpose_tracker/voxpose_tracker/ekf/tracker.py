@@ -35,6 +35,7 @@ from voxpose_tracker.ekf.labelling import (
 from voxpose_tracker.ekf.multilevel import DISTAL_JOINTS, RegionLevels
 from voxpose_tracker.ekf.params import EkfParams
 from voxpose_tracker.head import crust_score_at
+from voxpose_tracker.plausibility import PlausibilityParams
 
 LEG_PAIRS = contested_pairs(tuple(PART_ID[p.name] for p in parts_of_kind("thigh", "calf")))  # a left leg part against a right one
 
@@ -43,7 +44,8 @@ class EkfTracker:
     """The paper's tracker: one person, one voxel grid per call (views are not used)."""
 
     def __init__(self, params: EkfParams | None = None, acq: AcquisitionParams | None = None,
-                 model: ModelParams | None = None, noise: NoiseParams | None = None) -> None:
+                 model: ModelParams | None = None, noise: NoiseParams | None = None,
+                 person: PlausibilityParams | None = None) -> None:
         self.p = params or EkfParams()
         self.acq_params = acq or AcquisitionParams()
         self.model = BodyModel(model)
@@ -56,7 +58,7 @@ class EkfTracker:
         self.counters = {"frames": 0, "clock_jumps": 0, "acquisitions": 0, "acquisition_failures": 0, "losses": 0,
                          "rejected_updates": 0, "mirrored_reacquisitions": 0,
                          "verifications": 0, "corrections": 0}
-        self.start = FrameStart(self.counters)
+        self.start = FrameStart(self.counters, person)
 
     def reset(self) -> None:
         """Nobody in view: the next person is acquired from scratch."""
@@ -71,7 +73,7 @@ class EkfTracker:
         frame = self.start.begin(grid, stamp, self.p.min_voxels, self.p.clock_jump, self.reset)
         if isinstance(frame, TrackResult):
             return frame
-        return self._process(grid, frame)
+        return self.start.finish(self._process(grid, frame), self.reset)
 
     def _process(self, grid: Grid, frame: Frame) -> TrackResult:
         points, dt, jump = frame.points, frame.dt, frame.reset_event

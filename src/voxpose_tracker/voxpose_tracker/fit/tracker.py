@@ -19,6 +19,7 @@ from voxpose_tracker.fit.params import FitParams, FitTrackerParams
 from voxpose_tracker.fit.pose import capsule_labels, configuration_from_joints
 from voxpose_tracker.fit.terms import Cameras
 from voxpose_tracker.head import HeadParams, crust_score_at, find_head
+from voxpose_tracker.plausibility import PlausibilityParams
 
 J = JOINT_ID
 MIRROR = np.array([J[mirror_name(n)] for n in JOINT_NAMES])
@@ -46,7 +47,7 @@ class FitTracker:
     """One person, one voxel grid (and optionally the views it was carved from) per call."""
 
     def __init__(self, params: FitTrackerParams | None = None, fit: FitParams | None = None,
-                 head: HeadParams | None = None) -> None:
+                 head: HeadParams | None = None, person: PlausibilityParams | None = None) -> None:
         self.p = params or FitTrackerParams()
         self.fitter = SkeletonFitter(fit)
         self.head_params = head or HeadParams()
@@ -59,7 +60,7 @@ class FitTracker:
         self.since_acquire = 0
         self.counters = {"frames": 0, "clock_jumps": 0, "acquisitions": 0, "acquisition_failures": 0, "losses": 0,
                          "switches": 0, "reacquisitions": 0}
-        self.start = FrameStart(self.counters)
+        self.start = FrameStart(self.counters, person)
 
     def reset(self) -> None:
         """Forget the model: the next person is acquired from scratch."""
@@ -77,7 +78,7 @@ class FitTracker:
         frame = self.start.begin(grid, stamp, self.p.min_voxels, self.p.clock_jump, self.reset)
         if isinstance(frame, TrackResult):
             return frame
-        return self._process(self._data(grid, frame, views), frame)
+        return self.start.finish(self._process(self._data(grid, frame, views), frame), self.reset)
 
     def _data(self, grid: Grid, frame: Frame, views: Views | None) -> _Data:
         all_pts = frame.points
