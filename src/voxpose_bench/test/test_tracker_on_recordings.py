@@ -21,7 +21,7 @@ BAGS = Path(__file__).resolve().parents[3] / "bags"
 
 
 # per recording: frames whose pose reveals all ten parts, and thresholds on the measured figures
-# (README: slow 100 % / torso 30 mm ..., see `voxpose bench tracker`)
+# (docs/benchmarks.md: slow 100 % / torso 30 mm ..., see `voxpose bench tracker`)
 EXPECT = {
     "slow": {"all_parts": 95.0, "torso": 60, "head": 40, "limbs": 160},
     "arms": {"all_parts": 95.0, "torso": 60, "head": 50, "limbs": 160},

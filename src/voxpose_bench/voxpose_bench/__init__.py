@@ -1,4 +1,4 @@
-"""Every benchmark (`voxpose bench`, README: Benchmarks): the stages' (carving, segmentation,
+"""Every benchmark (`voxpose bench`, docs/benchmarks.md): the stages' (carving, segmentation,
 tracker, generalization) and the graph's (graph_bench, soak, hosts_bench; hosts: the graph across
 network-namespace hosts). Above everything else, the product's tools included; nothing depends on
 it."""

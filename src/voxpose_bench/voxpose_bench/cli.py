@@ -1,4 +1,4 @@
-"""python -m voxpose_bench.cli WHAT: `./ros2_ws/voxpose bench` (README: Benchmarks), the
+"""python -m voxpose_bench.cli WHAT: `./ros2_ws/voxpose bench` (docs/benchmarks.md), the
 benchmarks of the stages (carving, segmentation, tracker, generalization) and of the graph (graph,
 soak, hosts): a header line and the results table to stdout and --out."""
 

@@ -102,7 +102,7 @@ def sequence_frames(spec, silhouettes: str = "truth", voxel_size: float = 0.05) 
     rng = np.random.default_rng(spec.seed + 17)
     models = None
     codec = codec_round_trip("jpeg", JPEG_QUALITY) if silhouettes == "jpeg" else (lambda img: img)
-    params = COMPRESSED_PARAMS if silhouettes == "jpeg" else None  # the README's settings for compressed input
+    params = COMPRESSED_PARAMS if silhouettes == "jpeg" else None  # the settings for compressed input
     if silhouettes in ("computed", "jpeg"):
         models = []
         for v in views:

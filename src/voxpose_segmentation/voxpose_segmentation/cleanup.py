@@ -19,7 +19,7 @@ class CleanupParams:
     # On the studio an opening lowered F1 (0.99 -> 0.96 with 3 / 5 px open / close). A 3 px closing
     # with the filling of enclosed holes up to 50 px mends the speckled outline where clothes are
     # the background's colour at shadow depth (called shadow by design: cam0 of `slow`): through
-    # the graph slow 45 -> 32 mm, walk head located 98 %; measured in the README.
+    # the graph slow 45 -> 32 mm, walk head located 98 %; measured in docs/segmentation.md.
     open_size: int = param(0, "morphological opening kernel, px (0: none)", minimum=0, live=True)
     close_size: int = param(3, "morphological closing kernel, px (0: none)", minimum=0, live=True)
     min_blob_area: int = param(40, "blobs smaller than this are removed, px", minimum=0, live=True)
