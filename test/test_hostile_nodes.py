@@ -356,3 +356,35 @@ def test_the_fits_silhouette_buffer_takes_no_malformed_silhouette(transport, rec
             assert {c: list(q) for c, q in node.views.recent.items()} == held
 
         run()
+
+
+def test_the_issues_grids_at_the_tracker_node(recording, domain_id) -> None:
+    """The issue's cases, each with its exact message: 300 camera names (a uint8 count would wrap to
+    44) and 1 m voxels are refused from the header, no BodyPose; with the limits raised, 1 m voxels
+    give a LOST pose (numbers not finite), never TRACKING with NaN joints."""
+    from voxpose_carving.node import CarvingNode
+    from voxpose_tracker.node import TrackerNode
+
+    stamps, sils = recording
+    with in_process(CarvingNode, domain_id, rig_file=RIG) as carving:
+        for t in stamps[:3]:
+            for cam, s in sils[t].items():
+                carving.on_silhouette(cam, silhouette_msg(s, t, "raw"))
+        grids = list(carving.published["voxpose/voxels"])
+    many, metre = copy.deepcopy(grids[2]), copy.deepcopy(grids[2])
+    many.cameras_used = [f"cam{i}" for i in range(300)]
+    metre.voxel_size = 1.0
+    metre.origin.x = metre.origin.y = -3.0
+    with in_process(TrackerNode, domain_id, rig_file=RIG) as node:
+        poses = node.published["voxpose/body_pose"]
+        for g in grids[:2] + [many, metre]:
+            node.on_voxels(g)
+        assert len(poses) == 2 and node.drops.counts["grid_beyond_limits"] == 2
+    with in_process(TrackerNode, domain_id, rig_file=RIG, **{"grid.max_voxel_size": 2.0, "grid.volume_margin": 100.0,
+                                                             "hull.max_volume": 1e9}) as node:
+        poses = node.published["voxpose/body_pose"]
+        for g in grids[:2] + [metre]:
+            node.on_voxels(g)
+        assert [p.tracking_state for p in poses] == [1, 2, 3]
+        assert not poses[-1].joint_positions and node.drops.counts["non_finite_pose"] == 1
+        assert node.tracker.counters["non_finite"] == 1

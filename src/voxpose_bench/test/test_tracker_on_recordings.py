@@ -16,6 +16,7 @@ from voxpose_tracker.contract import INITIALIZING, LOST, NO_PERSON, TRACKING
 from voxpose_tracker.ekf.acquisition import acquire
 from voxpose_tracker.ekf.params import EkfParams
 from voxpose_tracker.ekf.tracker import EkfTracker
+from voxpose_tracker.plausibility import PlausibilityParams, implausible, solid_fraction
 
 BAGS = Path(__file__).resolve().parents[3] / "bags"
 
@@ -184,3 +185,21 @@ def test_the_silhouettes_keep_a_limb_out_of_a_ghost_volume(slow_frames) -> None:
     # measured: hull alone wrist 551 mm off, mean 115 mm; with the silhouettes 36 mm, mean 53 mm
     assert err["hull"][w] > 0.3
     assert err["both"][w] < 0.1 and err["both"].mean() < 0.075, err["both"].round(3)
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("silhouettes", ["truth", "computed", "jpeg"])
+def test_no_recorded_hull_is_taken_for_not_one_person(silhouettes) -> None:
+    """The tracker's check of one person's grid (voxpose_tracker.plausibility) never fires on the
+    committed recordings, with margins: every hull with a person is solid (at least half its voxels
+    in full 2x2x2 blocks; the check's bound is a tenth) and at most 0.25 m^3 (its bound: 1.5)."""
+    p = PlausibilityParams()
+    for name in sorted(EXPECT):
+        for f in carved_frames(BAGS / name, silhouettes=silhouettes):
+            g = f["grid"]
+            n = int(g.occupancy.sum())
+            if n < 20:  # no person in view: the tracker stops before the check
+                continue
+            assert implausible(g, n, p) == "", (name, f["stamp"])
+            volume = n * g.voxel_size**3
+            assert volume < 0.25 and (volume < p.solid_min_volume or solid_fraction(g.occupancy) > 0.5), name

@@ -55,12 +55,12 @@ def hostile_grids(person: Grid) -> dict[str, Grid]:
     }
 
 
-REASONS = {"200^3 all occupied": "8000000 voxels occupy 1e+03 m^3, more than one person (person.max_volume 1.5 m^3)",
+REASONS = {"200^3 all occupied": "8000000 voxels occupy 1e+03 m^3, more than one person (hull.max_volume 1.5 m^3)",
            "random half-full": "not a solid: 5 % of its voxels in full 2x2x2 blocks",
            "checkerboard": "not a solid: 0 % of its voxels in full 2x2x2 blocks",
            "scattered": "not a solid: 0 %",
            "1 m voxels": "voxels occupy 1.09e+03 m^3, more than one person",
-           "origin 1e30": "the grid reaches 1e+30 m from the world origin (person.max_distance 1000 m)"}
+           "origin 1e30": "the grid reaches 1e+30 m from the world origin (hull.max_distance 1000 m)"}
 
 
 @pytest.mark.slow
@@ -134,7 +134,7 @@ def test_a_metre_voxel_without_the_plausibility_check_is_lost_not_nan(frames) ->
     check off the result is still LOST (not finite), never TRACKING."""
     off = PlausibilityParams(max_volume=math.inf, min_solid_fraction=0.0)
     for method in ("ekf", "fit"):
-        tracker = make_tracker(method, {"person": off})
+        tracker = make_tracker(method, {"hull": off})
         for k, g in enumerate(frames[:2]):
             tracker.process(g, k / 7.5)
         res = tracker.process(dataclasses.replace(frames[2], voxel_size=1.0), 2 / 7.5)

@@ -29,14 +29,14 @@ DEFAULT_METHOD = "ekf"
 
 _EKF_GROUPS: tuple[tuple[str, type], ...] = (("tracker", EkfParams), ("acquisition", AcquisitionParams),
                                              ("model", ModelParams), ("noise", NoiseParams),
-                                             ("person", PlausibilityParams))
-# method -> (parameter prefix, dataclass): what a node declares for the method (every method: `person`,
+                                             ("hull", PlausibilityParams))
+# method -> (parameter prefix, dataclass): what a node declares for the method (every method: `hull`,
 # what one person's grid and pose can be)
 PARAM_GROUPS: dict[str, tuple[tuple[str, type], ...]] = {
     "ekf": _EKF_GROUPS,
     "paper": _EKF_GROUPS,
     "fit": (("fit_tracker", FitTrackerParams), ("fit", FitParams), ("acquisition", HeadParams),
-            ("person", PlausibilityParams)),
+            ("hull", PlausibilityParams)),
 }
 _PRESETS: dict[str, dict[str, Callable[[], Any]]] = {"paper": {"tracker": paper_params}}
 
@@ -72,5 +72,5 @@ def make_tracker(method: str, params: Mapping[str, Any] | None = None) -> Tracke
     p = default_params(method)
     p.update(params or {})
     if method == "fit":
-        return FitTracker(p["fit_tracker"], p["fit"], p["acquisition"], p["person"])
-    return EkfTracker(p["tracker"], p["acquisition"], p["model"], p["noise"], p["person"])
+        return FitTracker(p["fit_tracker"], p["fit"], p["acquisition"], p["hull"])
+    return EkfTracker(p["tracker"], p["acquisition"], p["model"], p["noise"], p["hull"])

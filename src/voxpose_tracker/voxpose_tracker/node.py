@@ -2,7 +2,7 @@
 
 One BodyPose per VoxelGrid, with the grid's stamp and frame: NO_PERSON for an (almost) empty grid,
 INITIALIZING when the model was (re-)acquired in this frame, TRACKING, or LOST when the frame was
-skipped (a grid that cannot be one person, `person.*`, included). A grid beyond the limits
+skipped (a grid that cannot be one person, `hull.*`, included). A grid beyond the limits
 (`grid.*`, the rig's capture volume and cameras) is a counted drop before it is unpacked, with no
 BodyPose. `method` picks the tracker (voxpose_tracker.factory: ekf, paper, fit) and the node
 declares that method's parameters only. With `method: fit` and `silhouettes: true` it also hears

@@ -30,7 +30,7 @@ from voxpose_common.voxel_conversions import Grid
 
 @dataclass
 class PlausibilityParams:
-    """What one person's voxel grid and pose can be (node prefix `person.`)."""
+    """What one person's hull (voxel grid) and pose can be (node prefix `hull.`)."""
 
     max_volume: float = live_param(1.5, "occupied volume above which a grid is not one person, m^3 (a hull: <= 0.2 "
                                         "from 4 or more cameras, up to 1 from two facing cameras)")
@@ -74,14 +74,14 @@ def implausible(grid: Grid, occupied: int, p: PlausibilityParams) -> str:
         return f"voxel size {vs:g} m, origin {origin.tolist()}: not a grid"
     far = float(np.abs(origin).max() + vs * max(grid.shape))
     if far > p.max_distance:
-        return f"the grid reaches {far:.3g} m from the world origin (person.max_distance {p.max_distance:g} m)"
+        return f"the grid reaches {far:.3g} m from the world origin (hull.max_distance {p.max_distance:g} m)"
     volume = occupied * vs**3
     if volume > p.max_volume:
-        return f"{occupied} voxels occupy {volume:.3g} m^3, more than one person (person.max_volume {p.max_volume:g} m^3)"
+        return f"{occupied} voxels occupy {volume:.3g} m^3, more than one person (hull.max_volume {p.max_volume:g} m^3)"
     if vs <= p.solid_max_voxel_size and volume >= p.solid_min_volume:
         solid = solid_fraction(grid.occupancy)
         if solid < p.min_solid_fraction:
-            return (f"not a solid: {100 * solid:.0f} % of its voxels in full 2x2x2 blocks (person.min_solid_fraction "
+            return (f"not a solid: {100 * solid:.0f} % of its voxels in full 2x2x2 blocks (hull.min_solid_fraction "
                     f"{p.min_solid_fraction:g})")
     return ""
 
@@ -96,5 +96,5 @@ def pose_fault(values: dict[str, object], max_distance: float) -> str:
         if not np.all(np.isfinite(arr)):
             return f"{name} not finite"
         if name.startswith(("joint", "centroid")) and arr.size and float(np.abs(arr).max()) > max_distance:
-            return f"{name} {float(np.abs(arr).max()):.3g} m from the world origin (person.max_distance {max_distance:g} m)"
+            return f"{name} {float(np.abs(arr).max()):.3g} m from the world origin (hull.max_distance {max_distance:g} m)"
     return ""
