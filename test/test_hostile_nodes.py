@@ -388,3 +388,29 @@ def test_the_issues_grids_at_the_tracker_node(recording, domain_id) -> None:
         assert [p.tracking_state for p in poses] == [1, 2, 3]
         assert not poses[-1].joint_positions and node.drops.counts["non_finite_pose"] == 1
         assert node.tracker.counters["non_finite"] == 1
+
+
+def test_the_issues_200_cubed_grid_costs_the_tracker_little_without_a_rig(domain_id) -> None:
+    """Without rig_file the 1 MB grid of 200^3 voxels all occupied (3.1 s and 1.2 GB before) is
+    within the sane maxima: unpacked, found to be no one person (1000 m^3), a LOST pose and an empty
+    labelled cloud, in well under a second and 40 MB."""
+    import time
+
+    from voxpose_common.voxel_conversions import Grid, grid_to_msg
+    from voxpose_msgs.msg import VoxelGrid
+    from voxpose_tracker.node import TrackerNode
+
+    msg = grid_to_msg(Grid(np.ones((200, 200, 200), bool), np.array([-5.0, -5.0, 0.0]), 0.05), VoxelGrid())
+    assert len(msg.occupancy) == 1_000_000
+    with in_process(TrackerNode, domain_id) as node:
+        tracemalloc.start()
+        t0 = time.perf_counter()
+        node.on_voxels(msg)
+        seconds = time.perf_counter() - t0
+        peak = tracemalloc.get_traced_memory()[1]
+        tracemalloc.stop()
+        pose = node.published["voxpose/body_pose"][-1]
+        assert pose.tracking_state == 3 and pose.voxel_count == 8_000_000 and not pose.joint_positions
+        assert node.published["voxpose/labelled_voxels"][-1].width == 0
+        assert node.drops.counts["implausible_grid"] == 1
+        assert seconds < 1.0 and peak < 40e6, (seconds, peak)

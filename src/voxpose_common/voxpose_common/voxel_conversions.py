@@ -188,11 +188,11 @@ def msg_to_grid(msg: Any, limits: GridLimits | None = None) -> Grid:
 def camera_stamps_ns(msg: Any) -> list[int]:
     """The VoxelGrid's per-camera silhouette stamps (ns), in the order of cameras_used; for a grid
     that does not carry them (an older producer), the header's stamp for every camera."""
-    stamps = [int(t.sec) * 1_000_000_000 + int(t.nanosec) for t in getattr(msg, "camera_stamps", [])]
-    if len(stamps) != len(msg.cameras_used):
+    given = getattr(msg, "camera_stamps", [])
+    if len(given) != len(msg.cameras_used):  # (counted before any is read: a list of any length may come)
         header = int(msg.header.stamp.sec) * 1_000_000_000 + int(msg.header.stamp.nanosec)
         return [header] * len(msg.cameras_used)
-    return stamps
+    return [int(t.sec) * 1_000_000_000 + int(t.nanosec) for t in given]
 
 
 # PointCloud2 field datatypes (sensor_msgs/PointField)

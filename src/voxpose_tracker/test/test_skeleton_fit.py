@@ -171,15 +171,19 @@ def test_fit_tracker_states_on_bad_input() -> None:
     from voxpose_common.voxel_conversions import Grid
     from voxpose_tracker.contract import INITIALIZING, LOST, NO_PERSON, TRACKING
     from voxpose_tracker.fit.tracker import FitTracker
+    from voxpose_tracker.plausibility import PlausibilityParams
 
     tr = FitTracker()
     empty = np.zeros((20, 20, 20), bool)
     empty[0, 0, :5] = True
     assert tr.process(Grid(empty, np.zeros(3), 0.05), 1.0).state == NO_PERSON
-    # a scatter that no body explains: skipped with a reason, not a confident pose
+    # a scatter that no body explains: skipped with a reason, not a confident pose (by the check all
+    # methods share; without it, by the fit itself)
     rng = np.random.default_rng(0)
-    scatter = rng.random((60, 60, 44)) < 0.02
-    r = tr.process(Grid(scatter, np.array([-1.5, -1.5, 0.0]), 0.05), 2.0)
+    scatter = Grid(rng.random((60, 60, 44)) < 0.02, np.array([-1.5, -1.5, 0.0]), 0.05)
+    r = tr.process(scatter, 2.0)
+    assert r.state == LOST and r.event.startswith("not one person: not a solid") and not r.joints
+    r = FitTracker(person=PlausibilityParams(min_solid_fraction=0.0)).process(scatter, 2.0)
     assert r.state == LOST and "no model explains" in r.event and not r.joints
     # the body's own hull: acquired, then tracked; a stamp that goes back is skipped
     occ, origin = _hull(_pose(), vs=0.05)

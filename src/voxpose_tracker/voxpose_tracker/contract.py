@@ -54,6 +54,7 @@ class TrackResult:
     covariance: dict[int, np.ndarray] = field(default_factory=dict)  # part id -> 9 diagonal terms
     reacquired: bool = False
     stale: bool = False  # skipped: the stamp was not after the previous frame's
+    implausible: bool = False  # skipped: the grid cannot be one person (its voxels are not worth publishing)
     event: str = ""
     levels: dict[str, int] = field(default_factory=dict)  # region -> LEVEL_* (multilevel model)
 
@@ -125,7 +126,7 @@ class FrameStart:
         why = implausible(grid, occupied, self.plausibility)
         if why:
             self.counters["implausible"] += 1
-            return TrackResult(LOST, event=f"not one person: {why}: frame skipped")
+            return TrackResult(LOST, implausible=True, event=f"not one person: {why}: frame skipped")
         idx = grid.occupied_indices()
         dt = None if self.last_stamp is None else stamp - self.last_stamp
         jump = jumped_back(dt, clock_jump)

@@ -141,7 +141,8 @@ class TrackerNode(Node):
             return None
         self.limits.volume, self.limits.cameras = (lo, hi), frozenset(rig.names)
         self.get_logger().info(f"grids must lie in {np.round(lo, 3).tolist()} to {np.round(hi, 3).tolist()} m "
-                               f"({source}) widened by {self.limits.volume_margin:g} m")
+                               f"({source}) widened by {self.limits.volume_margin:g} m: carving's volume, unless "
+                               "its room_min / room_max are not the tracker's")
         return rig
 
     def _subscribe_silhouettes(self, s: TrackerSettings, rig: Rig | None) -> ViewsBuffer | None:
@@ -242,8 +243,8 @@ class TrackerNode(Node):
         pose = pose_message(res, msg.header, int(grid.occupancy.sum()), len(grid.cameras_used))
         self.pub.publish(pose)
         self.pub_markers.publish(marker_array(pose))
-        if self.publish_labelled:
-            idx = grid.occupied_indices()
+        if self.publish_labelled:  # (not the voxels of a grid that is not one person: there may be millions)
+            idx = grid.occupied_indices() if not res.implausible else np.empty((0, 3), int)
             labels = res.labels if res.labels is not None and len(res.labels) == len(idx) else np.full(len(idx), UNLABELLED)
             cloud = PointCloud2(header=msg.header)
             self.pub_labelled.publish(fill_point_cloud(cloud, PointField, grid.centres(idx), labels.astype(np.uint8)))
