@@ -6,11 +6,11 @@ A grid is not one person when
   0.2 m^3 from four or more cameras on the studio recordings, up to 1 m^3 when two facing cameras
   carve it alone (k-of-N);
 - it is not solid: a person's hull is made of parts several voxels thick, so nearly every occupied
-  voxel lies in a fully occupied 2x2x2 block (at least 60 % of them at 50 mm voxels, 20 % at
-  100 mm on the recordings), where noise has almost none (a random half-full grid: 4 %, a
-  checkerboard or scattered voxels: 0). Checked only where it holds: voxels up to 110 mm (beyond,
-  limbs are one voxel thick) and hulls of at least a torso's volume (a limb entering the volume
-  alone is thin);
+  voxel lies in a fully occupied 2x2x2 block (at least 56 % of them at 50 mm voxels on the
+  committed recordings and the varied suite, 23 % at 100 mm on the recordings), where noise has
+  almost none (a random half-full grid: 4 %, a checkerboard or scattered voxels: 0). Checked only
+  where it holds: voxels up to 110 mm (beyond, limbs are one voxel thick) and hulls of at least a
+  torso's volume (a limb entering the volume alone is thin);
 - it lies farther from the world origin than any studio (its centres are not even distinct in
   float64 at 1e30 m).
 A result is not a pose when any of its numbers is not finite (the EKF diverged: voxel sizes of a
@@ -35,8 +35,8 @@ class PlausibilityParams:
     max_volume: float = live_param(1.5, "occupied volume above which a grid is not one person, m^3 (a hull: <= 0.2 "
                                         "from 4 or more cameras, up to 1 from two facing cameras)")
     min_solid_fraction: float = live_param(0.1, "share of the occupied voxels in fully occupied 2x2x2 blocks below "
-                                                "which a grid is noise, not a body (a hull: >= 0.6 at 50 mm voxels, "
-                                                ">= 0.2 at 100 mm; random half-full: 0.04; checkerboard: 0)",
+                                                "which a grid is noise, not a body (a hull: >= 0.56 at 50 mm voxels, "
+                                                ">= 0.23 at 100 mm; random half-full: 0.04; checkerboard: 0)",
                                            maximum=1.0)
     solid_max_voxel_size: float = live_param(0.11, "... checked for voxels up to this size, m (beyond, limbs are one "
                                                    "voxel thick)")
