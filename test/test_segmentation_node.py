@@ -177,3 +177,78 @@ def test_rig_file_gives_the_size_every_frame_must_have(domain_id) -> None:
                 node.destroy_node()
         finally:
             rclpy.shutdown()
+
+
+def _real_frames(n: int) -> list[np.ndarray]:
+    """The first n frames of the real recording's cam03 (1088x1920, the rig's size), RGB."""
+    import cv2
+
+    cap = cv2.VideoCapture(str(ROOT / "bags" / "pose2sim_balancing" / "cam03.mp4"))
+    frames = []
+    for _ in range(n):
+        ok, bgr = cap.read()
+        assert ok
+        frames.append(cv2.cvtColor(bgr, cv2.COLOR_BGR2RGB))
+    cap.release()
+    return frames
+
+
+@pytest.mark.slow
+def test_method_person_publishes_silhouettes_and_keypoints(domain_id, probe, start_node) -> None:
+    """method person: from the first frame, each frame's silhouette (the model's mask) and its
+    keypoints (33 named landmarks in the image's pixels, the image's header) on `keypoints`; a frame
+    without a person: an empty silhouette and empty keypoints, counted; timings of the model's steps
+    in the node's summary."""
+    from rclpy.qos import QoSProfile, ReliabilityPolicy
+    from sensor_msgs.msg import Image
+
+    from voxpose_msgs.msg import Keypoints2D
+    from voxpose_segmentation import LANDMARK_NAMES, PersonModel
+
+    node = start_node([executable("voxpose_segmentation", "segmentation_node"), "--ros-args", "-r", "__ns:=/cam03",
+                       "-p", "lossless:=true", "-p", "method:=person"], domain_id, "seg")
+    sils: list = []
+    kps: list = []
+    qos = QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE)
+    probe.node.create_subscription(Image, "/cam03/silhouette", sils.append, qos)
+    probe.node.create_subscription(Keypoints2D, "/cam03/keypoints", kps.append, qos)
+    pub = probe.node.create_publisher(Image, "/cam03/image_raw", qos)
+    assert probe.spin_until(lambda: pub.get_subscription_count() > 0, 30), node.output()
+    frames = _real_frames(2)
+    frames.insert(1, np.zeros_like(frames[0]))  # no person in the second frame
+    for k, img in enumerate(frames):
+        m = fill_image(Image(), img, "rgb8")
+        m.header.stamp.sec, m.header.frame_id = 50 + k, "cam03_optical_frame"
+        pub.publish(m)
+        probe.spin_until(lambda: False, 0.05)
+    assert probe.spin_until(lambda: len(sils) >= 3 and len(kps) >= 3, 30), node.output()
+    assert [m.header.stamp.sec for m in sils] == [m.header.stamp.sec for m in kps] == [50, 51, 52]
+    assert all(m.header.frame_id == "cam03_optical_frame" for m in kps)
+    model = PersonModel()
+    refs = [model.process(img, 50.0 + k) for k, img in enumerate(frames)]  # the core alone, the same frames
+    for k in (0, 2):
+        ref, kp = refs[k], kps[k]
+        assert list(kp.names) == list(LANDMARK_NAMES) and kp.model == "blazepose_full" and kp.score > 0.5
+        assert np.allclose(kp.u, ref.landmarks[:, 0], atol=0.5) and np.allclose(kp.v, ref.landmarks[:, 1], atol=0.5)
+        assert np.allclose(kp.confidence, ref.visibility * ref.presence, atol=1e-4)
+        sil = np.frombuffer(bytes(sils[k].data), np.uint8).reshape(1920, 1088)
+        assert np.array_equal(sil > 0, ref.silhouette > 0)
+    empty = kps[1]
+    assert list(empty.names) == [] and len(empty.u) == len(empty.v) == len(empty.confidence) == 0 and empty.score == 0
+    assert not np.frombuffer(bytes(sils[1].data), np.uint8).any()
+    assert node.interrupt() == 0
+    log = node.output()
+    assert "no person found: empty silhouettes until one is" in log
+    assert "person: 3 frames, 2 with a person, 1 without" in log
+    for step in ("detector", "landmarks", "mask"):
+        assert f"[person {step} cam03] timing:" in log
+
+
+def test_method_person_without_its_model_file_is_one_line_at_start(domain_id, start_node, tmp_path) -> None:
+    node = start_node([executable("voxpose_segmentation", "segmentation_node"), "--ros-args", "-r", "__ns:=/cam0",
+                       "-p", "method:=person", "-p", f"person.landmark_model:={tmp_path / 'gone.tflite'}"],
+                      domain_id, "seg")
+    assert node.proc.wait(60) == 1
+    errors = [ln for ln in node.output().splitlines() if "error" in ln.lower()]
+    assert len(errors) == 1 and errors[0].startswith("error: segmentation method person: model file"), node.output()
+    assert "gone.tflite not found" in errors[0] and "Traceback" not in node.output()

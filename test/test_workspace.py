@@ -53,6 +53,11 @@ def test_messages_have_the_contract_fields() -> None:
     grid_fields = VoxelGrid.get_fields_and_field_types()
     for f in ("header", "origin", "voxel_size", "size_x", "size_y", "size_z", "encoding", "occupancy", "labels"):
         assert f in grid_fields
+    from voxpose_msgs.msg import Keypoints2D
+
+    assert Keypoints2D.get_fields_and_field_types() == {
+        "header": "std_msgs/Header", "names": "sequence<string>", "u": "sequence<float>", "v": "sequence<float>",
+        "confidence": "sequence<float>", "score": "float", "model": "string"}
 
 
 def _stub_launch(monkeypatch) -> None:
@@ -131,10 +136,12 @@ def test_launch_file_starts_the_supervisors_graph(monkeypatch, tmp_path, transpo
     assert launched["/carving"][2]["rig_file"] == str(rig_file.resolve())
     assert launched["/cam0/segmentation"][2]["rig_file"] == str(rig_file.resolve())  # the camera's image size
     assert ("image_raw/compressed", "/cam0/image_raw/compressed") in launched["/cam0/segmentation"][1]
+    assert ("keypoints", "/cam0/keypoints") in launched["/cam0/segmentation"][1]  # the rig's keypoints_topic
 
 
 def test_example_parameters_file_names_declared_parameters(domain_id) -> None:
-    """ros2_ws/config/voxpose_params.yaml (and voxpose_params_fit.yaml, the fit's): every parameter
+    """ros2_ws/config/voxpose_params.yaml (and voxpose_params_fit.yaml, the fit's, and
+    real_footage.yaml, footage without an empty background): every parameter
     it sets is one the node declares, and the value reaches the node (nested keys are the dotted
     names, e.g. tracker.min_voxels)."""
     import rclpy
@@ -152,11 +159,12 @@ def test_example_parameters_file_names_declared_parameters(domain_id) -> None:
             out.update(flat(v, f"{prefix}{k}.") if isinstance(v, dict) else {f"{prefix}{k}": v})
         return out
 
-    for path in (config / "voxpose_params.yaml", config / "voxpose_params_fit.yaml"):
+    for path in (config / "voxpose_params.yaml", config / "voxpose_params_fit.yaml", config / "real_footage.yaml"):
         doc = yaml.safe_load(path.read_text())
         rclpy.init(args=["test", "--ros-args", "--params-file", str(path)], domain_id=domain_id)
         try:
-            for cls, section in ((TrackerNode, "/tracker"), (CarvingNode, "/carving"), (SegmentationNode, "/**")):
+            for cls, section in ((TrackerNode, "/tracker"), (CarvingNode, "/carving"), (SegmentationNode, "/**"),
+                                 (SegmentationNode, "/**/segmentation")):
                 if section not in doc:
                     continue
                 node = cls()

@@ -11,6 +11,7 @@ rosidl_generate_interfaces(${PROJECT_NAME}
   "msg/VoxelGrid.msg"
   "msg/BodyPart.msg"
   "msg/BodyPose.msg"
+  "msg/Keypoints2D.msg"
   DEPENDENCIES builtin_interfaces std_msgs geometry_msgs
 )
 

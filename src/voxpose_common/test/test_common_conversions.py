@@ -91,6 +91,15 @@ def test_rig_needs_two_unique_cameras() -> None:
     assert rig.camera("cam1").image_topic == "/x/img" and rig.camera("cam0").silhouette_topic == "/cam0/silhouette"
 
 
+def test_keypoints_topic_defaults_and_round_trips() -> None:
+    rig = parse_rig({"cameras": [CAM, dict(CAM, name="cam1", keypoints_topic="/pose/cam1_kp")]})
+    assert rig.camera("cam0").keypoints_topic == "/cam0/keypoints"
+    assert rig.camera("cam1").keypoints_topic == "/pose/cam1_kp"
+    d = rig.to_dict()
+    assert "keypoints_topic" not in d["cameras"][0] and d["cameras"][1]["keypoints_topic"] == "/pose/cam1_kp"
+    assert parse_rig(d).camera("cam1").keypoints_topic == "/pose/cam1_kp"
+
+
 def test_domain_claims_are_exclusive_and_released(tmp_path, monkeypatch) -> None:
     """Two runs never get the same ROS domain; a released (or dead) run's domain is free again."""
     import os

@@ -37,12 +37,14 @@ class CameraSpec:
     image_topic: str = ""
     silhouette_topic: str = ""
     camera_info_topic: str = ""
+    keypoints_topic: str = ""  # the camera's 2D keypoints (segmentation method person), voxpose_msgs/Keypoints2D
     frame_id: str = ""  # the camera's optical frame (REP 103), default <name>_optical_frame
 
     def __post_init__(self) -> None:
         self.image_topic = self.image_topic or f"/{self.name}/image_raw"
         self.silhouette_topic = self.silhouette_topic or f"/{self.name}/silhouette"
         self.camera_info_topic = self.camera_info_topic or f"/{self.name}/camera_info"
+        self.keypoints_topic = self.keypoints_topic or f"/{self.name}/keypoints"
         self.frame_id = self.frame_id or f"{self.name}_optical_frame"
 
     @property
@@ -59,7 +61,8 @@ class CameraSpec:
             d["D"] = [float(v) for v in self.intrinsics["D"]]
         d["R"] = [float(v) for v in self.R.ravel()]
         d["T"] = [float(v) for v in self.T]
-        for key, default in (("image_topic", "image_raw"), ("silhouette_topic", "silhouette")):
+        for key, default in (("image_topic", "image_raw"), ("silhouette_topic", "silhouette"),
+                             ("keypoints_topic", "keypoints")):
             if getattr(self, key) != f"/{self.name}/{default}":
                 d[key] = getattr(self, key)
         if self.frame_id != f"{self.name}_optical_frame":
@@ -164,6 +167,7 @@ def parse_camera(d: Any, index: int) -> CameraSpec:
         name=name, width=width, height=height, model=model, intrinsics=intr, R=R, T=T,
         image_topic=str(d.get("image_topic", "")), silhouette_topic=str(d.get("silhouette_topic", "")),
         camera_info_topic=str(d.get("camera_info_topic", "")), frame_id=str(d.get("frame_id", "")),
+        keypoints_topic=str(d.get("keypoints_topic", "")),
     )
 
 

@@ -240,8 +240,14 @@ def describe_node(node: Node) -> str:
     return "\n".join(lines)
 
 
+class StartError(RuntimeError):
+    """A node that cannot do its job at all (a model file missing, say): raised from its
+    constructor, it is one error line and exit code 1 (run_node), not a traceback."""
+
+
 def run_node(factory: Callable[[], Node], args: list[str] | None = None) -> int:
-    """rclpy init -> spin -> clean shutdown; exits 0 on Ctrl-C / SIGINT / external shutdown.
+    """rclpy init -> spin -> clean shutdown; exits 0 on Ctrl-C / SIGINT / external shutdown, 1
+    (one error line) when the node raises StartError while it starts.
     With -h / --help (before or after --ros-args): print the node's topics and parameters and exit."""
     apply_defaults()
     argv = list(sys.argv if args is None else args)
@@ -264,6 +270,7 @@ def run_node(factory: Callable[[], Node], args: list[str] | None = None) -> int:
 
     signal.signal(signal.SIGHUP, hang_up)
     node: Node | None = None
+    code = 0
     try:
         # the executor rclpy.spin uses, made before the node: a SIGINT once the node is in the graph
         # cannot land in its constructor (seen in CI: an executor half made, a traceback from its __del__)
@@ -272,6 +279,9 @@ def run_node(factory: Callable[[], Node], args: list[str] | None = None) -> int:
         rclpy.spin(node)
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
+    except StartError as exc:
+        print(f"error: {exc}", file=sys.stderr, flush=True)
+        code = 1
     except Exception:
         if rclpy.ok():  # a real error
             raise
@@ -297,7 +307,7 @@ def run_node(factory: Callable[[], Node], args: list[str] | None = None) -> int:
                 continue
         watchdog.cancel()
         faulthandler.cancel_dump_traceback_later()
-    return 0
+    return code
 
 
 # A node whose shutdown hangs (seen once: Fast DDS's participant teardown deadlocked with a

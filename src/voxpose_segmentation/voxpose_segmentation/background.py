@@ -17,6 +17,10 @@ Frames that were lossy (JPEG) get the background model's settings for compressed
 (`for_lossy_input`: COMPRESSED_INPUT for every parameter left at its default), as `lossy_input`
 says: auto: the frames that arrived as JPEG; true: all; false: none.
 
+Methods learned and person learn nothing: every frame is segmented on its own from the first.
+Method person (voxpose_segmentation.person) also gives each frame's landmarks (`Segmented.person`);
+its silhouette is the model's mask as it is (no clean-up), empty in a frame without a person.
+
 What the node logs comes back as events (`take_events`): info, warn and error lines, and drops
 by reason (also counted in `counts`).
 """
@@ -45,19 +49,22 @@ from voxpose_segmentation.horprasert import (
 )
 from voxpose_segmentation.learned import LearnedSegmenter
 from voxpose_segmentation.mog2 import Mog2Segmenter
+from voxpose_segmentation.person import PersonModel, PersonParams, PersonResult
 
-METHODS = ("horprasert", "opencv_mog2", "learned")
+METHODS = ("horprasert", "opencv_mog2", "learned", "person")
 LOSSY_MODES = ("auto", "true", "false")
+UNTRAINED = ("learned", "person")  # the methods that learn nothing from the stream
 
-Segmenter = HorprasertModel | Mog2Segmenter | LearnedSegmenter
+Segmenter = HorprasertModel | Mog2Segmenter | LearnedSegmenter | PersonModel
 
 
 @dataclass
 class StreamParams:
     """How a camera's stream is segmented (segmentation_node parameters of the same names)."""
 
-    method: str = param("horprasert", "horprasert (background model), opencv_mog2, or learned (MediaPipe's selfie "
-                                      "segmentation: no empty frames needed)", choices=METHODS)
+    method: str = param("horprasert", "horprasert (background model), opencv_mog2, learned (MediaPipe's selfie "
+                                      "segmentation) or person (BlazePose: the person's silhouette and 2D keypoints); "
+                                      "learned and person need no empty frames", choices=METHODS)
     training_frames: int = param(20, "frames of the empty scene to learn from, frames (at least 2)")
     background_model: str = param("", "load the background model from this .npz file if it exists (path; empty: "
                                       "learn from the stream)")
@@ -88,12 +95,14 @@ class Event:
 @dataclass
 class Segmented:
     """A frame's silhouette (uint8, 255 = person), its classes (with `classes`), the seconds it
-    took, and the tag the frame came with (the message header, say)."""
+    took, the tag the frame came with (the message header, say), and method person's answer
+    (landmarks, timings)."""
 
     tag: Any
     silhouette: np.ndarray
     classes: np.ndarray | None
     seconds: float
+    person: PersonResult | None = None
 
 
 class InlineExecutor(Executor):
@@ -113,7 +122,9 @@ class StreamSegmenter:
 
     def __init__(self, p: StreamParams | None = None, params: HorprasertParams | None = None,
                  cleanup: CleanupParams | None = None, lossless: bool = False, executor: Executor | None = None,
-                 classes: bool = False) -> None:
+                 classes: bool = False, person: PersonParams | None = None) -> None:
+        """method person: the model files are loaded here (ModelFileError, naming the file, when
+        one is missing or unreadable)."""
         self.p = p or StreamParams()
         self.method = self.p.method
         self.training_frames = max(2, self.p.training_frames)
@@ -136,6 +147,9 @@ class StreamSegmenter:
         self._run: tuple[tuple | None, int] = (None, 0)  # frames in a row of another layout: (it, how many)
         self.model_lossy: bool | None = None  # the settings the model has (None: its own)
         self.frames = 0  # frames segmented
+        self.person_found: bool | None = None  # method person: whether the last frame had a person
+        if self.method == "person":
+            self.segmenter = PersonModel(person)
         if self.method == "learned":
             try:
                 self.segmenter = LearnedSegmenter(self.p.learned_model or None, self.p.learned_threshold)
@@ -157,19 +171,20 @@ class StreamSegmenter:
         """A background model is being learned (poll() until it is not)."""
         return self._training is not None
 
-    def push(self, tag: Any, img: np.ndarray, jpeg: bool = False) -> list[Segmented]:
-        """A frame (H, W, 3) RGB or (H, W) mono uint8, jpeg: it arrived as JPEG. Returns the frames
-        segmented now, in order: those that waited for a model that is ready, then this one (none
-        while the model is being learned: it waits too)."""
+    def push(self, tag: Any, img: np.ndarray, jpeg: bool = False, stamp: float | None = None) -> list[Segmented]:
+        """A frame (H, W, 3) RGB or (H, W) mono uint8 taken at `stamp` seconds (method person's
+        time base; None: frame count / its frame_rate), jpeg: it arrived as JPEG. Returns the
+        frames segmented now, in order: those that waited for a model that is ready, then this one
+        (none while the model is being learned: it waits too)."""
         out = self.poll()
         lossy = self._lossy(jpeg)
         if self._training is not None:  # learning: the frame waits
             if len(self.backlog) == self.backlog.maxlen:
                 self._drop("training_backlog_full", "background still being learned: oldest waiting frame dropped")
-            self.backlog.append((tag, img, lossy))
+            self.backlog.append((tag, img, lossy, stamp))
             return out
         out += self._drain_backlog()
-        out += self._handle(tag, img, lossy)
+        out += self._handle(tag, img, lossy, stamp)
         return out
 
     def poll(self) -> list[Segmented]:
@@ -197,7 +212,10 @@ class StreamSegmenter:
 
     def retrain(self) -> tuple[bool, str]:
         """Learn the background again from the next frames (a training running is discarded)."""
-        if self.method == "learned":
+        if self.method in UNTRAINED:
+            if isinstance(self.segmenter, PersonModel):
+                self.segmenter.reset()
+                return True, "person model: nothing to learn; the person is detected again"
             return True, "learned segmentation: nothing to learn"
         self.segmenter, self.collected, self.layout, self._run = None, [], None, (None, 0)
         self._generation += 1
@@ -221,7 +239,7 @@ class StreamSegmenter:
         mode = self.p.lossy_input
         return jpeg if mode == "auto" else mode == "true"
 
-    def _handle(self, tag: Any, img: np.ndarray, lossy: bool) -> list[Segmented]:
+    def _handle(self, tag: Any, img: np.ndarray, lossy: bool, stamp: float | None = None) -> list[Segmented]:
         layout = frame_layout(img)
         if self.layout is not None and layout != self.layout:
             if not self._stretch_of(layout):
@@ -238,6 +256,8 @@ class StreamSegmenter:
         if isinstance(self.segmenter, HorprasertModel) and self.model_lossy != lossy:
             self._use_settings(self.segmenter, lossy)
         self.frames += 1
+        if isinstance(self.segmenter, PersonModel):
+            return [self._person(self.segmenter, tag, img, stamp)]
         return self._segment(tag, img)
 
     def _stretch_of(self, layout: tuple) -> bool:
@@ -254,7 +274,7 @@ class StreamSegmenter:
             return False
         self._log("warn", f"{count} frames in a row of {describe(layout)} (the background's: "
                           f"{describe(self.layout)}): learning the background again")
-        if self.method != "learned":
+        if self.method not in UNTRAINED:
             self.segmenter, self.model_lossy = None, None
         self.collected, self.layout, self._run = [], None, (None, 0)
         return True
@@ -279,7 +299,7 @@ class StreamSegmenter:
 
     def _segment(self, tag: Any, img: np.ndarray) -> list[Segmented]:
         seg = self.segmenter
-        if seg is None:
+        if seg is None or isinstance(seg, PersonModel):  # (method person: _person)
             return []
         t0 = time.perf_counter()
         classes = None
@@ -295,6 +315,15 @@ class StreamSegmenter:
             return []
         sil = clean_silhouette(fg, self.cleanup)
         return [Segmented(tag, sil, classes, time.perf_counter() - t0)]
+
+    def _person(self, model: PersonModel, tag: Any, img: np.ndarray, stamp: float | None) -> Segmented:
+        """Method person: the model's silhouette and landmarks; a change between frames with and
+        without a person is logged."""
+        res = model.process(img, stamp)
+        if res.found != self.person_found:
+            self._log("info", "person found" if res.found else "no person found: empty silhouettes until one is")
+            self.person_found = res.found
+        return Segmented(tag, res.silhouette, None, res.timings_ms.get("total", 0.0) / 1000.0, res)
 
     def _learn(self, frames: np.ndarray, params: HorprasertParams) -> tuple[Segmenter, float]:
         """The background model of frames and the ms it took (in the executor; numpy releases the GIL)."""

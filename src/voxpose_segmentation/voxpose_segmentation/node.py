@@ -8,6 +8,11 @@ frames of another size or encoding than the background's are dropped (`layout_mi
 `relearn_after` of them come in a row. JPEG frames (image_transport compressed) get the background
 model's settings for compressed input (`lossy_input`).
 
+`method: person` (BlazePose, voxpose_segmentation.person; no training frames) publishes the model's
+mask as the silhouette and the person's 2D keypoints on `keypoints` (voxpose_msgs/Keypoints2D, the
+image's header; an empty one, score 0, when no person is found); its `person.*` parameters are the
+model's. A model file that is missing or unreadable ends the node at start, in one error line.
+
 Hostile input: with `rig_file`, every frame must be the rig camera's size (the camera is the
 namespace's last part), else at most `max_image_pixels`; both are checked before the data is read
 or decoded (a PNG's or JPEG's size from its header), and a frame that cannot be read is a counted
@@ -20,6 +25,7 @@ declares the parameters, converts the messages, and publishes and logs what that
 
 from __future__ import annotations
 
+import sys
 import time
 from contextlib import nullcontext
 from dataclasses import dataclass
@@ -40,10 +46,14 @@ from voxpose_common.image_conversions import (
 from voxpose_common.params import param
 from voxpose_common.qos import LOSSLESS_QOS, SENSOR_QOS, stage_qos
 from voxpose_common.rig import RigError, load_rig
-from voxpose_common.ros_node import DropCounter, LiveParameters, StageTimer, declare_params, run_node
+from voxpose_common.ros_node import DropCounter, LiveParameters, StageTimer, StartError, declare_params, run_node
+from voxpose_common.stamps import stamp_to_ns
+from voxpose_msgs.msg import Keypoints2D
 from voxpose_segmentation.background import Segmented, StreamParams, StreamSegmenter
 from voxpose_segmentation.cleanup import CleanupParams
 from voxpose_segmentation.horprasert import CLASS_COLOURS, HorprasertParams
+from voxpose_segmentation.person import PersonParams, PersonResult, keypoints_of
+from voxpose_segmentation.tflite_model import ModelFileError
 
 
 @dataclass
@@ -70,15 +80,25 @@ class SegmentationNode(Node):
         self.params = declare_params(self, HorprasertParams)
         self.live = LiveParameters(self)
         self.cleanup = declare_params(self, CleanupParams, live=self.live)
+        person = declare_params(self, PersonParams, "person")
         self.input_qos, self.output_qos = stage_qos(self, SENSOR_QOS)
         self.drops = DropCounter(self)
         self.camera = self.get_namespace().strip("/").split("/")[-1]
         self.shape = self._rig_shape(self.settings.rig_file)  # (height, width) every frame must have, or None
         self.max_pixels = self.settings.max_image_pixels
-        self.core = StreamSegmenter(stream, self.params, self.cleanup, lossless=self.input_qos is LOSSLESS_QOS,
-                                    classes=self.settings.publish_classes)
+        try:
+            self.core = StreamSegmenter(stream, self.params, self.cleanup, lossless=self.input_qos is LOSSLESS_QOS,
+                                        classes=self.settings.publish_classes, person=person)
+        except ModelFileError as exc:
+            raise StartError(f"segmentation method person: {exc}") from exc
         self._training_poll: Timer | None = None
-        self.timer = StageTimer(f"segmentation {self.get_namespace().strip('/') or ''}".strip())
+        ns = self.get_namespace().strip("/")
+        self.timer = StageTimer(f"segmentation {ns}".strip())
+        # method person: the model's own steps, each frame (the detector only on the frames it ran)
+        self.person_timers = {step: StageTimer(f"person {step} {ns}".strip()) for step in ("detector", "landmarks",
+                                                                                          "mask")}
+        self.pub_keypoints = (self.create_publisher(Keypoints2D, "keypoints", self.output_qos)
+                              if self.core.method == "person" else None)
         self.pub = self.create_publisher(Image, "silhouette", self.output_qos)
         # the same silhouette as a 1-bit PNG (about 0.5 kB instead of 77 kB), encoded only while
         # somebody subscribes: what carving on another host reads (issue 18)
@@ -94,8 +114,9 @@ class SegmentationNode(Node):
         else:
             self.sub = self.create_subscription(Image, "image_raw", self.on_image, self.input_qos)
         self.live.activate()  # the clean-up applies live; the rest is read at start-up
+        also = f" and '{self.pub_keypoints.topic_name}'" if self.pub_keypoints is not None else ""
         self.get_logger().info(f"segmentation ({self.core.method}) on '{self.sub.topic_name}' -> "
-                               f"'{self.pub.topic_name}'")
+                               f"'{self.pub.topic_name}'{also}")
 
     def _rig_shape(self, rig_file: str) -> tuple[int, int] | None:
         """The rig camera's (height, width), or None (no rig_file, or the camera is not in it)."""
@@ -135,7 +156,7 @@ class SegmentationNode(Node):
         except ImageFormatError as exc:
             self.drops.drop(bad, str(exc))
             return
-        self._after(self.core.push(msg.header, img, jpeg=jpeg))
+        self._after(self.core.push(msg.header, img, jpeg=jpeg, stamp=stamp_to_ns(msg.header.stamp) * 1e-9))
 
     def _poll_training(self) -> None:
         self._after(self.core.poll())
@@ -174,11 +195,30 @@ class SegmentationNode(Node):
         self.pub.publish(out)
         if self.pub_compressed.get_subscription_count() > 0:
             self.pub_compressed.publish(silhouette_to_compressed(CompressedImage(header=seg.tag), seg.silhouette))
+        if seg.person is not None:
+            self._publish_keypoints(seg.tag, seg.person)
         self.timer.add(seg.seconds + time.perf_counter() - t0)
+
+    def _publish_keypoints(self, header, result: PersonResult) -> None:
+        """The frame's keypoints (empty without a person) and the model's step timings."""
+        kp = keypoints_of(result)
+        if self.pub_keypoints is not None:
+            self.pub_keypoints.publish(Keypoints2D(header=header, names=kp.names, u=kp.u.tolist(), v=kp.v.tolist(),
+                                                   confidence=kp.confidence.tolist(), score=kp.score, model=kp.model))
+        for step, timer in self.person_timers.items():
+            if step != "detector" or result.detected:
+                timer.add(result.timings_ms.get(step, 0.0) / 1000.0)
 
     def destroy_node(self) -> None:
         self.core.shutdown()
         self.timer.print_summary()
+        model = getattr(self.core.segmenter, "counts", None)  # method person's
+        if self.core.method == "person" and model is not None:
+            for timer in self.person_timers.values():
+                timer.print_summary()
+            print(f"[segmentation {self.get_namespace().strip('/')}] person: {model.frames} frames, {model.found} "
+                  f"with a person, {model.not_found} without; detector ran {model.detector_runs} times, landmarks "
+                  f"{model.landmark_runs}", file=sys.stderr, flush=True)
         if self.transport == "compressed":
             self.decode_timer.print_summary()
         super().destroy_node()

@@ -34,6 +34,17 @@ from voxpose_segmentation.pose_roi import Roi, roi_from_alignment
 from voxpose_segmentation.roi_filter import OneEuroFilter
 
 MIN_ROI_PX = 16.0  # a crop smaller than this (px) cannot hold a person: lost
+MODEL = "blazepose_full"  # what the keypoints say they come from (Keypoints2D.model)
+# MediaPipe Pose's landmark names by index (mediapipe.solutions.pose.PoseLandmark, lower case);
+# "left" is the person's left
+LANDMARK_NAMES = (
+    "nose", "left_eye_inner", "left_eye", "left_eye_outer", "right_eye_inner", "right_eye", "right_eye_outer",
+    "left_ear", "right_ear", "mouth_left", "mouth_right", "left_shoulder", "right_shoulder", "left_elbow",
+    "right_elbow", "left_wrist", "right_wrist", "left_pinky", "right_pinky", "left_index", "right_index",
+    "left_thumb", "right_thumb", "left_hip", "right_hip", "left_knee", "right_knee", "left_ankle", "right_ankle",
+    "left_heel", "right_heel", "left_foot_index", "right_foot_index",
+)
+assert len(LANDMARK_NAMES) == NUM_LANDMARKS
 
 
 @dataclass
@@ -88,6 +99,31 @@ class PersonCounts:
     not_found: int = 0
     detector_runs: int = 0
     landmark_runs: int = 0
+
+
+@dataclass
+class Keypoints:
+    """A frame's keypoints as Keypoints2D carries them: names, pixel u (right) and v (down),
+    confidence (visibility x presence) per keypoint, and the person's presence score; every array
+    empty and score 0 when no person was found."""
+
+    names: list[str]
+    u: np.ndarray
+    v: np.ndarray
+    confidence: np.ndarray
+    score: float
+    model: str = MODEL
+
+
+def keypoints_of(result: PersonResult) -> Keypoints:
+    """The keypoints of one frame's answer."""
+    if not result.found:
+        empty = np.zeros(0, np.float32)
+        return Keypoints([], empty, empty.copy(), empty.copy(), 0.0)
+    lm = result.landmarks
+    conf = np.clip(result.visibility * result.presence, 0.0, 1.0)
+    return Keypoints(list(LANDMARK_NAMES), lm[:, 0].astype(np.float32), lm[:, 1].astype(np.float32),
+                     conf.astype(np.float32), float(result.score))
 
 
 def as_rgb(image: np.ndarray) -> np.ndarray:

@@ -35,8 +35,8 @@ class GraphNode:
 
 def graph_nodes(rig: Rig, rig_path: str | Path, segmentation: bool = True, image_transport: str = "raw",
                 silhouette_transport: str = "raw") -> list[GraphNode]:
-    """One segmentation node per camera of the rig (in the camera's namespace, its image and
-    silhouette topics remapped to the rig's, /compressed alike, given the rig file), then carving,
+    """One segmentation node per camera of the rig (in the camera's namespace, its image,
+    silhouette (/compressed alike) and keypoints topics remapped to the rig's, given the rig file), then carving,
     then the tracker (both given the rig file and the silhouettes' transport)."""
     for what, value in (("image_transport", image_transport), ("silhouette_transport", silhouette_transport)):
         if value not in TRANSPORTS:
@@ -47,7 +47,7 @@ def graph_nodes(rig: Rig, rig_path: str | Path, segmentation: bool = True, image
         for cam in rig.cameras:
             remaps = tuple((local + suffix, topic + suffix)
                            for local, topic in (("image_raw", cam.image_topic), ("silhouette", cam.silhouette_topic))
-                           for suffix in ("", "/compressed"))
+                           for suffix in ("", "/compressed")) + (("keypoints", cam.keypoints_topic),)
             seg: dict[str, Any] = {"rig_file": rig_file}  # the camera's image size, which every frame must have
             if image_transport == "compressed":
                 seg["image_transport"] = "compressed"
