@@ -110,6 +110,84 @@ def test_bag_from_videos_of_different_lengths_says_which(tmp_path) -> None:
         bag_from_videos(load_rig(RIG), paths, tmp_path / "b")
 
 
+def _videos(tmp_path: Path, sizes: list[tuple[int, int]], n: int = 4) -> list[Path]:
+    """One MJPG video per size (w, h), n frames of a gradient (each pixel's value from its column)."""
+    paths = []
+    for i, (w, h) in enumerate(sizes):
+        paths.append(tmp_path / f"v{i}.avi")
+        out = cv2.VideoWriter(str(paths[-1]), cv2.VideoWriter_fourcc(*"MJPG"), 15.0, (w, h))
+        for _ in range(n):
+            out.write(np.repeat(np.tile((np.arange(w) % 200 + 30).astype(np.uint8), (h, 1))[..., None], 3, axis=2))
+        out.release()
+    return paths
+
+
+def _rig_of(tmp_path: Path, sizes: list[tuple[int, int]]) -> Path:
+    import yaml
+
+    rig = yaml.safe_load(RIG.read_text())
+    for cam, (w, h) in zip(rig["cameras"], sizes, strict=True):
+        cam["width"], cam["height"] = w, h
+    path = tmp_path / "rig.yaml"
+    path.write_text(yaml.safe_dump(rig))
+    return path
+
+
+@pytest.mark.slow
+def test_bag_from_videos_pads_the_codecs_padding_and_says_so(tmp_path) -> None:
+    """A video 8 px narrower than the rig says (312 coded as 320), another 8 px taller (232 coded as
+    240): padded or cropped to the rig's size on the right / at the bottom, one warning per such
+    camera; the pixels keep their coordinates."""
+    from voxpose_common.image_conversions import image_to_array
+
+    rig = _rig_of(tmp_path, [(320, 240), (320, 240), (320, 240), (320, 232)])
+    videos = _videos(tmp_path, [(312, 240), (320, 240), (320, 240), (320, 240)])
+    r = _voxpose("bag", "from-videos", "--rig", str(rig), *map(str, videos), "--out", str(tmp_path / "b"), timeout=120)
+    assert r.returncode == 0, r.stderr
+    warnings = [ln for ln in r.stderr.splitlines() if "warning" in ln]
+    assert warnings == [
+        "voxpose bag: warning: cam0: the video is 312x240, the rig says 320x240: taken as the codec's padding, padded "
+        "with 8 black columns on the right (pixel coordinates unchanged)",
+        "voxpose bag: warning: cam3: the video is 320x240, the rig says 320x232: taken as the codec's padding, cropped "
+        "by 8 rows at the bottom (pixel coordinates unchanged)"], r.stderr
+    with open_reader(tmp_path / "b") as reader:
+        imgs = {c.topic: image_to_array(reader.deserialize(raw, c.msgtype)) for c, _, raw in reader.messages()
+                if c.topic.endswith("image_raw")}
+    assert imgs["/cam0/image_raw"].shape == (240, 320, 3) and not imgs["/cam0/image_raw"][:, 312:].any()
+    assert imgs["/cam3/image_raw"].shape == (232, 320, 3)
+    diff = imgs["/cam0/image_raw"][:, :312].astype(int) - imgs["/cam1/image_raw"][:, :312]
+    assert np.abs(diff[:, 8:-8]).max() <= 8  # the same gradient in the same columns (MJPG: a few grey levels)
+
+
+def test_bag_from_videos_leaves_nothing_when_it_fails(tmp_path, monkeypatch) -> None:
+    """A real size mismatch is refused before anything is written; a failure half-way through
+    removes the half-written bag, so that the retry is not blocked."""
+    from voxpose_capture import videos as vid
+    from voxpose_capture.source import SourceError
+    from voxpose_common.rig import load_rig
+
+    rig = load_rig(_rig_of(tmp_path, [(320, 240)] * 4))
+    paths = _videos(tmp_path, [(320, 240), (320, 240), (320, 240), (300, 240)])
+    with pytest.raises(SourceError, match=r"^cam3: the video is 300x240, the rig says 320x240$"):
+        vid.bag_from_videos(rig, paths, tmp_path / "b")
+    assert not (tmp_path / "b").exists()
+    paths[3] = paths[2]
+    calls = []
+
+    def failing(img, w, h):
+        calls.append(1)
+        if len(calls) == 7:
+            raise OSError("disk full")
+        return img
+
+    monkeypatch.setattr(vid, "fit_to_rig", failing)
+    with pytest.raises(OSError, match="disk full"):
+        vid.bag_from_videos(rig, paths, tmp_path / "b")
+    assert not (tmp_path / "b").exists()
+    monkeypatch.undo()
+    assert vid.bag_from_videos(rig, paths, tmp_path / "b") == 4
+
+
 class _Quiet(http.server.SimpleHTTPRequestHandler):
     def log_message(self, *args) -> None:
         pass

@@ -22,6 +22,7 @@ import rclpy
 from rclpy.node import Node
 from sensor_msgs.msg import CameraInfo, CompressedImage, Image
 
+from voxpose_capture.frame_size import SizeMismatch, fit_note, fit_to_rig
 from voxpose_capture.source import CaptureSettings, Event, Frame, SourceError, VideoSource, parse_source
 from voxpose_common.image_conversions import fill_image
 from voxpose_common.params import param
@@ -86,6 +87,7 @@ class CaptureNode(Node):
         self.pub_jpeg = self.create_publisher(CompressedImage, "image_raw/compressed", qos) if self.compressed else None
         self.info: CameraInfo | None = None
         self.size: tuple[int, int] | None = None
+        self._fit_logged = ""  # the codec-padding note last logged
         self.frame_id = f"{self.camera}_optical_frame"
         self.stop = threading.Event()
         if self.encoding not in ("rgb8", "bgr8"):
@@ -175,23 +177,30 @@ class CaptureNode(Node):
 
     def publish(self, frame: Frame) -> None:
         h, w = frame.image.shape[:2]
+        image = frame.image
         if self.size is not None and (w, h) != self.size:
-            self.drops.drop("wrong_size", f"{self.camera}: the source gives {w}x{h}, the rig says "
-                            f"{self.size[0]}x{self.size[1]} (set width/height, or calibrate at this size)")
-            return
+            try:
+                note = fit_note(self.camera, (w, h), self.size)
+            except SizeMismatch:
+                self.drops.drop("wrong_size", f"{self.camera}: the source gives {w}x{h}, the rig says "
+                                f"{self.size[0]}x{self.size[1]} (set width/height, or calibrate at this size)")
+                return
+            if note and note != self._fit_logged:
+                self.get_logger().warn(note)
+                self._fit_logged = note
+            image = fit_to_rig(image, *self.size)
         sec, nanosec = ns_to_sec_nanosec(frame.stamp_ns)
         msg = Image()
         msg.header.stamp.sec, msg.header.stamp.nanosec = sec, nanosec
         msg.header.frame_id = self.frame_id
         # cvtColor: 0.07 ms at 320x240, against 1.3 ms for a reversed-channel copy
-        fill_image(msg, cv2.cvtColor(frame.image, cv2.COLOR_BGR2RGB) if self.encoding == "rgb8" else frame.image,
-                   self.encoding)
+        fill_image(msg, cv2.cvtColor(image, cv2.COLOR_BGR2RGB) if self.encoding == "rgb8" else image, self.encoding)
         self.pub.publish(msg)
         if self.info is not None:
             self.info.header.stamp = msg.header.stamp
             self.pub_info.publish(self.info)
         if self.pub_jpeg is not None:
-            ok, data = cv2.imencode(".jpg", frame.image, [cv2.IMWRITE_JPEG_QUALITY, int(self.jpeg_quality)])
+            ok, data = cv2.imencode(".jpg", image, [cv2.IMWRITE_JPEG_QUALITY, int(self.jpeg_quality)])
             if ok:
                 jpeg = CompressedImage()
                 jpeg.header = msg.header
