@@ -7,4 +7,6 @@ __all__ = [
     "evaluate",  # `voxpose eval`: evaluate(pred, truth), format_table, plot_errors, pose_joints, main_eval
     "figures",  # labelled_voxels_figure, draw_labelled, PART_COLOURS, SKELETON
     "metrics",  # evaluate_poses, pcp_frame, silhouette_f1, f1_score, voxel_iou
+    "reference",  # `voxpose eval --reference`: evaluate_reference (a real recording against a TRC)
+    "trc",  # read_trc, TRC_JOINTS (TRC files of reference joints)
 ]

@@ -1,9 +1,11 @@
-"""`voxpose eval --pred OUT_BAG --truth IN_BAG`: contract section 5 metrics, a table, JSON and a PNG.
+"""`voxpose eval --pred OUT_BAG --truth IN_BAG`: contract section 5 metrics, a table, JSON and a PNG
+(`--reference FILE.trc` instead: a real recording's limb joints, voxpose_eval.reference).
 
 Frames are matched by header stamp. A truth frame with a person and no predicted pose, or a
 predicted pose in STATE_LOST or without joints, counts as lost (a miss for PCP and head located,
 left out of MPJPE). Silhouette F1 is computed where the prediction bag holds /<cam>/silhouette,
 voxel IoU where it holds /voxpose/voxels and the truth bag's rig.yaml describes a studio recording.
+A truth bag without ground truth (a real recording) is refused (NoTruth): there is nothing to score.
 """
 
 from __future__ import annotations
@@ -23,6 +25,10 @@ from voxpose_eval.metrics import evaluate_poses, f1_score, silhouette_f1, voxel_
 from voxpose_sim.record import spec_from_rig, truth_occupancy
 
 STATE_NO_PERSON, STATE_LOST = 0, 3
+
+
+class NoTruth(ValueError):
+    """Nothing to score against, in one line."""
 
 
 def pose_joints(pose) -> dict[str, np.ndarray]:
@@ -49,6 +55,9 @@ def evaluate(pred_bag: Path, truth_bag: Path) -> dict:
     truth = read_topics(truth_bag, lambda t: t == "/ground_truth/body_pose" or t.endswith("_truth"))
     pred = read_topics(pred_bag, lambda t: t in ("/voxpose/body_pose", "/voxpose/voxels") or t.endswith("/silhouette"))
     gt = truth.get("/ground_truth/body_pose", {})
+    if not gt:
+        raise NoTruth(f"{truth_bag} holds no ground truth (/ground_truth/body_pose): nothing to score the poses "
+                      f"against (a real recording: give --reference FILE.trc, the joints of a reference)")
     poses = pred.get("/voxpose/body_pose", {})
     stamps = sorted(t for t, m in gt.items() if m.tracking_state != STATE_NO_PERSON)
     preds, truths, hp, ht = [], [], [], []
@@ -72,6 +81,8 @@ def evaluate(pred_bag: Path, truth_bag: Path) -> dict:
             continue
         cam = topic.strip("/").split("/")[0]
         tr = truth.get(f"/{cam}/silhouette_truth", {})
+        if not tr:
+            continue  # no true silhouettes of this camera: no F1 (not a perfect one)
         sh = truth.get(f"/{cam}/shadow_truth", {})
         tp = fp = fn = 0
         shadow_fg = shadow_px = 0
@@ -146,14 +157,26 @@ def plot_errors(r: dict, path: Path) -> None:
 def main_eval(args) -> int:
     import sys
 
+    from voxpose_eval.reference import evaluate_reference, format_reference, plot_reference
+
+    reference = getattr(args, "reference", None)
     try:
-        r = evaluate(Path(args.pred), Path(args.truth))
+        if not args.truth and not reference:
+            raise NoTruth("nothing to score against: give --truth (a studio recording with ground truth) or "
+                          "--reference FILE.trc (a real recording's reference joints)")
+        if args.truth and reference:
+            raise NoTruth("give --truth or --reference, not both")
+        if reference:
+            r = evaluate_reference(Path(args.pred), Path(reference), args.reference_axes,
+                                   Path(args.bag) if getattr(args, "bag", None) else None, args.reference_offset)
+        else:
+            r = evaluate(Path(args.pred), Path(args.truth))
     except Exception as exc:  # noqa: BLE001 - one line for the user
         print(f"voxpose eval: error: {exc}", file=sys.stderr)
         return 2
-    print(format_table(r))
+    print(format_reference(r) if reference else format_table(r))
     out = Path(args.json) if args.json else Path(args.pred).with_name(Path(args.pred).name + "_eval.json")
     out.write_text(json.dumps(r, indent=1, default=float))
-    plot_errors(r, out.with_suffix(".png"))
+    (plot_reference if reference else plot_errors)(r, out.with_suffix(".png"))
     print(f"wrote {out} and {out.with_suffix('.png')}")
     return 0

@@ -23,7 +23,14 @@ def add_process(sub: Subparsers) -> None:
     p.add_argument("--rig", required=True, help="rig calibration file (README: Rig file)")
     p.add_argument("--out", required=True, help="output rosbag2 folder (must not exist)")
     p.add_argument("--params", help="parameters YAML for the nodes")
-    p.add_argument("--rate", type=float, default=1.0, help="playback rate factor (default 1.0: real time)")
+    p.add_argument("--rate", type=float, default=1.0, help="playback rate factor (default 1.0: real time; the graph "
+                                                            "holds playback back when it is slower)")
+    p.add_argument("--stall-timeout", type=float, default=10.0,
+                   help="seconds without a pose after which the graph is taken to have stalled and the run ends, "
+                        "naming the frame sets without a pose (default 10; 3 times the longest gap between two "
+                        "poses when that is longer)")
+    p.add_argument("--keep-partial", action="store_true",
+                   help="keep what was recorded when the run fails (default: nothing is left at --out)")
     p.add_argument("--domain-id", type=int, help="join this ROS domain (default: ROS_DOMAIN_ID if set, else a free "
                                                  "domain claimed for the run, so that runs never mix)")
 
@@ -95,9 +102,19 @@ def add_demo(sub: Subparsers) -> None:
 
 
 def add_eval(sub: Subparsers) -> None:
-    e = sub.add_parser("eval", help="accuracy of a prediction bag against a studio recording's ground truth")
+    e = sub.add_parser("eval", help="accuracy of a prediction bag against a studio recording's ground truth, or a "
+                                    "real recording's reference joints (a TRC file)")
     e.add_argument("--pred", required=True, help="output bag of voxpose process")
-    e.add_argument("--truth", required=True, help="the studio recording it was computed from")
+    e.add_argument("--truth", help="the studio recording it was computed from (its ground truth)")
+    e.add_argument("--reference", help="a TRC file (Pose2Sim, OpenSim) of the recording's joints: the 12 limb "
+                                       "joints are scored, per joint; TRC row i is the input's frame i")
+    e.add_argument("--reference-axes", default="xyz",
+                   help="the TRC axes that are the world's x, y and z, e.g. zxy: world = (trc_z, trc_x, trc_y); "
+                        "a minus flips one (x-zy)")
+    e.add_argument("--reference-offset", type=int, default=0,
+                   help="the TRC row of the input's first frame (a bag cut with `bag from-videos --start`)")
+    e.add_argument("--bag", help="with --reference: the input bag the poses were computed from (its first image "
+                                 "is frame 0; default: the earliest stamp in --pred)")
     e.add_argument("--json", help="where to write the metrics (default: beside --pred)")
 
 
@@ -143,7 +160,7 @@ def main_sim(args) -> int:
     return 0
 
 
-PATH_OPTIONS = ("bag", "rig", "out", "params", "pred", "truth", "json", "figures", "record", "extrinsics")
+PATH_OPTIONS = ("bag", "rig", "out", "params", "pred", "truth", "json", "figures", "record", "extrinsics", "reference")
 
 
 def subcommand(parser: argparse.ArgumentParser, name: str) -> argparse.ArgumentParser:
@@ -209,7 +226,8 @@ def main_bag(args) -> int:
         if offsets is not None and len(offsets) != len(rig.cameras):
             raise SourceError(f"--offsets has {len(offsets)} values for {len(rig.cameras)} cameras")
         n = bag_from_videos(rig, [Path(v) for v in args.videos], Path(args.out), rate=args.rate, offsets_s=offsets,
-                            start_s=args.start, frames=args.frames, progress=True)
+                            start_s=args.start, frames=args.frames, progress=True,
+                            warn=lambda text: print(f"voxpose bag: warning: {text}", file=sys.stderr))
     except (SourceError, RigError, ValueError) as exc:
         print(f"voxpose bag: error: {exc}", file=sys.stderr)
         return 2
