@@ -18,7 +18,7 @@ from rosbags.typesys import Stores, get_types_from_msg, get_typestore
 from voxpose_common.stamps import stamp_to_ns
 
 MSG_PACKAGE = "voxpose_msgs"
-MSG_FILES = ("VoxelGrid", "BodyPart", "BodyPose")
+MSG_FILES = ("VoxelGrid", "BodyPart", "BodyPose", "Keypoints2D")
 BAG_VERSION: Literal[9] = 9  # rosbag2 metadata version written by Jazzy (rosbag2 0.26)
 
 
@@ -136,6 +136,27 @@ def open_reader(path: str | Path):
     from rosbags.highlevel import AnyReader
 
     return AnyReader([Path(path)], default_typestore=typestore())
+
+
+def corrupt_file(bag: str | Path) -> Path | None:
+    """The storage file of a bag that cannot be read to its end: its only one, or the first of its
+    mcap files that fails a full read; None when it has none, or none fails."""
+    p = Path(bag)
+    files = (sorted(p.glob("*.mcap")) + sorted(p.glob("*.db3"))) if p.is_dir() else [p]
+    if len(files) <= 1:
+        return files[0] if files else None
+    from mcap.reader import make_reader
+
+    for f in files:
+        if f.suffix != ".mcap":
+            continue
+        try:
+            with open(f, "rb") as fh:
+                for _ in make_reader(fh).iter_messages(log_time_order=False):
+                    pass
+        except Exception:  # noqa: BLE001 - any failure to read it is what is looked for
+            return f
+    return None
 
 
 class _LongRangeZstd:

@@ -6,25 +6,34 @@ wait_for_subscribers (s to wait until every topic has a subscriber before starti
 restamp_loops (each loop's header stamps shifted by the bag's length, so that they keep increasing),
 stamp_offset (s added to every header stamp: a host whose clock is off),
 settle (s to wait after the subscribers appear: best-effort data sent before discovery has finished
-on the subscribers' side is lost).
+on the subscribers' side is lost), pace_topic (hold frame sets back until the graph's output on it
+catches up: voxpose_tools.pacing), report (a JSON file written at the end: what was played).
+
+A bag that cannot be read to its end (a corrupt chunk) stops the playback: the error names the
+file and what was not played, and the player exits with code 2 (exit_when_done).
 """
 
 from __future__ import annotations
 
+import json
 import threading
 import time
 from dataclasses import dataclass
+from pathlib import Path
 
 import rclpy
 from rclpy.node import Node
 from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
 from rosgraph_msgs.msg import Clock
 
-from voxpose_common.bag_io import open_reader
+from voxpose_common.bag_io import corrupt_file, open_reader
 from voxpose_common.params import param
 from voxpose_common.ros_node import DropCounter, declare_params, run_node
-from voxpose_common.stamps import ns_to_sec_nanosec, stamp_to_ns
+from voxpose_common.stamps import cdr_header_stamp_ns, ns_to_sec_nanosec, stamp_to_ns
+from voxpose_tools.pacing import FrameSets, Pacer, stall_limit
 from voxpose_tools.ros_types import message_class, qos_from_bag
+
+FAILED = threading.Event()  # the bag could not be played to its end: the exit code is 2
 
 
 @dataclass
@@ -46,6 +55,18 @@ class PlayerParams:
                                        "stamps keep increasing")
     stamp_offset: float = param(0.0, "seconds added to every header stamp (a camera host whose clock is off, for "
                                      "tests of synchronisation across hosts)")
+    pace_topic: str = param("", "hold frame sets back until the graph's output on this topic (header stamps) has "
+                                "caught up with the set pace_window sets before (empty: no pacing)")
+    pace_type: str = param("voxpose_msgs/msg/BodyPose", "the message type on pace_topic (with a header)")
+    pace_window: int = param(4, "frame sets played ahead of the newest one the graph has output for, sets",
+                             minimum=1)
+    pace_free: int = param(0, "the first frame sets, never held back (segmentation's training frames give no "
+                              "output), sets", minimum=0)
+    pace_timeout: float = param(10.0, "shortest time without an output after which the graph is taken to have "
+                                      "stalled and sets go without waiting until the next output, s (3 times the "
+                                      "longest gap between two outputs when that is longer)", minimum=0.1)
+    report: str = param("", "JSON file written when playback ends: messages played and in the bag, the frame sets' "
+                            "stamps, pacing, the error that stopped it (empty: none)")
 
 
 class BagPlayer(Node):
@@ -58,10 +79,18 @@ class BagPlayer(Node):
         self.topics = [t for t in p.topics if t]
         self.publish_clock, self.wait_s, self.settle_s = p.publish_clock, p.wait_for_subscribers, p.settle
         self.reliable, self.exit_when_done, self.restamp_loops = p.reliable, p.exit_when_done, p.restamp_loops
-        self.stamp_offset = p.stamp_offset
+        self.stamp_offset, self.report_path = p.stamp_offset, p.report
         self.loop_index = 0
         self.drops = DropCounter(self)
         self.published = 0
+        self.total = 0  # messages of the played topics in the bag (each pass)
+        self.error = ""  # why playback stopped before the bag's end
+        self.sets = FrameSets()
+        self.pacer: Pacer | None = None
+        if p.pace_topic:
+            self.pacer = Pacer(p.pace_window, p.pace_free, p.pace_timeout)
+            self.create_subscription(message_class(p.pace_type), p.pace_topic, self._on_output,
+                                     QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE))
         self._pubs: dict = {}  # topic -> publisher
         self.done = threading.Event()
         self.clock_pub = self.create_publisher(Clock, "/clock", 10) if self.publish_clock else None
@@ -71,6 +100,10 @@ class BagPlayer(Node):
         self._thread = threading.Thread(target=self._play_safe, daemon=True)
         self._thread.start()
 
+    def _on_output(self, msg) -> None:
+        if self.pacer is not None:
+            self.pacer.output(stamp_to_ns(msg.header.stamp))
+
     def _play_safe(self) -> None:
         try:
             while rclpy.ok(context=self.context):
@@ -79,12 +112,44 @@ class BagPlayer(Node):
                     break
                 self.loop_index += 1
         except Exception as exc:  # noqa: BLE001 - a corrupt or missing bag is reported, never a crash
-            self.drops.drop("bag_error", f"{self.bag}: {exc}")
+            self._failed(exc)
         finally:
-            self.get_logger().info(f"playback finished: {self.published} messages, {self.drops.total()} dropped")
+            if not self.error:
+                self.get_logger().info(f"playback finished: {self.published} of {self.total} messages in "
+                                       f"{len(self.sets.stamps)} frame sets, {self.drops.total()} dropped"
+                                       + self._pacing_summary())
+            self._write_report()
             self.done.set()
             if self.exit_when_done:
                 rclpy.try_shutdown(context=self.context)
+
+    def _failed(self, exc: Exception) -> None:
+        """Playback stopped by an unreadable bag: one line naming the file and what was not played."""
+        FAILED.set()
+        detail = "".join(str(exc).strip().splitlines()[:1]) or type(exc).__name__
+        bad = corrupt_file(self.bag)
+        where = str(bad) if bad is not None else self.bag
+        self.error = (f"cannot read {where}: {detail}: played {self.published} of {self.total} messages; "
+                      f"{max(self.total - self.published, 0)} not played")
+        self.get_logger().error(f"playback failed: {self.error}")
+
+    def _pacing_summary(self) -> str:
+        if self.pacer is None:
+            return ""
+        return (f"; held back {self.pacer.held_s:.1f} s for the graph, {self.pacer.timeouts} times released after "
+                f"no output for a while")
+
+    def _write_report(self) -> None:
+        if not self.report_path:
+            return
+        pacer = self.pacer
+        report = {"bag": self.bag, "messages_total": self.total, "messages_played": self.published,
+                  "frame_sets": self.sets.stamps, "error": self.error,
+                  "pace_timeouts": pacer.timeouts if pacer else 0, "held_s": pacer.held_s if pacer else 0.0}
+        try:
+            Path(self.report_path).write_text(json.dumps(report))
+        except OSError as exc:
+            self.get_logger().error(f"cannot write the report {self.report_path}: {exc}")
 
     def _play_once(self) -> None:
         with open_reader(self.bag) as reader:
@@ -112,9 +177,13 @@ class BagPlayer(Node):
             shift = self.loop_index * (reader.end_time - reader.start_time + 10**9 // 15) if self.restamp_loops else 0
             shift += round(self.stamp_offset * 1e9)
             classes = {c.topic: message_class(c.msgtype) for c in conns if c.topic in pubs}
+            stamped = {t for t, cls in classes.items() if _has_header(cls)}
+            self.total += sum(c.msgcount for c in conns if c.topic in pubs)
             for conn, t, raw in reader.messages(connections=[c for c in conns if c.topic in pubs], start=t_bag0):
                 if not rclpy.ok(context=self.context):
                     return
+                if conn.topic in stamped:
+                    self._pace(conn.topic, raw, shift)
                 if t_wall0 is None:
                     t_wall0 = time.monotonic() - ((t - t_bag0) / 1e9 / self.rate if self.rate > 0 else 0.0)
                 if self.rate > 0:
@@ -142,6 +211,29 @@ class BagPlayer(Node):
         self.get_logger().warn(f"starting without subscribers on {[t for t, p in pubs.items() if p.get_subscription_count() == 0]}")
 
 
+    def _pace(self, topic: str, raw: bytes, shift: int) -> None:
+        """Count the message into its frame set; the first of a set waits for the graph (pacing)."""
+        stamp = cdr_header_stamp_ns(raw)
+        if stamp is None:
+            return
+        index, new = self.sets.add(topic, stamp + shift)
+        pacer = self.pacer
+        if not new or pacer is None:
+            return
+        timeouts = pacer.timeouts
+        pacer.wait_before(index, self.sets, stop=lambda: not rclpy.ok(context=self.context))
+        if pacer.timeouts > timeouts:
+            self.get_logger().warn(f"no output from the graph for {stall_limit(pacer.timeout_s, pacer.longest_gap_s):.0f}"
+                                   f" s: frame set {index} and the next go without waiting until it gives one "
+                                   f"({pacer.timeouts} times so far)")
+
+
+def _has_header(cls) -> bool:
+    """The message's first field is a std_msgs/Header."""
+    fields = list(cls.get_fields_and_field_types().items())
+    return bool(fields) and fields[0] == ("header", "std_msgs/Header")
+
+
 def _restamped(raw: bytes, cls, shift_ns: int) -> bytes:
     """The serialized message with header.stamp moved by shift_ns (messages without a header as they are)."""
     from rclpy.serialization import deserialize_message, serialize_message
@@ -155,7 +247,8 @@ def _restamped(raw: bytes, cls, shift_ns: int) -> bytes:
 
 
 def main(args: list[str] | None = None) -> int:
-    return run_node(BagPlayer, args)
+    code = run_node(BagPlayer, args)
+    return 2 if FAILED.is_set() else code
 
 
 if __name__ == "__main__":

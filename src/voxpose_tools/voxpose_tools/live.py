@@ -11,19 +11,16 @@ from pathlib import Path
 from voxpose_capture.source import CaptureSettings, SourceError, actual_settings, open_capture, parse_source
 from voxpose_common.dds import claim_domain
 from voxpose_common.rig import Rig, RigError, load_rig
-from voxpose_tools.process import (
-    OUTPUT_TOPICS,
-    ProcessError,
-    check_volume_faces,
-    describe_volume,
+from voxpose_tools import params_file
+from voxpose_tools.graph_run import (
     drain,
     finish_recording,
     recorder_spec,
     start_graph,
-    volume_of,
     wait_for_recorder,
     watch_outputs,
 )
+from voxpose_tools.process import OUTPUT_TOPICS, ProcessError, check_volume_faces, describe_volume, volume_of
 from voxpose_tools.supervisor import (
     Graph,
     GraphWatcher,
@@ -55,7 +52,7 @@ class LiveOptions:
     fps: float = 0.0
     pixel_format: str = ""
     compressed: bool = False
-    training_frames: int = 20
+    training_frames: int | None = None  # segmentation's (None: as the parameters file sets it)
     quiet: bool = False
 
 
@@ -132,17 +129,27 @@ def run_live(opts: LiveOptions, domain_id: int | None = None) -> dict[str, int]:
         raise ProcessError(f"parameters file {opts.params} not found")
     log_dir = opts.log_dir or (opts.record.parent / f"{opts.record.name}_logs" if opts.record else Path("log/live"))
     topics = OUTPUT_TOPICS + [c.silhouette_topic for c in rig.cameras]
+    if "person" in params_file.segmentation_methods(opts.params, rig):
+        topics += [c.keypoints_topic for c in rig.cameras]
+    training = (params_file.training_frames(opts.params, rig) if opts.training_frames is None
+                else opts.training_frames)
     extra = [recorder_spec(opts.record, topics)] if opts.record is not None else []
     if opts.record is not None:
         opts.record.parent.mkdir(parents=True, exist_ok=True)
     graph = Graph(opts.rig, opts.params, log_dir, domain_id=domain_id, lossless=opts.lossless, extra=extra)
     frames = file_frames(sources)
+    if frames and not opts.quiet:
+        print(f"voxpose live: note: the files play at their own rate (x{opts.rate:g}), not paced by the graph: "
+              + ("with a stage slower than that their frames queue up (--lossless: none is lost, memory grows)"
+                 if opts.lossless else "a stage slower than that skips frames (--lossless keeps every one)"),
+              file=sys.stderr)
     watcher = GraphWatcher(domain_id)
     codes: dict[str, int] = {}
     poses: list[float] = []
+    ended = False  # every file played to its end
     try:
         start_graph(graph, watcher, rig, topics, True, log_dir, recording=opts.record is not None)
-        poses, recorded = watch_outputs(watcher, opts.record)
+        poses, _, recorded = watch_outputs(watcher, opts.record)
         # files play in step from a common start, far enough ahead for every capture node to be up
         captures = capture_specs(opts, rig, sources, start_stamp=round(time.time() + CAPTURE_START_S, 3))
         graph.start(captures)
@@ -163,7 +170,8 @@ def run_live(opts: LiveOptions, domain_id: int | None = None) -> dict[str, int]:
                       f"{(len(poses) - reported) / (now - last_report):.1f} poses/s", file=sys.stderr, flush=True)
                 last_report, reported = now, len(poses)
             if all(c.name in dead for c in captures):
-                drain(watcher, poses, max(frames - opts.training_frames, 0))
+                ended = True
+                drain(watcher, poses, max(frames - training, 0))
                 break
             if opts.duration > 0 and now - t0 >= opts.duration:
                 break
@@ -176,10 +184,13 @@ def run_live(opts: LiveOptions, domain_id: int | None = None) -> dict[str, int]:
             watcher.close()
         finally:
             restore_signals(saved)
+    if ended and frames and len(poses) < frames - training:
+        print(f"voxpose live: warning: {len(poses)} poses for the files' {frames} frame sets"
+              + (f" (the first {training} trained the background model)" if training else "")
+              + f"; see the capture, carving and tracker logs in {log_dir}", file=sys.stderr)
     if opts.record is None:
         return {"/voxpose/body_pose": len(poses)}
-    return finish_recording(opts.record, poses, max(frames - opts.training_frames, 0), codes, log_dir,
-                            opts.training_frames)
+    return finish_recording(opts.record, poses, codes, log_dir)
 
 
 def main_live(args) -> int:

@@ -1,22 +1,49 @@
-"""`voxpose process`: replay a bag through the DDS node graph and record every output topic."""
+"""`voxpose process`: replay a bag through the DDS node graph and record every output topic.
+
+Offline runs are lossless: every stage uses reliable QoS, and the player is paced by the graph (it
+plays a frame set only once the graph has given the pose of the set PACE_WINDOW before:
+voxpose_tools.pacing), so a slow stage makes the run slower, never shorter. The run ends when the
+last frame set has its pose, or when the graph has stalled (graph_run.drain: no pose, and its
+stages idle, for the stall timeout or 3 times the longest gap between poses); the frame sets
+without a pose are then named, with why, in one line.
+"""
 
 from __future__ import annotations
 
 import os
+import shutil
 import sys
 import time
 from collections import Counter
+from collections.abc import Callable
 from dataclasses import dataclass
-from functools import partial
 from pathlib import Path
 
-from voxpose_carving.volume import capture_volume, touches_faces
+from voxpose_carving.volume import capture_volume
 from voxpose_common.bag_io import open_reader
 from voxpose_common.camera_models import make_camera
 from voxpose_common.dds import claim_domain
 from voxpose_common.rig import Rig, RigError, load_rig
-from voxpose_common.stamps import stamp_to_ns
-from voxpose_common.voxel_conversions import msg_to_grid
+from voxpose_tools import params_file
+from voxpose_tools.graph_run import (
+    STALL_S,
+    drain,
+    finish_recording,
+    last_errors,
+    recorder_spec,
+    start_graph,
+    wait_for_recorder,
+    watch_outputs,
+)
+from voxpose_tools.recording import (
+    ProcessError,
+    check_foreign,
+    check_recording,
+    check_volume_faces,
+    describe_outcome,
+    frame_set_outcome,
+    play_report,
+)
 from voxpose_tools.supervisor import (
     Graph,
     GraphWatcher,
@@ -28,23 +55,17 @@ from voxpose_tools.supervisor import (
     restore_signals,
 )
 
+# re-exported: the names other modules and the tests take from here
+__all__ = ["OUTPUT_TOPICS", "STALL_S", "ProcessError", "check_recording", "check_volume_faces", "run_process"]
+
 OUTPUT_TOPICS = ["/voxpose/voxels", "/voxpose/voxels/points", "/voxpose/body_pose", "/voxpose/body_markers",
                  "/voxpose/labelled_voxels"]
 
 
-# the recorder is done when its counts have not changed for RECORDER_SETTLE_S after it wrote every
-# pose seen; it has fallen behind for good after RECORDER_STALL_S without any progress
-RECORDER_SETTLE_S = 1.0
-RECORDER_STALL_S = 30.0
-# the graph's nodes must be up and connected within GRAPH_UP_S; after playback, the last poses must
-# come within DRAIN_IDLE_S of each other, all of them within DRAIN_MAX_S
-GRAPH_UP_S = 60.0
-DRAIN_IDLE_S = 10.0
-DRAIN_MAX_S = 120.0
-
-
-class ProcessError(RuntimeError):
-    """A reason, in one line, why the job cannot run."""
+PACE_WINDOW = 4  # the player plays this many frame sets ahead of the graph's poses (lossless runs)
+# the player takes the graph to have stalled (and plays on without waiting) after PACE_PATIENCE
+# times the stall timeout without a pose: the first pose may come late (acquisition, training)
+PACE_PATIENCE = 3.0
 
 
 @dataclass
@@ -123,70 +144,132 @@ def check_inputs(bag: Path, rig_path: Path, out: Path, params: Path | None) -> t
     return info, rig, source
 
 
-def player_spec(bag: Path, topics: list[str], rate: float, lossless: bool) -> NodeSpec:
-    """The bag player for the graph's input topics; it exits when the bag is played."""
-    return NodeSpec("/bag_player", [executable("voxpose_tools", "bag_player"), "--ros-args",
-                                    "-p", f"bag:={bag.resolve()}", "-p", f"rate:={float(rate)}",
-                                    "-p", "exit_when_done:=true", "-p", "wait_for_subscribers:=10.0",
-                                    # the stages' own links (carving -> tracker, ...) match in
-                                    # their own time, and volatile data sent before is lost: seen
-                                    # once on a loaded machine
-                                    "-p", f"settle:={2.0 if lossless else 0.0}",
-                                    "-p", f"reliable:={str(lossless).lower()}",
-                                    "-p", "topics:=[" + ",".join(f"'{t}'" for t in topics) + "]"])
+def player_spec(bag: Path, topics: list[str], rate: float, lossless: bool, report: Path | None = None,
+                pace_free: int | None = None, stall_s: float = STALL_S) -> NodeSpec:
+    """The bag player for the graph's input topics; it exits when the bag is played. pace_free
+    (lossless runs): pace the player by the graph's poses, the first pace_free frame sets free."""
+    cmd = [executable("voxpose_tools", "bag_player"), "--ros-args",
+           "-p", f"bag:={bag.resolve()}", "-p", f"rate:={float(rate)}",
+           "-p", "exit_when_done:=true", "-p", "wait_for_subscribers:=10.0",
+           # the stages' own links (carving -> tracker, ...) match in their own time, and volatile
+           # data sent before is lost: seen once on a loaded machine
+           "-p", f"settle:={2.0 if lossless else 0.0}",
+           "-p", f"reliable:={str(lossless).lower()}",
+           "-p", "topics:=[" + ",".join(f"'{t}'" for t in topics) + "]"]
+    if report is not None:
+        cmd += ["-p", f"report:={report.resolve()}"]
+    if pace_free is not None:
+        cmd += ["-p", "pace_topic:=/voxpose/body_pose", "-p", f"pace_window:={PACE_WINDOW}",
+                "-p", f"pace_free:={int(pace_free)}", "-p", f"pace_timeout:={PACE_PATIENCE * float(stall_s)}"]
+    return NodeSpec("/bag_player", cmd)
 
 
-def play(graph: Graph, watcher: GraphWatcher, player: NodeSpec, expected_s: float, quiet: bool,
-         log_dir: Path) -> None:
-    """Start the player and spin until it exits, with a progress bar; a stage that dies ends the
-    run (ProcessError)."""
+def play(graph: Graph, watcher: GraphWatcher, player: NodeSpec, progress_of: Callable[[], tuple[float, str]],
+         quiet: bool, log_dir: Path, bag: Path, report: Path | None = None, total_sets: int = 0) -> None:
+    """Start the player and spin until it exits, with a progress bar (progress_of: the fraction
+    done and a label); a stage that dies, or a bag the player cannot read to its end, ends the run
+    (ProcessError naming the input)."""
     graph.start([player])
     progress = Progress()
-    t0 = time.monotonic()
     while graph.procs[player.name].poll() is None:
         dead = {n: c for n, c in graph.dead().items() if n != player.name}
         if dead:
-            raise ProcessError(f"node died during the run: {dead} (logs: {log_dir})")
-        if not quiet and expected_s > 0:
-            el = time.monotonic() - t0
-            progress(min(el / expected_s, 0.99), f"{el:5.1f} s of about {expected_s:.1f} s")
+            raise ProcessError(f"node died during the run: {dead}{last_errors(log_dir, dead)} (logs: {log_dir})")
+        if not quiet:
+            progress(*progress_of())
         watcher.spin_for(0.2)
+    code = graph.procs[player.name].returncode
+    if code != 0:
+        played = (play_report(report) if report is not None else None) or {}
+        why = played.get("error") or f"the player exited with code {code}"
+        sets = f", {len(played['frame_sets'])} of {total_sets} frame sets reached" if "frame_sets" in played else ""
+        raise ProcessError(f"the input bag {bag} could not be played to its end: {why}{sets} (logs: {log_dir})")
     if not quiet:
         progress(1.0, "playback done")
         if progress.tty:
             sys.stderr.write("\n")
 
 
-def run_process(bag: Path, rig_path: Path, out: Path, params: Path | None = None, rate: float = 1.0,
-                log_dir: Path | None = None, domain_id: int | None = None, quiet: bool = False,
-                lossless: bool = True, training_frames: int = 20) -> dict[str, int]:
-    """Run the graph on the bag: check inputs, start the graph, play, drain; returns the message
-    counts recorded per output topic.
+@dataclass
+class RunPlan:
+    """What a run will do: its recorded topics, the input topics played, the frame sets that
+    train segmentation, and where the player reports."""
 
-    lossless: the player and every stage use reliable QoS, so a busy machine slows the job down
-    instead of dropping frame sets (what offline processing wants; live cameras use sensor QoS).
-    training_frames: segmentation's training length (as in the parameters), to know how many
-    frame sets to wait for before stopping the graph.
-    """
-    info, rig, source = check_inputs(bag, rig_path, out, params)
+    topics: list[str]
+    inputs: list[str]
+    training: int
+    sets: int
+    report: Path
+
+
+def plan_run(rig: Rig, info: BagInfo, source: str, params: Path | None, log_dir: Path,
+             training_frames: int | None) -> RunPlan:
     segmentation = source != "silhouettes"
-    out.parent.mkdir(parents=True, exist_ok=True)
-    log_dir = log_dir or out.parent / f"{out.name}_logs"
     topics = OUTPUT_TOPICS + ([c.silhouette_topic for c in rig.cameras] if segmentation else [])
-    graph = Graph(rig_path, params, log_dir, domain_id=domain_id, segmentation=segmentation, lossless=lossless,
-                  extra=[recorder_spec(out, topics)], image_transport="compressed" if source == "compressed" else "raw")
-    watcher = GraphWatcher(domain_id)
+    if segmentation and "person" in params_file.segmentation_methods(params, rig):
+        topics += [c.keypoints_topic for c in rig.cameras]
     inputs = [{"raw": c.image_topic, "compressed": f"{c.image_topic}/compressed",
                "silhouettes": c.silhouette_topic}[source] for c in rig.cameras]
+    training = 0 if not segmentation else (params_file.training_frames(params, rig) if training_frames is None
+                                           else training_frames)
+    sets = max((info.counts.get(t, 0) for t in inputs), default=0)
+    return RunPlan(topics, inputs, training, sets, log_dir / "bag_player.json")
+
+
+def run_process(bag: Path, rig_path: Path, out: Path, params: Path | None = None, rate: float = 1.0,
+                log_dir: Path | None = None, domain_id: int | None = None, quiet: bool = False,
+                lossless: bool = True, training_frames: int | None = None, stall_s: float = STALL_S,
+                keep_partial: bool = False) -> dict[str, int]:
+    """Run the graph on the bag: check inputs, start the graph, play, drain; returns the message
+    counts recorded per output topic, and says in one line (stderr) which frame sets got no pose.
+
+    lossless: the player and every stage use reliable QoS and the player is paced by the graph,
+    so a busy machine or a slow stage slows the job down instead of dropping frame sets (what
+    offline processing wants; live cameras use sensor QoS). training_frames: segmentation's
+    training length (default: as the parameters file sets it). stall_s: the least time without a
+    pose after which the graph is taken to have stalled. keep_partial: leave what was recorded
+    when the run fails (else nothing is left at `out`).
+    """
+    info, rig, source = check_inputs(bag, rig_path, out, params)
+    log_dir = log_dir or out.parent / f"{out.name}_logs"
     try:
-        start_graph(graph, watcher, rig, topics, segmentation, log_dir)
-        poses, recorded = watch_outputs(watcher, out)
-        play(graph, watcher, player_spec(bag, inputs, rate, lossless), info.duration_s / rate if rate > 0 else 0.0,
-             quiet, log_dir)
-        # drain: every frame set the graph can produce (the frames after segmentation's training)
-        inputs_n = min(info.counts.get(t, 0) for t in inputs)
-        expected = max(inputs_n - (training_frames if segmentation else 0), 0)
-        drain(watcher, poses, expected)
+        return _run(bag, rig_path, out, params, rate, log_dir, domain_id, quiet, lossless,
+                    plan_run(rig, info, source, params, log_dir, training_frames), stall_s, info, rig, source)
+    except BaseException as exc:
+        if keep_partial or not out.exists():
+            raise
+        shutil.rmtree(out, ignore_errors=True)
+        if isinstance(exc, ProcessError):
+            raise ProcessError(f"{exc}; nothing recorded is left in {out} (--keep-partial keeps it)") from exc
+        raise
+
+
+def _run(bag: Path, rig_path: Path, out: Path, params: Path | None, rate: float, log_dir: Path,
+         domain_id: int | None, quiet: bool, lossless: bool, plan: RunPlan, stall_s: float, info: BagInfo,
+         rig: Rig, source: str) -> dict[str, int]:
+    segmentation = source != "silhouettes"
+    out.parent.mkdir(parents=True, exist_ok=True)
+    graph = Graph(rig_path, params, log_dir, domain_id=domain_id, segmentation=segmentation, lossless=lossless,
+                  extra=[recorder_spec(out, plan.topics)],
+                  image_transport="compressed" if source == "compressed" else "raw")
+    watcher = GraphWatcher(domain_id)
+    plan.report.unlink(missing_ok=True)
+    expected = max(plan.sets - plan.training, 0)
+    try:
+        start_graph(graph, watcher, rig, plan.topics, segmentation, log_dir)
+        poses, stamps, recorded = watch_outputs(watcher, out)
+        t0 = time.monotonic()
+
+        def progress_of() -> tuple[float, str]:
+            return len(poses) / max(expected, 1), f"{len(poses)} of {expected} poses, {time.monotonic() - t0:.0f} s"
+
+        player = player_spec(bag, plan.inputs, rate, lossless, plan.report,
+                             pace_free=plan.training if lossless else None, stall_s=stall_s)
+        play(graph, watcher, player, progress_of, quiet, log_dir, bag, plan.report, plan.sets)
+        sets = (play_report(plan.report) or {}).get("frame_sets") or []
+        last = sets[-1][0] if sets else None
+        why = drain(watcher, poses, expected, stall_s=stall_s, started=t0, cpu=graph.cpu_seconds,
+                    done=None if last is None else (lambda: bool(stamps) and max(stamps) >= last))
         # the recorder writes every output and lags the watcher on a busy machine (seen: 18 of 40
         # poses written when the graph was stopped after a fixed wait): wait, with every node still
         # running (a stopped publisher takes its unacknowledged messages with it), until its status
@@ -199,88 +282,18 @@ def run_process(bag: Path, rig_path: Path, out: Path, params: Path | None = None
             watcher.close()
         finally:
             restore_signals(saved)
-    return finish_recording(out, poses, expected, codes, log_dir, training_frames if segmentation else 0)
-
-
-def recorder_spec(out: Path, topics: list[str]) -> NodeSpec:
-    topic_list = "[" + ",".join(f"'{t}'" for t in topics) + "]"
-    return NodeSpec("/bag_recorder", [executable("voxpose_tools", "bag_recorder"), "--ros-args",
-                                      "-p", f"output:={out.resolve()}", "-p", f"topics:={topic_list}"])
-
-
-def watch_outputs(watcher: GraphWatcher, out: Path | None) -> tuple[list[float], list]:
-    """Start counting poses (their arrival times) and following the recorder's status of `out`."""
-    from diagnostic_msgs.msg import DiagnosticArray
-
-    from voxpose_msgs.msg import BodyPose
-    from voxpose_tools.bag_recorder import recorded_counts
-
-    poses = watcher.count_messages("/voxpose/body_pose", BodyPose)
-    recorded = ([None] if out is None else
-                watcher.latest("/diagnostics", DiagnosticArray, partial(recorded_counts, output=str(out.resolve()))))
-    return poses, recorded
-
-
-def finish_recording(out: Path, poses: list[float], expected: int, codes: dict[str, int], log_dir: Path,
-                     training: int) -> dict[str, int]:
-    """The recording's counts per topic, once the graph is down; ProcessError when it holds fewer
-    poses than were published (a warning when fewer poses than frame sets)."""
-    if not (out / "metadata.yaml").exists():
-        raise ProcessError(f"the recorder wrote no bag (exit codes {codes}, logs: {log_dir})")
-    counts = bag_info(out).counts
-    if len(poses) < expected:
-        print(f"voxpose: warning: the graph published {len(poses)} poses for {expected} frame sets "
-              f"(after {training} training frames); see the carving and tracker logs in {log_dir}", file=sys.stderr)
-    stored = counts.get("/voxpose/body_pose", 0)
-    if stored < len(poses):
-        raise ProcessError(f"the recording holds {stored} of the {len(poses)} poses the graph published "
-                           f"(the recorder fell behind; logs: {log_dir})")
+    counts = finish_recording(out, poses, codes, log_dir)
+    if sets:
+        check_foreign(sets, out)
+        summary, warning = describe_outcome(frame_set_outcome(sets, list(stamps), plan.training),
+                                            why or "the graph gave none", log_dir)
+    else:
+        summary, warning = f"{len(poses)} poses for {plan.sets} frame sets", None
+    if not quiet:
+        print(f"voxpose process: {summary}", file=sys.stderr)
+    if warning:
+        print(f"voxpose process: warning: {warning}", file=sys.stderr)
     return counts
-
-
-def start_graph(graph: Graph, watcher: GraphWatcher, rig: Rig, topics: list[str], segmentation: bool,
-                log_dir: Path, recording: bool = True) -> None:
-    """Start the graph's nodes and wait until each is up and every stage's input and the
-    recorder (recording `topics`) is connected: a frame published before carving subscribes would
-    be lost (volatile durability). ProcessError when that does not happen in GRAPH_UP_S."""
-    graph.start()
-    missing = watcher.wait_for_nodes([s.name for s in graph.specs()], GRAPH_UP_S, graph)
-    if missing or graph.dead():
-        raise ProcessError(f"graph did not come up: missing {missing}, exited {graph.dead()} (logs: {log_dir})")
-    rec = 1 if recording else 0
-    need = {t: rec for t in topics if t != "/voxpose/voxels/points"}
-    need["/voxpose/voxels"] = 1 + rec  # tracker (+ recorder)
-    for c in rig.cameras:
-        need[c.silhouette_topic] = 1 + (rec if segmentation else 0)  # carving (+ recorder)
-    need = {t: n for t, n in need.items() if n > 0}
-    missing = watcher.wait_for_subscribers(need, GRAPH_UP_S, graph)
-    if missing:
-        raise ProcessError(f"graph not connected: no (or too few) subscribers on {missing} (logs: {log_dir})")
-
-
-def drain(watcher: GraphWatcher, poses: list[float], expected: int) -> None:
-    """Spin until `expected` poses have arrived, DRAIN_IDLE_S passed without one, or DRAIN_MAX_S."""
-    t_end = time.monotonic()
-    while len(poses) < expected and time.monotonic() - t_end < DRAIN_MAX_S and \
-            time.monotonic() - max(t_end, poses[-1] if poses else t_end) < DRAIN_IDLE_S:
-        watcher.spin_for(0.1)
-
-
-def wait_for_recorder(watcher: GraphWatcher, recorded: list, poses: int) -> None:
-    """Spin until the recorder's status (recorded[0]: its counts by topic) holds at least `poses`
-    poses and has not changed for RECORDER_SETTLE_S; give up after RECORDER_STALL_S without
-    progress (what is missing is then reported from the bag itself)."""
-    last: dict[str, int] | None = None
-    changed = time.monotonic()
-    while True:
-        watcher.spin_for(0.1)
-        now = time.monotonic()
-        if recorded[0] != last:
-            last, changed = recorded[0], now
-        if last is not None and last.get("/voxpose/body_pose", 0) >= poses and now - changed >= RECORDER_SETTLE_S:
-            return
-        if now - changed >= RECORDER_STALL_S:
-            return
 
 
 def requested_domain(args) -> int | None:
@@ -290,46 +303,10 @@ def requested_domain(args) -> int | None:
     return int(os.environ["ROS_DOMAIN_ID"]) if os.environ.get("ROS_DOMAIN_ID") else None
 
 
-def check_recording(bag: Path, out: Path) -> None:
-    """The recording holds only what was played: one pose per input frame set at most, each with
-    a stamp of the input (another graph on the same domain would add its own)."""
-    def stamps(path: Path, keep) -> dict[str, list[int]]:
-        out_: dict[str, list[int]] = {}
-        with open_reader(path) as r:
-            conns = [c for c in r.connections if keep(c.topic)]
-            for c, _, raw in r.messages(connections=conns):
-                out_.setdefault(c.topic, []).append(stamp_to_ns(r.deserialize(raw, c.msgtype).header.stamp))
-        return out_
-
-    try:
-        played = stamps(bag, lambda t: t.endswith(("/image_raw", "/silhouette")))
-        recorded = stamps(out, lambda t: t == "/voxpose/body_pose" or t.endswith("/silhouette"))
-    except Exception as exc:  # noqa: BLE001 - an unreadable recording is the error to report
-        raise ProcessError(f"cannot read back the recording {out}: {exc}") from exc
-    known = set().union(*played.values()) if played else set()
-    sets = max((len(v) for v in played.values()), default=0)
-    for topic, got in sorted(recorded.items()):
-        foreign = [t for t in got if t not in known]
-        if foreign or len(got) > sets:
-            raise ProcessError(f"the recording holds {len(got)} messages on {topic} for {sets} frame sets played, "
-                               f"{len(foreign)} with stamps the input does not have: another graph shares this ROS "
-                               f"domain (run without ROS_DOMAIN_ID or --domain-id to get a graph of its own)")
-
-
 def volume_of(rig_path: Path, params: Path | None) -> tuple:
     """(min, max, where it comes from) of the volume carving will carve, as the carving node decides it."""
     rig = load_rig(rig_path)
-    room_min = room_max = [0.0, 0.0, 0.0]
-    if params is not None and params.is_file():  # a missing or bad file is reported by the run itself
-        import yaml
-
-        try:
-            sections = (yaml.safe_load(params.read_text()) or {}).values()
-        except (yaml.YAMLError, AttributeError):
-            sections = []
-        for section in sections:
-            p = (section or {}).get("ros__parameters", {}) if isinstance(section, dict) else {}
-            room_min, room_max = p.get("room_min", room_min), p.get("room_max", room_max)
+    room_min, room_max = params_file.room_bounds(params)  # a missing or bad file is reported by the run itself
     try:
         return capture_volume(rig, [make_camera(c) for c in rig.cameras], room_min, room_max)
     except ValueError as exc:
@@ -343,27 +320,9 @@ def describe_volume(volume: tuple) -> str:
     return f"volume of interest {np.round(lo, 2).tolist()} to {np.round(hi, 2).tolist()} m ({source})"
 
 
-def check_volume_faces(out: Path, volume: tuple) -> str | None:
-    """A warning when the recorded voxels touch the volume's sides or top (a limb cut off), with
-    the frame count; None when they never do."""
-    touched, frames, faces = 0, 0, set()
-    with open_reader(out) as r:
-        conns = [c for c in r.connections if c.topic == "/voxpose/voxels"]
-        for c, _, raw in r.messages(connections=conns):
-            grid = msg_to_grid(r.deserialize(raw, c.msgtype))
-            frames += 1
-            hit = touches_faces(grid.centres(), volume[0], volume[1], grid.voxel_size)
-            if hit:
-                touched += 1
-                faces.update(hit)
-    if not touched:
-        return None
-    return (f"the person's voxels touch the volume's faces ({', '.join(sorted(faces))}) in {touched} of {frames} "
-            f"frames: a limb may be cut off; give the rig a larger `volume`")
-
-
 def main_process(args) -> int:
     raise_on_signals()  # SIGTERM and SIGHUP too take the graph down (run_process's finally)
+    keep = bool(getattr(args, "keep_partial", False))
     try:
         with claim_domain(requested_domain(args)) as lease:
             print(f"voxpose process: graph on ROS domain {lease.domain_id}", file=sys.stderr)
@@ -373,8 +332,8 @@ def main_process(args) -> int:
                 print(f"voxpose process: {describe_volume(volume)}", file=sys.stderr)
             counts = run_process(Path(args.bag), Path(args.rig), Path(args.out),
                                  Path(args.params) if args.params else None, rate=args.rate,
-                                 domain_id=lease.domain_id)
-            check_recording(Path(args.bag), Path(args.out))
+                                 domain_id=lease.domain_id, keep_partial=keep,
+                                 stall_s=getattr(args, "stall_timeout", STALL_S))
             warning = check_volume_faces(Path(args.out), volume) if volume is not None else None
             if warning:
                 print(f"voxpose process: warning: {warning}", file=sys.stderr)
@@ -382,7 +341,8 @@ def main_process(args) -> int:
         print(f"voxpose process: error: {exc}", file=sys.stderr)
         return 2
     except (Stop, KeyboardInterrupt) as exc:
-        print(f"voxpose process: stopped by {exc or 'SIGINT'}; the graph is down", file=sys.stderr)
+        left = "" if keep or not Path(args.out).exists() else ""
+        print(f"voxpose process: stopped by {exc or 'SIGINT'}; the graph is down{left}", file=sys.stderr)
         return 130
     print(f"recorded into {args.out}:")
     for topic, n in sorted(counts.items()):

@@ -125,6 +125,23 @@ class Graph:
                 signal.pthread_sigmask(signal.SIG_UNBLOCK, stops)
                 log.close()
 
+    def cpu_seconds(self, names: list[str] | None = None) -> float:
+        """CPU time (user + system, s) the named nodes' processes (default: the graph's stages, not
+        the extra nodes) have used so far; from /proc (0 where it cannot be read)."""
+        names = names if names is not None else [s.name for s in self.specs() if s not in self.extra]
+        tick = os.sysconf("SC_CLK_TCK") if hasattr(os, "sysconf") else 100
+        total = 0
+        for name in names:
+            p = self.procs.get(name)
+            if p is None or p.poll() is not None:
+                continue
+            try:
+                fields = Path(f"/proc/{p.pid}/stat").read_text().rsplit(")", 1)[1].split()
+                total += int(fields[11]) + int(fields[12])  # utime, stime
+            except (OSError, IndexError, ValueError):
+                continue
+        return total / tick
+
     def dead(self) -> dict[str, int]:
         """Nodes that have exited, with their exit codes."""
         return {n: p.returncode for n, p in self.procs.items() if p.poll() is not None}
@@ -192,12 +209,19 @@ class GraphWatcher:
         need = topics if isinstance(topics, dict) else dict.fromkeys(topics, 1)
         return self.wait(lambda: [t for t, n in need.items() if self.node.count_subscribers(t) < n], timeout, graph)
 
-    def count_messages(self, topic: str, msg_type) -> list[float]:
-        """Start counting messages on topic (reliable, depth 100); returns the list of arrival times."""
+    def count_messages(self, topic: str, msg_type, stamps: list[int] | None = None) -> list[float]:
+        """Start counting messages on topic (reliable, depth 100); returns the list of arrival times
+        (and appends each message's header stamp, ns, to `stamps` if given)."""
         from rclpy.qos import QoSProfile, ReliabilityPolicy
 
         arrivals: list[float] = []
-        self.node.create_subscription(msg_type, topic, lambda _m: arrivals.append(time.monotonic()),
+
+        def arrived(msg) -> None:
+            if stamps is not None:
+                stamps.append(int(msg.header.stamp.sec) * 1_000_000_000 + int(msg.header.stamp.nanosec))
+            arrivals.append(time.monotonic())
+
+        self.node.create_subscription(msg_type, topic, arrived,
                                       QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE))
         return arrivals
 
