@@ -1,6 +1,8 @@
-"""Compressed camera images (issue 17, item 1): sensor_msgs/CompressedImage as image_transport's
-compressed plugin records it, decoded by the segmentation node; `process` takes a bag that holds
-only `<camera>/image_raw/compressed`."""
+"""Real footage. Compressed camera images (issue 17, item 1): sensor_msgs/CompressedImage as
+image_transport's compressed plugin records it, decoded by the segmentation node; `process` takes a
+bag that holds only `<camera>/image_raw/compressed`. A real recording (issue 29, bags/
+pose2sim_balancing: four portrait cameras, a Pose2Sim calibration, a TRC reference) through the
+public path: rig import, from-videos, process with the shipped real_footage.yaml, eval --reference."""
 
 from __future__ import annotations
 
@@ -204,3 +206,53 @@ def test_process_with_the_learned_segmentation(tmp_path) -> None:
     got = evaluate(tmp_path / "out", BAG)
     assert got["mpjpe_mm"] < 180 and got["head_located_percent"] >= 90, got
     assert all(got["silhouettes"][f"cam{k}"]["f1"] > 0.65 for k in range(4)), got["silhouettes"]
+
+
+REAL = ROOT / "bags" / "pose2sim_balancing"
+REAL_FRAMES = 30
+
+
+@pytest.mark.slow
+def test_a_real_recording_through_the_public_path(tmp_path) -> None:
+    """The first 30 frames of the Pose2Sim recording: `rig import --format toml`, `bag from-videos`
+    (cam01/cam02's 1080-wide videos padded to the calibration's 1088, with a warning), `process
+    --params ros2_ws/config/real_footage.yaml` (segmentation `method: person`, tracker `method:
+    fit`), `eval --reference` on the 12 limb joints. Measured (fit on the hull and the person model's
+    silhouettes, before the tracker uses the keypoints): swap-tolerant 169 mm, strict 275 mm on
+    these 30 frames (168 / 202 mm on all 100); every frame set a pose."""
+    import json
+    import subprocess
+
+    from voxpose_common.dds import ros_env
+
+    env = ros_env(next_domain_id())
+    wrapper = str(ROOT / "ros2_ws" / "voxpose")
+
+    def voxpose(*args: str, timeout: float = 300) -> subprocess.CompletedProcess:
+        r = subprocess.run([wrapper, *args], capture_output=True, text=True, env=env, timeout=timeout)
+        assert r.returncode == 0, r.stderr[-3000:]
+        return r
+
+    rig, bag, out = tmp_path / "rig.yaml", tmp_path / "bag", tmp_path / "out"
+    voxpose("rig", "import", "--format", "toml", str(REAL / "Calib_qualisys.toml"), "--out", str(rig))
+    r = voxpose("bag", "from-videos", "--rig", str(rig), *(str(REAL / f"cam0{k}.mp4") for k in range(1, 5)),
+                "--frames", str(REAL_FRAMES), "--out", str(bag))
+    assert f"wrote {REAL_FRAMES} frame sets of 4 cameras" in r.stdout
+    padded = [ln for ln in r.stderr.splitlines() if "taken as the codec's padding" in ln]
+    assert [ln.split(": ")[2] for ln in padded] == ["cam_01", "cam_02"], r.stderr
+    r = voxpose("process", "--bag", str(bag), "--rig", str(rig), "--out", str(out), "--params",
+                str(ROOT / "ros2_ws" / "config" / "real_footage.yaml"), "--rate", "0", timeout=1800)
+    assert f"voxpose process: {REAL_FRAMES} poses for {REAL_FRAMES} frame sets\n" in r.stderr, r.stderr[-3000:]
+    assert "warning" not in r.stderr, r.stderr[-3000:]
+    counts = {ln.split()[0]: int(ln.split()[1]) for ln in r.stdout.splitlines()[1:] if ln.strip().startswith("/")}
+    assert counts["/voxpose/body_pose"] == REAL_FRAMES
+    assert all(counts[f"/cam_0{k}/{t}"] == REAL_FRAMES for k in range(1, 5) for t in ("silhouette", "keypoints"))
+    r = voxpose("eval", "--pred", str(out), "--reference", str(REAL / "reference_filt_butterworth.trc"),
+                "--reference-axes", "zxy", "--bag", str(bag))
+    result = json.loads((tmp_path / "out_eval.json").read_text())
+    assert result["frames"] == REAL_FRAMES and result["lost_frames"] == 0, result["frames"]
+    # the bound from the current tracker (169 / 275 mm measured), to be tightened once it fits the keypoints
+    assert result["mpjpe_swap_tolerant_mm"] < 250.0 and result["mpjpe_mm"] < 400.0, (
+        result["mpjpe_swap_tolerant_mm"], result["mpjpe_mm"])
+    assert set(result["per_joint_swap_tolerant_mm"]) == {
+        f"{j}_{s}" for j in ("shoulder", "elbow", "wrist", "hip", "knee", "ankle") for s in ("left", "right")}
