@@ -84,6 +84,31 @@ def test_the_stall_limit_grows_with_a_slow_stage() -> None:
     assert pacer.longest_gap_s == 4.0 and stall_limit(pacer.timeout_s, pacer.longest_gap_s) == 12.0
 
 
+class _Spinner:
+    def spin_for(self, seconds: float) -> None:
+        time.sleep(seconds)
+
+
+def test_the_drain_waits_while_the_stages_compute_and_stops_when_they_idle(monkeypatch) -> None:
+    import voxpose_tools.graph_run as run
+
+    monkeypatch.setattr(run, "BUSY_CAP", 4.0)
+    t0 = time.monotonic()
+    why = run.drain(_Spinner(), [], 5, stall_s=0.4, cpu=lambda: 0.0)  # idle: stalled after 0.4 s
+    assert 0.35 < time.monotonic() - t0 < 1.0 and why is not None and "its stages idle for 0.4 s: it stalled" in why
+    t0 = time.monotonic()
+    why = run.drain(_Spinner(), [], 5, stall_s=0.4, cpu=lambda: 2.0 * time.monotonic())  # two cores busy
+    assert 1.5 < time.monotonic() - t0 < 2.5 and why is not None and "still computing" in why  # the cap: 4 x 0.4 s
+    poses = [time.monotonic()]
+
+    def arrive() -> bool:  # a pose every 0.3 s: 0.4 s without one never passes
+        if time.monotonic() - poses[-1] > 0.3:
+            poses.append(time.monotonic())
+        return len(poses) >= 6
+
+    assert run.drain(_Spinner(), poses, 0, stall_s=0.4, done=arrive, cpu=lambda: 0.0) is None and len(poses) == 6
+
+
 # -- what the parameters file says ---------------------------------------------------------------
 @pytest.mark.parametrize(("text", "training"), [
     ("", 20),
@@ -100,6 +125,14 @@ def test_training_frames_as_the_nodes_read_the_file(tmp_path: Path, text: str, t
     path = tmp_path / "p.yaml"
     path.write_text(text)
     assert params_file.training_frames(path if text else None, RIG) == training
+
+
+def test_keypoints_topics_are_those_of_the_cameras_with_the_person_model(tmp_path: Path) -> None:
+    path = tmp_path / "p.yaml"
+    path.write_text("/**/segmentation:\n  ros__parameters:\n    method: person\n"
+                    "/cam1/segmentation:\n  ros__parameters:\n    method: learned\n")
+    assert params_file.keypoints_topics(path, RIG) == ["/cam0/keypoints", "/cam2/keypoints", "/cam3/keypoints"]
+    assert params_file.keypoints_topics(None, RIG) == []
 
 
 def test_room_bounds_are_carvings(tmp_path: Path) -> None:
@@ -212,8 +245,8 @@ def test_a_stage_that_stops_giving_poses_is_named_in_one_line(tmp_path, monkeypa
     assert counts["/voxpose/body_pose"] == 4
     warning = [ln for ln in capsys.readouterr().err.splitlines() if "warning" in ln]
     assert len(warning) == 1 and re.fullmatch(
-        r"voxpose process: warning: 4 of 8 frame sets got no pose: 4-7 \(no pose came for \d+ s after the graph's "
-        r"last one, its stages idle for \d+ s: it stalled; --stall-timeout\) \(logs: .*/logs\)", warning[0]), warning
+        r"voxpose process: warning: 4 of 8 frame sets got no pose: 4-7 \(no pose came for [\d.]+ s after the graph's "
+        r"last one, its stages idle for [\d.]+ s: it stalled; --stall-timeout\) \(logs: .*/logs\)", warning[0]), warning
 
 
 def _cli(*args: str, timeout: float = 300) -> subprocess.CompletedProcess:

@@ -99,7 +99,7 @@ class _FakeWatcher:
 def test_process_waits_for_the_recorder_to_write_every_pose(monkeypatch) -> None:
     """The graph is stopped only once the recorder has written every pose seen (the fixed 3 s wait
     it replaces stopped one of two loaded runs with 18 of 40 poses written), and not forever."""
-    import voxpose_tools.process as proc
+    import voxpose_tools.graph_run as proc
 
     monkeypatch.setattr(proc, "RECORDER_SETTLE_S", 0.3)
     monkeypatch.setattr(proc, "RECORDER_STALL_S", 1.0)

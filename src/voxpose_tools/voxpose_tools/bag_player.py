@@ -115,9 +115,9 @@ class BagPlayer(Node):
             self._failed(exc)
         finally:
             if not self.error:
-                self.get_logger().info(f"playback finished: {self.published} of {self.total} messages in "
-                                       f"{len(self.sets.stamps)} frame sets, {self.drops.total()} dropped"
-                                       + self._pacing_summary())
+                sets = f" in {len(self.sets.stamps)} frame sets" if self.sets.stamps else ""
+                self.get_logger().info(f"playback finished: {self.published} of {self.total} messages{sets}, "
+                                       f"{self.drops.total()} dropped" + self._pacing_summary())
             self._write_report()
             self.done.set()
             if self.exit_when_done:
@@ -177,7 +177,8 @@ class BagPlayer(Node):
             shift = self.loop_index * (reader.end_time - reader.start_time + 10**9 // 15) if self.restamp_loops else 0
             shift += round(self.stamp_offset * 1e9)
             classes = {c.topic: message_class(c.msgtype) for c in conns if c.topic in pubs}
-            stamped = {t for t, cls in classes.items() if _has_header(cls)}
+            # the frame sets are counted for pacing and the report only (a looping soak keeps none)
+            stamped = {t for t, cls in classes.items() if _has_header(cls)} if self.pacer or self.report_path else set()
             self.total += sum(c.msgcount for c in conns if c.topic in pubs)
             for conn, t, raw in reader.messages(connections=[c for c in conns if c.topic in pubs], start=t_bag0):
                 if not rclpy.ok(context=self.context):
@@ -209,7 +210,6 @@ class BagPlayer(Node):
                 return
             time.sleep(0.05)
         self.get_logger().warn(f"starting without subscribers on {[t for t, p in pubs.items() if p.get_subscription_count() == 0]}")
-
 
     def _pace(self, topic: str, raw: bytes, shift: int) -> None:
         """Count the message into its frame set; the first of a set waits for the graph (pacing)."""

@@ -127,19 +127,19 @@ def drain(watcher: GraphWatcher, poses: list[float], expected: int, stall_s: flo
     last_busy, prev = t_start, (t_start, cpu() if cpu is not None else 0.0)
     while not (done() if done is not None else len(poses) >= expected):
         now = time.monotonic()
-        if cpu is not None and now - prev[0] >= 1.0:
+        limit = stall_limit(stall_s, longest_gap(poses, started))
+        if cpu is not None and now - prev[0] >= min(1.0, 0.5 * limit):  # sampled twice a limit at least
             used = cpu()
             if (used - prev[1]) / (now - prev[0]) > BUSY_CORES:
                 last_busy = now
             prev = (now, used)
         last_pose = max(t_start, poses[-1]) if poses else t_start
-        limit = stall_limit(stall_s, longest_gap(poses, started))
         if now - last_pose >= BUSY_CAP * limit:
-            return (f"no pose came for {now - last_pose:.0f} s after the graph's last one, its stages still computing "
+            return (f"no pose came for {now - last_pose:.3g} s after the graph's last one, its stages still computing "
                     f"(a stage stuck, or slower than that)")
         if now - max(last_pose, last_busy) >= limit:
-            return (f"no pose came for {now - last_pose:.0f} s after the graph's last one, its stages idle for "
-                    f"{limit:.0f} s: it stalled")
+            return (f"no pose came for {now - last_pose:.3g} s after the graph's last one, its stages idle for "
+                    f"{limit:.3g} s: it stalled")
         watcher.spin_for(0.1)
     return None
 

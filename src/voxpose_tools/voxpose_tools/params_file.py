@@ -76,9 +76,15 @@ def training_frames(params: Path | None, rig: Rig) -> int:
     return most
 
 
-def segmentation_methods(params: Path | None, rig: Rig) -> set[str]:
-    """The segmentation methods the cameras' nodes will use."""
-    return {str(node_parameters(params, f"/{c.name}/segmentation").get("method", "horprasert")) for c in rig.cameras}
+def segmentation_method(params: Path | None, camera: str) -> str:
+    """The segmentation method the camera's node will use."""
+    return str(node_parameters(params, f"/{camera}/segmentation").get("method", "horprasert"))
+
+
+def keypoints_topics(params: Path | None, rig: Rig) -> list[str]:
+    """The keypoints topics the graph will publish: those of the cameras whose segmentation is
+    method person."""
+    return [c.keypoints_topic for c in rig.cameras if segmentation_method(params, c.name) == "person"]
 
 
 def room_bounds(params: Path | None) -> tuple[list[float], list[float]]:

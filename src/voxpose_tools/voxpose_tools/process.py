@@ -206,8 +206,8 @@ def plan_run(rig: Rig, info: BagInfo, source: str, params: Path | None, log_dir:
              training_frames: int | None) -> RunPlan:
     segmentation = source != "silhouettes"
     topics = OUTPUT_TOPICS + ([c.silhouette_topic for c in rig.cameras] if segmentation else [])
-    if segmentation and "person" in params_file.segmentation_methods(params, rig):
-        topics += [c.keypoints_topic for c in rig.cameras]
+    if segmentation:
+        topics += params_file.keypoints_topics(params, rig)
     inputs = [{"raw": c.image_topic, "compressed": f"{c.image_topic}/compressed",
                "silhouettes": c.silhouette_topic}[source] for c in rig.cameras]
     training = 0 if not segmentation else (params_file.training_frames(params, rig) if training_frames is None
