@@ -26,9 +26,9 @@ def add_process(sub: Subparsers) -> None:
     p.add_argument("--rate", type=float, default=1.0, help="playback rate factor (default 1.0: real time; the graph "
                                                             "holds playback back when it is slower)")
     p.add_argument("--stall-timeout", type=float, default=10.0,
-                   help="seconds without a pose after which the graph is taken to have stalled and the run ends, "
-                        "naming the frame sets without a pose (default 10; 3 times the longest gap between two "
-                        "poses when that is longer)")
+                   help="seconds without a pose, the stages not computing, after which the graph is taken to have "
+                        "stalled and the run ends, naming the frame sets without a pose (default 10; 3 times the "
+                        "longest gap between two poses when that is longer)")
     p.add_argument("--keep-partial", action="store_true",
                    help="keep what was recorded when the run fails (default: nothing is left at --out)")
     p.add_argument("--domain-id", type=int, help="join this ROS domain (default: ROS_DOMAIN_ID if set, else a free "
