@@ -21,7 +21,7 @@ MAX_README_LINES = 500
 
 # Pages other branches are writing; linked from the README before they are merged. The lead removes
 # each name here once its page is on main (then a missing page fails like any other link).
-EXPECTED_SOON = {"docs/security.md", "docs/real-footage.md"}
+EXPECTED_SOON: set[str] = set()
 
 # Paths the README may name that a clean clone only has after `voxpose setup` (git-ignored).
 GENERATED = ("ros2_ws/.venv", "ros2_ws/build", "ros2_ws/install", "ros2_ws/log")
@@ -113,6 +113,8 @@ def test_named_repository_paths_exist(page: Path) -> None:
     for span in code_spans(page):
         if re.fullmatch(r"(src|ros2_ws|test|bags|docs|\.ci)/[\w./-]*", span):
             path = ROOT / span
+        elif re.fullmatch(r"voxpose_msgs/[A-Z]\w*", span):  # a message type
+            path = ROOT / "src" / "voxpose_msgs" / "msg" / (span.split("/")[1] + ".msg")
         elif re.fullmatch(r"voxpose_\w+/[\w./-]*", span):  # a module path inside a package
             path = ROOT / "src" / span.split("/")[0] / span
         else:
