@@ -145,3 +145,18 @@ def test_working_resolution_resamples_the_silhouette_and_the_camera_alike() -> N
     np.testing.assert_allclose(obs.uv, small[obs.joints], atol=1e-6)  # keypoints scaled with the camera
     same = cameras_from_views(Views([_cameras()[0]], [np.zeros((240, 320), np.uint8)]), 640, 0.5)
     assert same.models[0] is not None and not isinstance(same.models[0], ScaledCamera) and same.keypoints == []
+
+
+def test_a_camera_that_took_the_back_for_the_front_is_mirrored() -> None:
+    from voxpose_tracker.keypoints import mirror_if_swapped
+
+    cams = _cameras()
+    X = _pose()
+    obs = [joint_observations(_keypoints(c, X), 0.5) for c in cams]
+    assert all(o is not None for o in obs)
+    obs[2] = obs[2].mirrored()  # type: ignore[union-attr]
+    assert mirror_if_swapped(cams, obs, X + 0.01, margin=0.3) == 1  # the prediction, a centimetre off
+    for c, o in zip(cams, obs, strict=True):
+        uv, _ = c.project(X)
+        np.testing.assert_allclose(o.uv, uv[o.joints], atol=1e-6)  # every camera's labels right again
+    assert mirror_if_swapped(cams, obs, X, margin=0.3) == 0

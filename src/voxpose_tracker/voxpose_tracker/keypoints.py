@@ -11,7 +11,7 @@ from typing import Any
 
 import numpy as np
 
-from voxpose_common.body import ANTHROPOMETRY, JOINT_ID, JOINT_NAMES
+from voxpose_common.body import ANTHROPOMETRY, JOINT_ID, JOINT_NAMES, mirror_name
 from voxpose_tracker.contract import Keypoints
 
 # contract joint -> the landmarks (MediaPipe Pose's names) whose mean stands for it; the neck has
@@ -26,6 +26,9 @@ NECK_FROM_SHOULDERS = (ANTHROPOMETRY["neck_z"] - ANTHROPOMETRY["shoulder_z"]) / 
     ANTHROPOMETRY["neck_z"] + ANTHROPOMETRY["head_neck"] - ANTHROPOMETRY["shoulder_z"])
 
 
+MIRROR_JOINT = np.array([JOINT_ID[mirror_name(n)] for n in JOINT_NAMES])
+
+
 @dataclass
 class JointObservations:
     """One camera's observations of contract joints: joint ids, pixels (k, 2), confidences (k,)."""
@@ -33,6 +36,10 @@ class JointObservations:
     joints: np.ndarray
     uv: np.ndarray
     confidence: np.ndarray
+
+    def mirrored(self) -> JointObservations:
+        """The same with left and right exchanged (a model that took the person's back for the front)."""
+        return JointObservations(MIRROR_JOINT[self.joints], self.uv, self.confidence)
 
     def scaled(self, scale: float) -> JointObservations:
         """The same at a working resolution `scale` times the camera's (pixel centres kept)."""
@@ -127,3 +134,22 @@ def skeleton_from_triangulated(tri: dict[int, tuple[np.ndarray, int]], template:
 
 
 assert JOINT_NAMES[0] == "head" and JOINT_NAMES[1] == "neck"
+
+
+def mirror_if_swapped(models: Sequence[Any], observations: list[JointObservations | None], X: np.ndarray,
+                      margin: float) -> int:
+    """Exchange left and right in the cameras whose keypoints the mirrored labelling explains better
+    (by the fraction `margin` of the confidence-weighted reprojection distance) for the skeleton X
+    (a prediction); returns how many were exchanged."""
+    swapped = 0
+    for i, (model, obs) in enumerate(zip(models, observations, strict=True)):
+        if obs is None:
+            continue
+        uv, _ = model.project(X)
+        mirrored = obs.mirrored()
+        same = float(np.sum(obs.confidence * np.linalg.norm(uv[obs.joints] - obs.uv, axis=1)))
+        other = float(np.sum(mirrored.confidence * np.linalg.norm(uv[mirrored.joints] - mirrored.uv, axis=1)))
+        if other < (1.0 - margin) * same:
+            observations[i] = mirrored
+            swapped += 1
+    return swapped

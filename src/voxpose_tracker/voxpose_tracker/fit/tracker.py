@@ -19,7 +19,7 @@ from voxpose_tracker.fit.hypotheses import keypoint_hypothesis, standing_hypothe
 from voxpose_tracker.fit.params import FitParams, FitTrackerParams
 from voxpose_tracker.fit.pose import capsule_labels, configuration_from_joints
 from voxpose_tracker.head import HeadParams, crust_score_at, find_head
-from voxpose_tracker.keypoints import joint_observations, triangulate
+from voxpose_tracker.keypoints import joint_observations, mirror_if_swapped, triangulate
 from voxpose_tracker.plausibility import PlausibilityParams
 
 J = JOINT_ID
@@ -62,7 +62,7 @@ class FitTracker:
         self.since_check = 0
         self.since_acquire = 0
         self.counters = {"frames": 0, "clock_jumps": 0, "acquisitions": 0, "acquisition_failures": 0, "losses": 0,
-                         "switches": 0, "reacquisitions": 0}
+                         "switches": 0, "reacquisitions": 0, "keypoints_mirrored": 0}
         self.start = FrameStart(self.counters, person)
 
     def reset(self) -> None:
@@ -141,6 +141,10 @@ class FitTracker:
         vel = (self.X - self.X_prev) if self.X_prev is not None else np.zeros_like(self.X)
         body_vel = vel[[J["hip_left"], J["hip_right"]]].mean(axis=0)
         pred = self.X + (body_vel + self.p.velocity_damping * (vel - body_vel)) * min(scale, 2.0)
+        if d.cameras is not None and d.cameras.keypoints and self.p.keypoint_mirror_margin > 0:
+            # a camera whose person model took the back for the front: its left and right exchanged
+            self.counters["keypoints_mirrored"] += mirror_if_swapped(d.cameras.models, d.cameras.keypoints, pred,
+                                                                     self.p.keypoint_mirror_margin)
         sig = np.full(len(JOINT_NAMES), self.p.sigma_motion * scale)
         for n in STEADY:
             sig[J[n]] = self.p.sigma_motion_torso * scale
