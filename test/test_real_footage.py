@@ -217,9 +217,9 @@ def test_a_real_recording_through_the_public_path(tmp_path) -> None:
     """The first 30 frames of the Pose2Sim recording: `rig import --format toml`, `bag from-videos`
     (cam01/cam02's 1080-wide videos padded to the calibration's 1088, with a warning), `process
     --params ros2_ws/config/real_footage.yaml` (segmentation `method: person`, tracker `method:
-    fit`), `eval --reference` on the 12 limb joints. Measured (fit on the hull and the person model's
-    silhouettes, before the tracker uses the keypoints): swap-tolerant 169 mm, strict 275 mm on
-    these 30 frames (168 / 202 mm on all 100); every frame set a pose."""
+    fit` on the hull, the silhouettes and the keypoints), `eval --reference` on the 12 limb joints.
+    Measured: 43.5 mm swap-tolerant and strict on these 30 frames (40.8 on all 100; the hull and
+    silhouettes alone gave 169 / 275 mm); every frame set a pose."""
     import json
     import subprocess
 
@@ -251,8 +251,8 @@ def test_a_real_recording_through_the_public_path(tmp_path) -> None:
                 "--reference-axes", "zxy", "--bag", str(bag))
     result = json.loads((tmp_path / "out_eval.json").read_text())
     assert result["frames"] == REAL_FRAMES and result["lost_frames"] == 0, result["frames"]
-    # the bound from the current tracker (169 / 275 mm measured), to be tightened once it fits the keypoints
-    assert result["mpjpe_swap_tolerant_mm"] < 250.0 and result["mpjpe_mm"] < 400.0, (
+    # measured 43.5 / 43.5 mm; left and right from the keypoints: strict within 5 mm of tolerant
+    assert result["mpjpe_swap_tolerant_mm"] < 55.0 and result["mpjpe_mm"] < result["mpjpe_swap_tolerant_mm"] + 5.0, (
         result["mpjpe_swap_tolerant_mm"], result["mpjpe_mm"])
     assert set(result["per_joint_swap_tolerant_mm"]) == {
         f"{j}_{s}" for j in ("shoulder", "elbow", "wrist", "hip", "knee", "ankle") for s in ("left", "right")}

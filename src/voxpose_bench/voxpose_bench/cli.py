@@ -35,6 +35,9 @@ def build_parser() -> argparse.ArgumentParser:
                    help="generalization: the whole-body fit with each of its parts switched off (tuning half, "
                         "true silhouettes unless --half / --silhouettes say otherwise)")
     b.add_argument("--workers", type=int, default=2, help="generalization: processes")
+    b.add_argument("--person", action="store_true",
+                   help="graph: only the rows with the person model per camera (segmentation method person, the "
+                        "fit with keypoints) on a 640x480 x 4 recording, at 7.5, 10 and 15 Hz")
     b.add_argument("--minutes", type=float, default=30.0, help="soak: how long the graph runs")
     b.add_argument("--rate", type=float, default=15.0, help="soak: frame sets per second (the recording is 15 Hz)")
     b.add_argument("--warmup", type=float, default=5.0, help="soak: minutes left out of the growth per hour")
@@ -62,7 +65,9 @@ def main_bench(args) -> int:
         from voxpose_bench.graph_bench import format_rows as format_graph
         from voxpose_bench.graph_bench import run as run_graph
 
-        table = format_graph(run_graph())
+        from voxpose_bench.graph_bench import run_person
+
+        table = format_graph(run_person() if args.person else run_graph())
     elif args.what == "tracker":
         from voxpose_bench.tracker import format_rows as format_tracker
         from voxpose_bench.tracker import run as run_tracker

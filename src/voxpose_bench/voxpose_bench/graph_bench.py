@@ -245,6 +245,40 @@ def bench_recording(out: Path = Path("out/bench")) -> Path:
     return bag
 
 
+PERSON_PARAMS = """/**/segmentation:
+  ros__parameters:
+    method: person
+/tracker:
+  ros__parameters:
+    method: fit
+    keypoints: true
+"""
+
+
+def run_person(domain_id: int = 91, out: Path = Path("out/bench")) -> list[dict]:
+    """Rows with the person model per camera (segmentation `method: person`, the tracker fitting the
+    hull, the silhouettes and the keypoints, as ros2_ws/config/real_footage.yaml) on a 640x480 x 4
+    studio recording (180 frames with the person) at 7.5, 10 and 15 Hz."""
+    spec = RecordingSpec("graph-recording-640", motion="slow", frames=180, width=640, height=480, seed=11,
+                         noise_sigma=1.5, noise_pool=4)
+    bag = out / spec.name
+    if not (bag / "rig.yaml").exists():
+        print(f"rendering {bag} ...", flush=True)
+        out.mkdir(parents=True, exist_ok=True)
+        record(spec, out, progress=False, recompress=False)
+    rows = []
+    for rate in (0.5, 2.0 / 3.0, 1.0):
+        with tempfile.TemporaryDirectory() as d:
+            print(f"graph at {15 * rate:.1f} Hz, 640x480, the person model per camera ...", flush=True)
+            params = Path(d) / "person.yaml"
+            params.write_text(PERSON_PARAMS)
+            row = run_rate(bag, rate, domain_id, Path(d), params)
+            row["input"] = f"640x480 x 4, person model, {row.get('input', '')}".strip(", ")
+            row["background"] = "none (person model)"
+            rows.append(row)
+    return rows
+
+
 def run(bag: Path | None = None, domain_id: int = 91) -> list[dict]:
     bag = bag or bench_recording()
     rows = []
@@ -286,7 +320,7 @@ def format_rows(rows: list[dict]) -> str:
             p95 = max(v[2] for v in vals)
             st.append(f"{stage} {med:.1f} ({p95:.1f})" + (f" x{len(vals)}" if len(vals) > 1 else "") + f" [{n}]")
         kept = 100.0 * r["poses_after_background"] / max(r["frame_sets_in_bag"] - BACKGROUND_FRAMES, 1)
-        out.append(f"| {r['input_hz']:.0f} Hz x 4 cameras | {r.get('input', 'bag player')} | {r['background']} | {r['frame_sets_sent']} | {r['poses_after_background']} ({kept:.0f} %) | "
+        out.append(f"| {r['input_hz']:.3g} Hz x 4 cameras | {r.get('input', 'bag player')} | {r['background']} | {r['frame_sets_sent']} | {r['poses_after_background']} ({kept:.0f} %) | "
                    f"{r['poses_per_s']:.1f} | "
                    f"{r['latency_ms_median']:.0f} ({r['latency_ms_p95']:.0f}; {r['steady_latency_ms_p95']:.0f}) | "
                    f"{'; '.join(st)} |")

@@ -36,7 +36,7 @@ class FitParams:
                                              "ray pulls half as much, m")
     min_keypoint_confidence: float = live_param(0.5, "keypoints of lower confidence (visibility x presence) are "
                                                      "not used", maximum=1.0)
-    working_resolution: int = live_param(480, "the image terms see each camera's silhouette with its longer side "
+    working_resolution: int = live_param(320, "the image terms see each camera's silhouette with its longer side "
                                               "resampled to at most this many pixels (0: the camera's own)")
     iterations: int = live_param(6, "Gauss-Newton iterations of a fit when the caller does not say")
     damping: float = live_param(1e-3, "Levenberg-Marquardt damping, relative to the normal matrix's diagonal")
