@@ -64,7 +64,6 @@ def main_bench(args) -> int:
     elif args.what == "graph":
         from voxpose_bench.graph_bench import format_rows as format_graph
         from voxpose_bench.graph_bench import run as run_graph
-
         from voxpose_bench.graph_bench import run_person
 
         table = format_graph(run_person() if args.person else run_graph())
