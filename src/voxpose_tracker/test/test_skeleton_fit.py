@@ -131,7 +131,7 @@ def test_image_jacobian_matches_finite_differences() -> None:
     num = _numeric_jacobian(lambda v: img(v)[0], x, eps=1e-6)
     sel = r > 0.05
     assert sel.sum() > 20
-    # the analytic Jacobian differentiates the projection numerically (1 mm steps): 5 % agreement
+    # the analytic Jacobian agrees within 5 % (the coverage term's own approximations)
     np.testing.assert_allclose(Jm[sel][:, :IH], num[sel][:, :IH], atol=0.05 * np.abs(Jm[sel]).max())
 
 
@@ -230,9 +230,9 @@ def test_fit_tracker_fits_afresh_when_the_silhouettes_are_poorly_covered() -> No
         models.append(cam)
         sils.append(sil)
     tr = FitTracker(FitTrackerParams(reacquire_every=0, check_every=0))
-    fresh = []
-    original = tr._hypotheses
-    tr._hypotheses = lambda *a, **k: fresh.append(1) or original(*a, **k)
+    fresh = []  # the candidates of a whole-body fit from scratch: acquisition's and each fresh fit's
+    original = tr._candidates
+    tr._candidates = lambda *a, **k: fresh.append(1) or original(*a, **k)
     tr.process(grid, 1.0, Views(models, sils))
     assert len(fresh) == 1  # the acquisition
     r = tr.process(grid, 1.1, Views(models, sils))

@@ -69,6 +69,9 @@ class FitTrackerParams:
                                         "smaller step back is a stale frame)")
     max_fit_voxels: int = live_param(400, "the fit uses an even subsample of at most this many occupied voxels")
     min_head_score: float = live_param(0.05, "loss also when the crust score at the model's head falls below this")
+    fresh_fits_per_frame: int = live_param(0, "a fresh whole-body fit while tracking fits this many of its "
+                                              "candidates to each frame's hull and ends on the frame its last "
+                                              "is in (0: all in the frame it starts)")
     reacquire_every: int = live_param(30, "frames between fresh whole-body fits compared with the tracked model "
                                           "(0: never)")
     height_sigma_acquire: float = live_param(0.12, "scale of the body height prior at acquisition (from the hull), m")

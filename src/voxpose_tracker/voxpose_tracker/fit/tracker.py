@@ -46,6 +46,16 @@ class _Data:
         return self.grid.voxel_size
 
 
+@dataclasses.dataclass
+class _FreshJob:
+    """A fresh whole-body fit under way: the candidates still to fit, the hull fits so far (each on
+    the frame it was fitted to) and the frames it has taken."""
+
+    cands: list[np.ndarray]
+    results: list[FitResult] = dataclasses.field(default_factory=list)
+    frames: int = 0
+
+
 class FitTracker:
     """One person, one voxel grid (and optionally the views it was carved from) per call."""
 
@@ -61,6 +71,7 @@ class FitTracker:
         self.bad = 0
         self.since_check = 0
         self.since_acquire = 0
+        self._fresh_job: _FreshJob | None = None
         self.counters = {"frames": 0, "clock_jumps": 0, "acquisitions": 0, "acquisition_failures": 0, "losses": 0,
                          "switches": 0, "reacquisitions": 0, "keypoints_mirrored": 0}
         self.start = FrameStart(self.counters, person)
@@ -70,6 +81,7 @@ class FitTracker:
         self.X = self.X_prev = None
         self.start.last_stamp = None
         self.bad = 0
+        self._fresh_job = None
 
     # ------------------------------------------------------------------------------------
     def process(self, grid: Grid, stamp: float, views: Views | None = None) -> TrackResult:
@@ -104,11 +116,13 @@ class FitTracker:
         r = self._track(d, dt)
         self.since_check += 1
         event = ""
+        jumped = False  # the model switched to another: its change is no motion to carry on
         if self.p.check_every > 0 and self.since_check >= self.p.check_every:
             self.since_check = 0
             alt = self._alternatives(r, d)
             if alt is not None:
                 r, event = alt
+                jumped = True
         head_score = crust_score_at(d.grid, r.X[J["head"]], self.head_params)
         scored = r
         bad = (r.explained < self.p.min_explained or r.outside > self.p.max_outside
@@ -121,15 +135,18 @@ class FitTracker:
             return self._acquire(d, f"lost: {why}", keep=r)
         self.since_acquire += 1
         poorly_covered = d.cameras is not None and r.coverage < self.p.min_coverage
-        if (self.p.reacquire_every > 0 and self.since_acquire >= self.p.reacquire_every) or poorly_covered:
+        if self._fresh_job is None and (
+                (self.p.reacquire_every > 0 and self.since_acquire >= self.p.reacquire_every) or poorly_covered):
             # a whole-body fit from scratch, preferred to a drifting model when it explains more
             self.since_acquire = 0
-            fresh = self._hypotheses(d, keep=r)
-            if fresh.cost < r.cost * (1 - self.p.switch_margin):
-                self.counters["reacquisitions"] += 1
-                r, event = fresh, "re-acquired: a fresh whole-body fit explains the data better"
-                self.X_prev = r.X
-        self.X_prev, self.X, self.H, self.girth = self.X, r.X, r.height, r.girth
+            self._fresh_job = _FreshJob(self._candidates(d, True))
+        fresh = self._fresh(d, r)  # fitted on this frame: its cost compares with the tracked model's
+        if fresh is not None and fresh.cost < r.cost * (1 - self.p.switch_margin):
+            self.counters["reacquisitions"] += 1
+            r, event = fresh, "re-acquired: a fresh whole-body fit explains the data better"
+            jumped = True
+        # the velocity of the next prediction: none across a switch or a re-acquisition
+        self.X_prev, self.X, self.H, self.girth = (r.X if jumped else self.X), r.X, r.height, r.girth
         return self._result(TRACKING, d, r, event, head_score if r is scored else None)
 
     def _track(self, d: _Data, dt: float) -> FitResult:
@@ -166,7 +183,6 @@ class FitTracker:
                 best, name = alt, label
         if name:
             self.counters["switches"] += 1
-            self.X_prev = best.X  # no velocity across a switch
             return best, f"switched to the {name} model"
         return None
 
@@ -181,32 +197,69 @@ class FitTracker:
         """Several standing hypotheses (fit.hypotheses) each fitted to the hull, the best few again
         with the silhouettes; the one that explains the data best, refined. `keep`: the tracked
         model, which competes with its mirror image."""
-        pts, vs = d.pts, d.vs
-        top = pts[:, 2].max() + 0.5 * vs
-        floor = pts[:, 2].min() - 0.5 * vs
-        H0 = float(np.clip((top - floor) if keep is None else self.H, 1.45, 2.05))
-        from_keypoints = self._keypoint_hypothesis(d, H0)
-        if from_keypoints is not None:  # the cameras' keypoints say where the joints are
-            cands = [from_keypoints]
-        else:
-            cands = standing_hypotheses(pts, find_head(d.grid, self.head_params), H0, self.p.headings)
+        cands = self._candidates(d, keep is not None)
         if keep is not None:
             cands += [keep.X, keep.X[MIRROR]]
-        g0 = (1.0, 1.0) if keep is None else self.girth
-        hs = self.p.height_sigma_acquire if keep is None else self.p.height_sigma_track
-        gs = None if keep is None else self.p.girth_sigma_track
-        results = [self.fitter.fit(X, H0, pts, d.field, vs, None, iterations=self.p.acquire_iterations,
-                                   height_sigma=hs, girth0=g0, girth_sigma=gs) for X in cands]
+        return self._finish(d, self._hull_fits(d, cands, keep is not None), keep is not None)
+
+    def _candidates(self, d: _Data, tracking: bool) -> list[np.ndarray]:
+        """The skeletons to fit afresh: the one the keypoints triangulate, or the standing hypotheses."""
+        H0 = self._fresh_height(d, tracking)
+        from_keypoints = self._keypoint_hypothesis(d, H0)
+        if from_keypoints is not None:  # the cameras' keypoints say where the joints are
+            return [from_keypoints]
+        return standing_hypotheses(d.pts, find_head(d.grid, self.head_params), H0, self.p.headings)
+
+    def _fresh_height(self, d: _Data, tracking: bool) -> float:
+        top = d.pts[:, 2].max() + 0.5 * d.vs
+        floor = d.pts[:, 2].min() - 0.5 * d.vs
+        return float(np.clip(self.H if tracking else (top - floor), 1.45, 2.05))
+
+    def _fresh_priors(self, tracking: bool) -> dict:
+        """The height and girth priors of a fresh fit: loose at acquisition, the tracked ones after."""
+        if tracking:
+            return {"height_sigma": self.p.height_sigma_track, "girth0": self.girth,
+                    "girth_sigma": self.p.girth_sigma_track}
+        return {"height_sigma": self.p.height_sigma_acquire, "girth0": (1.0, 1.0), "girth_sigma": None}
+
+    def _hull_fits(self, d: _Data, cands: list[np.ndarray], tracking: bool) -> list[FitResult]:
+        """Each candidate fitted to this frame's hull."""
+        H0, pr = self._fresh_height(d, tracking), self._fresh_priors(tracking)
+        return [self.fitter.fit(X, H0, d.pts, d.field, d.vs, None, iterations=self.p.acquire_iterations, **pr)
+                for X in cands]
+
+    def _finish(self, d: _Data, results: list[FitResult], tracking: bool, stale: bool = False) -> FitResult:
+        """Of hull fits, the best few again with the silhouettes (on this frame); the best, refined.
+        `stale`: some of the hull fits are of earlier frames, their costs of other hulls; they only
+        rank, and the result is always one fitted on this frame (without cameras: the refined fit)."""
+        pr = self._fresh_priors(tracking)
         if d.cameras is not None:  # the silhouettes (slower) decide among the hull's best few
             results = sorted(results, key=lambda r: r.cost)[:max(1, self.p.camera_hypotheses)]
-            results = [self.fitter.fit(r.X, r.height, pts, d.field, vs, d.cameras,
-                                       iterations=self.p.acquire_iterations, height_sigma=hs, girth0=g0,
-                                       girth_sigma=gs) for r in results]
+            results = [self.fitter.fit(r.X, r.height, d.pts, d.field, d.vs, d.cameras,
+                                       iterations=self.p.acquire_iterations, **pr) for r in results]
+            stale = False  # every one refitted on this frame
         best = min(results, key=lambda r: r.cost)
-        refined = self.fitter.fit(best.X.copy(), best.height, pts, d.field, vs, d.cameras,
-                                  iterations=self.p.refine_iterations, height_sigma=hs, girth0=best.girth,
-                                  girth_sigma=gs)
-        return refined if refined.cost < best.cost else best
+        pr["girth0"] = best.girth
+        refined = self.fitter.fit(best.X.copy(), best.height, d.pts, d.field, d.vs, d.cameras,
+                                  iterations=self.p.refine_iterations, **pr)
+        return refined if stale or refined.cost < best.cost else best
+
+    def _fresh(self, d: _Data, r: FitResult) -> FitResult | None:
+        """A fresh whole-body fit spread over frames (`fresh_fits_per_frame` candidates fitted to the
+        hull of each frame): None while it runs; its result on this frame when the last candidate
+        is in (the tracked model and its mirror image compete on this frame)."""
+        job = self._fresh_job
+        if job is None:
+            return None
+        per = self.p.fresh_fits_per_frame if self.p.fresh_fits_per_frame > 0 else len(job.cands)
+        take, job.cands = job.cands[:per], job.cands[per:]
+        job.results += self._hull_fits(d, take, True)
+        job.frames += 1
+        if job.cands:
+            return None
+        self._fresh_job = None
+        return self._finish(d, job.results + self._hull_fits(d, [r.X, r.X[MIRROR]], True), True,
+                            stale=job.frames > 1)
 
     def _keypoint_hypothesis(self, d: _Data, H: float) -> np.ndarray | None:
         """The skeleton triangulated from the views' keypoints, or None (no keypoints, too few
@@ -225,6 +278,7 @@ class FitTracker:
         self.X, self.X_prev, self.H, self.girth = best.X, best.X, best.height, best.girth
         self.bad = 0
         self.since_check = self.since_acquire = 0
+        self._fresh_job = None
         res = self._result(INITIALIZING, d, best, f"{event}; model acquired")
         res.reacquired = True
         return res
