@@ -178,6 +178,8 @@ def track_sequence(frames: list[dict], method: str) -> dict:
     m["longest_lost_run"] = longest_run(lost_flags)
     m["ms_median"] = float(np.median(ms)) if ms else float("nan")
     m["ms_p95"] = float(np.percentile(ms, 95)) if ms else float("nan")
+    m["ms_p99"] = float(np.percentile(ms, 99)) if ms else float("nan")
+    m["ms_all"] = [float(x) for x in ms]
     m["ms_mean"] = float(np.mean(ms)) if ms else float("nan")
     m["per_frame_joints"] = per_frame
     return m
@@ -260,6 +262,7 @@ def summary(rows: list[dict], method: str) -> dict:
         "lost_frames": int(sum(m["lost_frames"] for m in ms)),
         "ms_median": float(np.median([m["ms_median"] for m in ms])),
         "ms_p95": float(np.max([m["ms_p95"] for m in ms])),
+        "ms_p99_pooled": float(np.percentile(np.concatenate([m.get("ms_all", [np.nan]) for m in ms]), 99)),
     }
 
 
