@@ -24,6 +24,36 @@ THRESHOLDS = {  # recording: (swap-tolerant MPJPE below, mm; swap-tolerant PCP a
 }
 
 
+def assert_recorded_tf_is_the_poses(out, rig_path) -> None:
+    """The recording's /tf_static holds the rig's cameras once, and its /tf one TFMessage per pose
+    that is tracking or initializing, stamped as the pose, with its joints (to 1e-6 m)."""
+    import numpy as np
+
+    from voxpose_common.bag_io import open_reader, read_topics
+    from voxpose_common.rig import load_rig
+    from voxpose_common.stamps import stamp_to_ns
+    from voxpose_common.tf_frames import camera_frames, frame_of, joint_frame
+
+    tf: dict[str, list] = {"/tf": [], "/tf_static": []}
+    with open_reader(out) as r:
+        conns = [c for c in r.connections if c.topic in tf]
+        for c, _, raw in r.messages(connections=conns):
+            tf[c.topic].append(r.deserialize(raw, c.msgtype))
+    (static,) = tf["/tf_static"]
+    want = {f.child: f for f in camera_frames(load_rig(rig_path))}
+    for f in map(frame_of, static.transforms):
+        np.testing.assert_allclose(f.translation, want[f.child].translation, atol=1e-9)
+    assert len(static.transforms) == len(want)
+    poses = read_topics(out, lambda t: t == "/voxpose/body_pose")["/voxpose/body_pose"]
+    framed = {t: p for t, p in poses.items() if p.tracking_state in (1, 2)}
+    by_stamp = {stamp_to_ns(m.transforms[0].header.stamp): {f.child: f for f in map(frame_of, m.transforms)}
+                for m in tf["/tf"]}
+    assert set(by_stamp) == set(framed) and framed
+    for t, pose in framed.items():
+        for name, p in zip(pose.joint_names, pose.joint_positions, strict=True):
+            np.testing.assert_allclose(by_stamp[t][joint_frame("body/", name)].translation, (p.x, p.y, p.z), atol=1e-6)
+
+
 @pytest.mark.slow
 @pytest.mark.parametrize("name", sorted(COMMITTED))
 def test_recording_through_the_graph(name, tmp_path) -> None:
@@ -34,6 +64,7 @@ def test_recording_through_the_graph(name, tmp_path) -> None:
     for stage in [f"/cam{k}/silhouette" for k in range(4)] + ["/voxpose/voxels", "/voxpose/labelled_voxels"]:
         assert counts[stage] == spec.frames, stage
     assert counts["/voxpose/body_pose"] == spec.frames
+    assert_recorded_tf_is_the_poses(tmp_path / "out", bag / "rig.yaml")
     r = evaluate(tmp_path / "out", bag)
     assert r["frames"] == spec.frames and r["states"].get("missing", 0) == 0
     mpjpe, pcp, head = THRESHOLDS[name]

@@ -43,6 +43,7 @@ ROSDEP_KEYS = {
     "sensor_msgs": "sensor_msgs",
     "visualization_msgs": "visualization_msgs",
     "diagnostic_msgs": "diagnostic_msgs",
+    "tf2_msgs": "tf2_msgs",
     "rosgraph_msgs": "rosgraph_msgs",
     "std_srvs": "std_srvs",
     "rcl_interfaces": "rcl_interfaces",

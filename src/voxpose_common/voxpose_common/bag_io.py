@@ -113,13 +113,16 @@ class BagWriter:
     def __exit__(self, *exc: object) -> None:
         self._writer.close()
 
-    def add_topic(self, topic: str, typename: str, reliable: bool = True, depth: int = 10) -> None:
+    def add_topic(self, topic: str, typename: str, reliable: bool = True, depth: int = 10,
+                  latched: bool = False) -> None:
+        """A topic and the QoS it was offered with (latched: transient local, as /tf_static)."""
         from rosbags.interfaces import Qos, QosDurability, QosHistory, QosLiveliness, QosReliability, QosTime
 
         zero = QosTime(0, 0)
         qos = Qos(QosHistory.KEEP_LAST, depth,
                   QosReliability.RELIABLE if reliable else QosReliability.BEST_EFFORT,
-                  QosDurability.VOLATILE, zero, zero, QosLiveliness.AUTOMATIC, zero, False)
+                  QosDurability.TRANSIENT_LOCAL if latched else QosDurability.VOLATILE,
+                  zero, zero, QosLiveliness.AUTOMATIC, zero, False)
         self._conns[topic] = self._writer.add_connection(topic, typename, typestore=typestore(),
                                                          offered_qos_profiles=[qos])
         self._types[topic] = typename

@@ -19,7 +19,7 @@ from pathlib import Path
 
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from rclpy.node import Node
-from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
+from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
 from voxpose_common.bag_io import BagWriter
 from voxpose_common.params import param
@@ -83,13 +83,17 @@ class BagRecorder(Node):
             typename = types[topic][0]
             infos = self.get_publishers_info_by_topic(topic)
             reliable = bool(infos) and all(i.qos_profile.reliability == ReliabilityPolicy.RELIABLE for i in infos)
+            # latched topics (/tf_static): what was published before the subscription is recorded too
+            latched = bool(infos) and all(i.qos_profile.durability == DurabilityPolicy.TRANSIENT_LOCAL for i in infos)
             qos = (QoSProfile(history=HistoryPolicy.KEEP_ALL, reliability=ReliabilityPolicy.RELIABLE) if reliable
                    else QoSProfile(depth=100, reliability=ReliabilityPolicy.BEST_EFFORT))
+            if latched:
+                qos.durability = DurabilityPolicy.TRANSIENT_LOCAL
             try:
                 cls = message_class(typename)
                 if self.writer is None:
                     return
-                self.writer.add_topic(topic, typename, reliable=reliable)
+                self.writer.add_topic(topic, typename, reliable=reliable, latched=latched)
             except Exception as exc:  # noqa: BLE001 - unknown type: reported, others still recorded
                 self.drops.drop("unknown_type", f"{topic} [{typename}]: {exc}")
                 self.subs[topic] = None

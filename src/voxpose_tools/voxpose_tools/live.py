@@ -129,7 +129,7 @@ def run_live(opts: LiveOptions, domain_id: int | None = None) -> dict[str, int]:
         raise ProcessError(f"parameters file {opts.params} not found")
     log_dir = opts.log_dir or (opts.record.parent / f"{opts.record.name}_logs" if opts.record else Path("log/live"))
     topics = OUTPUT_TOPICS + [c.silhouette_topic for c in rig.cameras]
-    topics += params_file.keypoints_topics(opts.params, rig)
+    topics += params_file.keypoints_topics(opts.params, rig) + params_file.tf_topics(opts.params)
     training = (params_file.training_frames(opts.params, rig) if opts.training_frames is None
                 else opts.training_frames)
     extra = [recorder_spec(opts.record, topics)] if opts.record is not None else []

@@ -91,3 +91,12 @@ def room_bounds(params: Path | None) -> tuple[list[float], list[float]]:
     """Carving's room_min and room_max from the file ([0, 0, 0] each when it sets none)."""
     p = node_parameters(params, "/carving")
     return p.get("room_min", [0.0, 0.0, 0.0]), p.get("room_max", [0.0, 0.0, 0.0])
+
+
+TF_TOPICS = ["/tf", "/tf_static"]
+
+
+def tf_topics(params: Path | None) -> list[str]:
+    """The TF topics the tracker will publish: /tf and /tf_static (the rig's cameras) unless the
+    file sets its publish_tf false."""
+    return [] if node_parameters(params, "/tracker").get("publish_tf", True) is False else list(TF_TOPICS)

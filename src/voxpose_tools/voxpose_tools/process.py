@@ -208,6 +208,7 @@ def plan_run(rig: Rig, info: BagInfo, source: str, params: Path | None, log_dir:
     topics = OUTPUT_TOPICS + ([c.silhouette_topic for c in rig.cameras] if segmentation else [])
     if segmentation:
         topics += params_file.keypoints_topics(params, rig)
+    topics += params_file.tf_topics(params)
     inputs = [{"raw": c.image_topic, "compressed": f"{c.image_topic}/compressed",
                "silhouettes": c.silhouette_topic}[source] for c in rig.cameras]
     training = 0 if not segmentation else (params_file.training_frames(params, rig) if training_frames is None

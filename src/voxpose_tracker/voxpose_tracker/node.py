@@ -1,4 +1,5 @@
-"""Tracker node: voxpose/voxels -> voxpose/body_pose, voxpose/body_markers, voxpose/labelled_voxels.
+"""Tracker node: voxpose/voxels -> voxpose/body_pose, voxpose/body_markers, voxpose/labelled_voxels,
+and the TF frames: the rig's cameras on /tf_static, the tracked body on /tf (voxpose_common.tf_frames).
 
 One BodyPose per VoxelGrid, with the grid's stamp and frame: NO_PERSON for an (almost) empty grid,
 INITIALIZING when the model was (re-)acquired in this frame, TRACKING, or LOST when the frame was
@@ -23,7 +24,9 @@ from functools import partial  # noqa: E402
 
 import numpy as np  # noqa: E402
 from rclpy.node import Node  # noqa: E402
+from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy  # noqa: E402
 from sensor_msgs.msg import CompressedImage, Image, PointCloud2, PointField  # noqa: E402
+from tf2_msgs.msg import TFMessage  # noqa: E402
 from visualization_msgs.msg import MarkerArray  # noqa: E402
 
 from voxpose_common.body import UNLABELLED  # noqa: E402
@@ -34,6 +37,7 @@ from voxpose_common.qos import STAGE_INPUT_QOS, stage_qos  # noqa: E402
 from voxpose_common.rig import Rig, RigError, load_rig  # noqa: E402
 from voxpose_common.ros_node import DropCounter, LiveParameters, StageTimer, declare_params, run_node  # noqa: E402
 from voxpose_common.stamps import stamp_to_ns  # noqa: E402
+from voxpose_common.tf_frames import DEFAULT_PREFIX, body_frames, camera_frames  # noqa: E402
 from voxpose_common.volume import capture_volume  # noqa: E402
 from voxpose_common.voxel_conversions import (  # noqa: E402
     GridLimitError,
@@ -46,7 +50,7 @@ from voxpose_common.voxel_conversions import (  # noqa: E402
 from voxpose_msgs.msg import BodyPose, Keypoints2D, VoxelGrid  # noqa: E402
 from voxpose_tracker.contract import LOST, STATE_NAMES, TRACKING, TrackResult, Views  # noqa: E402
 from voxpose_tracker.factory import DEFAULT_METHOD, METHODS, PARAM_GROUPS, default_params, make_tracker  # noqa: E402
-from voxpose_tracker.pose_messages import marker_array, pose_message  # noqa: E402
+from voxpose_tracker.pose_messages import marker_array, pose_message, tf_message  # noqa: E402
 from voxpose_tracker.views import ViewsBuffer, keypoints_from_msg  # noqa: E402
 
 KEYPOINTS_EXPECTED_S = 2.0  # a camera that sent keypoints this recently is waited for
@@ -76,6 +80,11 @@ class TrackerSettings:
     keypoints: bool = param(True, "method 'fit' with silhouettes: also hear every rig camera's keypoints (voxpose_msgs/"
                                   "Keypoints2D on <camera>/keypoints, from segmentation's method 'person') and fit the "
                                   "joints to them; a camera's keypoints are waited for once it has sent some")
+    publish_tf: bool = param(True, "publish TF: the tracked body's joints and parts on /tf (a pose that is tracking or "
+                                   "initializing, stamped as the pose) and, given rig_file, world -> each camera's "
+                                   "optical frame on /tf_static")
+    tf_prefix: str = param(DEFAULT_PREFIX, "prefix of the body's TF frames: <prefix>joint/<joint> and "
+                                           "<prefix>part/<part>, children of the rig's frame_id")
 
 
 def method_parameter_names() -> dict[str, set[str]]:
@@ -110,6 +119,8 @@ class TrackerNode(Node):
         self.pub_markers = self.create_publisher(MarkerArray, "voxpose/body_markers", self.output_qos)
         self.pub_labelled = self.create_publisher(PointCloud2, "voxpose/labelled_voxels", self.output_qos)
         self.sub = self.create_subscription(VoxelGrid, "voxpose/voxels", self.on_voxels, self.input_qos)
+        self.tf_prefix = settings.tf_prefix
+        self.pub_tf = self._publish_tf_static(rig) if settings.publish_tf else None
         self.views: ViewsBuffer | None = None
         self.pending: VoxelGrid | None = None  # a grid waiting for the silhouettes it was carved from
         self.pending_since = 0.0  # time.monotonic() when it began to wait
@@ -150,6 +161,16 @@ class TrackerNode(Node):
                                f"({source}) widened by {self.limits.volume_margin:g} m: carving's volume, unless "
                                "its room_min / room_max are not the tracker's")
         return rig
+
+    def _publish_tf_static(self, rig: Rig | None):
+        """The /tf publisher; the rig's cameras on /tf_static, once (transient local, as tf2_ros's
+        static broadcaster: late subscribers get them)."""
+        if rig is not None:
+            static_qos = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
+                                    durability=DurabilityPolicy.TRANSIENT_LOCAL)
+            self.pub_tf_static = self.create_publisher(TFMessage, "/tf_static", static_qos)
+            self.pub_tf_static.publish(tf_message(camera_frames(rig), self.get_clock().now().to_msg()))
+        return self.create_publisher(TFMessage, "/tf", self.output_qos)
 
     def _subscribe_silhouettes(self, s: TrackerSettings, rig: Rig | None) -> ViewsBuffer | None:
         """Every rig camera's silhouette topic, as carving subscribes them."""
@@ -272,6 +293,9 @@ class TrackerNode(Node):
         pose = pose_message(res, msg.header, int(grid.occupancy.sum()), len(grid.cameras_used))
         self.pub.publish(pose)
         self.pub_markers.publish(marker_array(pose))
+        frames = body_frames(pose, self.tf_prefix) if self.pub_tf is not None else []
+        if frames and self.pub_tf is not None:
+            self.pub_tf.publish(tf_message(frames, msg.header.stamp))
         if self.publish_labelled:  # (not the voxels of a grid that is not one person: there may be millions)
             idx = grid.occupied_indices() if not res.implausible else np.empty((0, 3), int)
             labels = res.labels if res.labels is not None and len(res.labels) == len(idx) else np.full(len(idx), UNLABELLED)

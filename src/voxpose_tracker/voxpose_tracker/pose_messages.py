@@ -1,14 +1,16 @@
-"""BodyPose and RViz markers from a tracker's result (contract section 4); message classes only,
-no rclpy."""
+"""BodyPose, RViz markers and TF frames from a tracker's result (contract section 4); message
+classes only, no rclpy."""
 
 from __future__ import annotations
 
 import numpy as np
-from geometry_msgs.msg import Point
+from geometry_msgs.msg import Point, TransformStamped
+from tf2_msgs.msg import TFMessage
 from visualization_msgs.msg import Marker, MarkerArray
 
 from voxpose_common.body import JOINT_NAMES, PART_COLOURS_RGB, PART_ID, PARTS, REGION_NAMES, REGIONS, SKELETON
 from voxpose_common.rotations import quaternion_to_msg
+from voxpose_common.tf_frames import Frame, fill_transform
 from voxpose_msgs.msg import BodyPart, BodyPose
 from voxpose_tracker.contract import LEVEL_FULL, LEVEL_INTERMEDIATE, TrackResult
 
@@ -95,3 +97,8 @@ def marker_array(pose: BodyPose) -> MarkerArray:
                 lines.points += [joints[a], joints[b]]
         out.markers += [pts, lines]
     return out
+
+
+def tf_message(frames: list[Frame], stamp) -> TFMessage:
+    """A tf2_msgs/TFMessage of the frames (voxpose_common.tf_frames), every transform stamped `stamp`."""
+    return TFMessage(transforms=[fill_transform(TransformStamped(), f, stamp) for f in frames])
