@@ -22,9 +22,12 @@ from voxpose_common.image_conversions import image_to_array
 from voxpose_common.rig import load_rig
 from voxpose_common.voxel_conversions import msg_to_grid
 from voxpose_eval.metrics import evaluate_poses, f1_score, silhouette_f1, voxel_iou
+from voxpose_eval.targets import judge, lost_percent, overall, state_lines
 from voxpose_sim.record import spec_from_rig, truth_occupancy
 
 STATE_NO_PERSON, STATE_LOST = 0, 3
+# BodyPose.STATE_* by name, as the states are counted and printed
+STATE_LABELS = {0: "no person", 1: "initializing", 2: "tracking", 3: "lost"}
 
 
 class NoTruth(ValueError):
@@ -119,14 +122,21 @@ def evaluate(pred_bag: Path, truth_bag: Path) -> dict:
 
 
 def format_table(r: dict) -> str:
+    """The metrics as `voxpose eval` and `demo` print them, each targeted one with its verdict
+    (voxpose_eval.targets), and the overall verdict last."""
+    lost = f"{r['lost_frames']} ({lost_percent(r):.1f} %)" if r["frames"] else f"{r['lost_frames']}"
     rows = [("frames with a person", f"{r['frames']}"), ("pose messages", f"{r['pose_messages']}"),
-            ("lost / missing frames", f"{r['lost_frames']}"), ("MPJPE strict (mm)", f"{r['mpjpe_mm']:.1f}"),
-            ("MPJPE swap-tolerant (mm)", f"{r['mpjpe_swap_tolerant_mm']:.1f}"),
-            ("PCP mean (%)", f"{r['pcp_mean_percent']:.1f}"), ("head located (%)", f"{r['head_located_percent']:.1f}")]
+            ("lost / missing frames", lost + judge(r, "lost_percent")),
+            ("MPJPE strict (mm)", f"{r['mpjpe_mm']:.1f}" + judge(r, "mpjpe_mm")),
+            ("MPJPE swap-tolerant (mm)", f"{r['mpjpe_swap_tolerant_mm']:.1f}" + judge(r, "mpjpe_swap_tolerant_mm")),
+            ("PCP mean (%)", f"{r['pcp_mean_percent']:.1f}" + judge(r, "pcp_mean_percent")),
+            ("head located (%)", f"{r['head_located_percent']:.1f}" + judge(r, "head_located_percent"))]
     if "voxel_iou_mean" in r:
         rows.append(("voxel IoU", f"{r['voxel_iou_mean']:.3f}"))
     for cam, s in sorted(r.get("silhouettes", {}).items()):
         rows.append((f"silhouette F1 {cam}", f"{s['f1']:.3f} (shadow as fg {s['shadow_as_foreground_percent']:.1f} %)"))
+    rows += state_lines(r, STATE_LABELS)
+    rows.append(("verdict", overall(r)))
     w = max(len(a) for a, _ in rows)
     return "\n".join(f"  {a:<{w}}  {b}" for a, b in rows)
 

@@ -21,6 +21,7 @@ from voxpose_common.bag_io import open_reader, read_topics
 from voxpose_common.body import JOINT_ID, JOINT_NAMES
 from voxpose_common.stamps import cdr_header_stamp_ns
 from voxpose_eval.metrics import PCP_PARTS, best_swap, frame_errors, pcp_frame
+from voxpose_eval.targets import judge, overall
 from voxpose_eval.trc import TRC_JOINTS, read_trc
 
 STATE_LOST = 3
@@ -144,16 +145,18 @@ def format_reference(r: dict) -> str:
     """The scores as `voxpose eval` prints them."""
     rows = [("reference", f"{r['reference']} ({r['frames']} rows at {r['rate_hz']:g} Hz, axes {r['axes']})"),
             ("frames", f"{r['frames']}"), ("pose messages", f"{r['pose_messages']}"),
-            ("lost / missing frames", f"{r['lost_frames']}"),
-            ("MPJPE strict, 12 limb joints (mm)", f"{r['mpjpe_mm']:.1f}"),
-            ("MPJPE swap-tolerant (mm)", f"{r['mpjpe_swap_tolerant_mm']:.1f} "
-                                         f"(median {r['median_swap_tolerant_mm']:.1f})"),
+            ("lost / missing frames", f"{r['lost_frames']}" + judge(r, "lost_percent")),
+            ("MPJPE strict, 12 limb joints (mm)", f"{r['mpjpe_mm']:.1f}" + judge(r, "mpjpe_mm")),
+            ("MPJPE swap-tolerant (mm)", f"{r['mpjpe_swap_tolerant_mm']:.1f} (median "
+                                         f"{r['median_swap_tolerant_mm']:.1f})" + judge(r, "mpjpe_swap_tolerant_mm")),
             ("PCP limbs (%), strict / swap-tolerant", f"{r['pcp_limbs_percent']:.1f} / "
-                                                      f"{r['pcp_limbs_swap_tolerant_percent']:.1f}")]
+                                                      f"{r['pcp_limbs_swap_tolerant_percent']:.1f}"
+                                                      + judge(r, "pcp_limbs_swap_tolerant_percent"))]
     rows.append(("per joint (mm)", "strict / swap-tolerant"))
     for joint, marker in zip(r["joints"], r["markers"], strict=True):
         rows.append((f"  {joint} ({marker})", f"{r['per_joint_mm'][joint]:.1f} / "
                                               f"{r['per_joint_swap_tolerant_mm'][joint]:.1f}"))
+    rows.append(("verdict", overall(r)))
     w = max(len(a) for a, _ in rows)
     return "\n".join(f"  {a:<{w}}  {b}" for a, b in rows)
 

@@ -207,10 +207,5 @@ def main_demo(args) -> int:
         print(f"  {topic:32s} {n:5d}")
     print(f"\nresults ({wall:.1f} s through the DDS graph):")
     print(format_table(result))
-    from voxpose_tracker import STATE_NAMES
-
-    for key, n in sorted(result["states"].items()):
-        name = STATE_NAMES.get(int(key), key) if key.isdigit() else key
-        print(f"  {'poses ' + name:<26}  {n}")
     print(f"\nreport: {report} (eval.json, error_over_time.png, silhouettes.png, voxels.png, reprojection.png, logs/)")
     return 0
