@@ -40,6 +40,19 @@ def test_executable_resolves_like_ros2_run(pkg: str, exe: str) -> None:
     assert path.is_file() and os.access(path, os.X_OK), path
 
 
+def test_run_without_an_executable_lists_the_packages_executables() -> None:
+    """`voxpose run PKG` (and a wrong EXE) names what PKG can run, as the ament index has it."""
+    import subprocess
+
+    want = sorted(exe for p, exe in NODE_EXECUTABLES if p == "voxpose_tools")
+    for args in (["voxpose_tools"], ["voxpose_tools", "no_such_node"]):
+        r = subprocess.run([str(ROOT / "ros2_ws" / "voxpose"), "run", *args], capture_output=True, text=True,
+                           timeout=300)
+        listed = sorted(ln.strip() for ln in r.stderr.splitlines() if ln.startswith("  "))
+        assert r.returncode == 2 and listed == want, (r.stderr, want)
+    assert "has no executable 'no_such_node'" in r.stderr
+
+
 def test_messages_have_the_contract_fields() -> None:
     from voxpose_msgs.msg import BodyPart, BodyPose, VoxelGrid
 

@@ -5,6 +5,8 @@ from __future__ import annotations
 import argparse
 import sys
 
+from voxpose_common.text import counted
+
 Subparsers = argparse._SubParsersAction  # what add_subparsers returns
 
 
@@ -12,7 +14,7 @@ def build_parser() -> argparse.ArgumentParser:
     """The `voxpose` command's parser (`bench` has its own: voxpose_bench.cli)."""
     ap = argparse.ArgumentParser(prog="voxpose")
     sub = ap.add_subparsers(dest="command", required=True)
-    for add in (add_process, add_live, add_bag, add_rig, add_demo, add_eval, add_sim):
+    for add in (add_process, add_live, add_bag, add_rig, add_demo, add_eval, add_report, add_sim):
         add(sub)
     return ap
 
@@ -33,6 +35,9 @@ def add_process(sub: Subparsers) -> None:
                    help="keep what was recorded when the run fails (default: nothing is left at --out)")
     p.add_argument("--domain-id", type=int, help="join this ROS domain (default: ROS_DOMAIN_ID if set, else a free "
                                                  "domain claimed for the run, so that runs never mix)")
+    p.add_argument("--report", nargs="?", const=True, default=None, metavar="FILE.html",
+                   help="also write the run's report, a self-contained HTML page (default file: <out>_report.html "
+                        "beside --out; see `voxpose report`)")
 
 
 def add_live(sub: Subparsers) -> None:
@@ -118,6 +123,19 @@ def add_eval(sub: Subparsers) -> None:
     e.add_argument("--json", help="where to write the metrics (default: beside --pred)")
 
 
+def add_report(sub: Subparsers) -> None:
+    r = sub.add_parser("report", help="a run's report: one self-contained HTML page (numbers and targets, a 3D "
+                                      "player of the voxels and the skeleton, the camera images, the error per joint)")
+    r.add_argument("out", help="the HTML file to write")
+    r.add_argument("--pred", required=True, help="output bag of voxpose process (or demo's outputs/)")
+    r.add_argument("--bag", help="the input bag it was computed from: camera images, and its ground truth if it "
+                                 "is a studio recording")
+    r.add_argument("--rig", help="rig file (default: the input bag's rig.yaml)")
+    r.add_argument("--reference", help="a TRC file of the recording's joints, as for `voxpose eval --reference`")
+    r.add_argument("--reference-axes", default="xyz", help="the TRC axes that are the world's x, y and z")
+    r.add_argument("--reference-offset", type=int, default=0, help="the TRC row of the input's first frame")
+
+
 def add_sim(sub: Subparsers) -> None:
     s = sub.add_parser("sim", help="render a synthetic recording with ground truth")
     s.add_argument("--committed", action="store_true", help="(re)generate every committed recording in --out")
@@ -160,7 +178,8 @@ def main_sim(args) -> int:
     return 0
 
 
-PATH_OPTIONS = ("bag", "rig", "out", "params", "pred", "truth", "json", "figures", "record", "extrinsics", "reference")
+PATH_OPTIONS = ("bag", "rig", "out", "params", "pred", "truth", "json", "figures", "record", "extrinsics", "reference",
+                "report")
 
 
 def subcommand(parser: argparse.ArgumentParser, name: str) -> argparse.ArgumentParser:
@@ -218,7 +237,7 @@ def main_bag(args) -> int:
             import shutil
 
             shutil.copy(Path(args.bag) / "rig.yaml", Path(args.out) / "rig.yaml")
-        print(f"compressed {n} images ({args.codec}) into {args.out}")
+        print(f"compressed {counted(n, 'image')} ({args.codec}) into {args.out}")
         return 0
     try:
         rig = load_rig(args.rig)
@@ -231,7 +250,7 @@ def main_bag(args) -> int:
     except (SourceError, RigError, ValueError) as exc:
         print(f"voxpose bag: error: {exc}", file=sys.stderr)
         return 2
-    print(f"wrote {n} frame sets of {len(rig.cameras)} cameras into {args.out}")
+    print(f"wrote {counted(n, 'frame set')} of {len(rig.cameras)} cameras into {args.out}")
     return 0
 
 
@@ -281,6 +300,10 @@ def main(argv: list[str] | None = None) -> int:
     if args.command == "rig":
         args.files = callers_files(args.files)
         return main_rig(args)
+    if args.command == "report":
+        from voxpose_eval.report_page import main_report
+
+        return main_report(args)
     if args.command == "demo":
         from voxpose_tools.demo import main_demo
 

@@ -23,6 +23,7 @@ from voxpose_common.bag_io import open_reader
 from voxpose_common.camera_models import make_camera
 from voxpose_common.dds import claim_domain
 from voxpose_common.rig import Rig, RigError, load_rig
+from voxpose_common.text import counted
 from voxpose_common.volume import capture_volume
 from voxpose_tools import params_file
 from voxpose_tools.graph_run import (
@@ -262,7 +263,7 @@ def _run(bag: Path, rig_path: Path, out: Path, params: Path | None, rate: float,
         t0 = time.monotonic()
 
         def progress_of() -> tuple[float, str]:
-            return len(poses) / max(expected, 1), f"{len(poses)} of {expected} poses, {time.monotonic() - t0:.0f} s"
+            return len(poses) / max(expected, 1), f"{len(poses)} of {counted(expected, 'pose')}, {time.monotonic() - t0:.0f} s"
 
         player = player_spec(bag, plan.inputs, rate, lossless, plan.report,
                              pace_free=plan.training if lossless else None, stall_s=stall_s)
@@ -289,7 +290,7 @@ def _run(bag: Path, rig_path: Path, out: Path, params: Path | None, rate: float,
         summary, warning = describe_outcome(frame_set_outcome(sets, list(stamps), plan.training),
                                             why or "the graph gave none", log_dir)
     else:
-        summary, warning = f"{len(poses)} poses for {plan.sets} frame sets", None
+        summary, warning = f"{counted(len(poses), 'pose')} for {counted(plan.sets, 'frame set')}", None
     if not quiet:
         print(f"voxpose process: {summary}", file=sys.stderr)
     if warning:
@@ -348,4 +349,11 @@ def main_process(args) -> int:
     print(f"recorded into {args.out}:")
     for topic, n in sorted(counts.items()):
         print(f"  {topic:40s} {n:6d}")
+    if getattr(args, "report", None):
+        from voxpose_eval.report_page import sources_of, write_report
+
+        out = Path(args.out)
+        report = out.with_name(out.name + "_report.html") if args.report is True else Path(args.report)
+        write_report(report, sources_of(out, Path(args.bag), Path(args.rig)))
+        print(f"report: {report}")
     return 0
