@@ -191,7 +191,7 @@ def acquisition_figure(name: str, stats: dict, path: Path) -> None:
         frames.append({"points": g.centres(), "labels": a.labels if a.labels is not None else
                        np.full(int(g.occupancy.sum()), UNLABELLED, np.uint8), "joints": a.joints, "truth": f["joints"],
                        "caption": f"{len(a.parts)} parts, head score {a.head_score:.2f}"})
-    labelled_voxels_figure(frames, path, f"Model acquisition on '{name}' (joints found: dots; truth: dotted)")
+    labelled_voxels_figure(frames, path, f"Model acquisition on '{name}' (joints found: black; truth: orange, dashed)")
 
 
 def tracking_figure(name: str, stats: dict, path: Path) -> None:
@@ -204,7 +204,7 @@ def tracking_figure(name: str, stats: dict, path: Path) -> None:
             if r.joints else 0
         frames.append({"points": f["grid"].centres(), "labels": r.labels, "joints": r.joints, "truth": f["joints"],
                        "caption": f"frame {i}: {STATE_NAMES[r.state]}, {err:.0f} mm"})
-    labelled_voxels_figure(frames, path, f"Tracking '{name}': model (solid), truth (dotted)")
+    labelled_voxels_figure(frames, path, f"Tracking '{name}': model (black), truth (orange, dashed)")
 
 
 def run(bags_dir: str = "bags", out_dir: str | None = None, progress: bool = True) -> list[dict]:

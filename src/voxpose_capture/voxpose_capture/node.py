@@ -30,6 +30,7 @@ from voxpose_common.qos import LOSSLESS_QOS, SENSOR_QOS
 from voxpose_common.rig import RigError, load_rig
 from voxpose_common.ros_node import DropCounter, StageTimer, declare_params, run_node
 from voxpose_common.stamps import ns_to_sec_nanosec
+from voxpose_common.text import counted
 
 # how each event of a source is logged (the first of a kind always shows, then every 5 s)
 LEVELS = {"opened": "info", "open_failed": "error", "ended": "warn", "looped": "info", "bad_frame": "error",
@@ -172,7 +173,7 @@ class CaptureNode(Node):
         except Exception as exc:  # noqa: BLE001 - a capture failure is logged, never a crash
             self.get_logger().error(f"capture stopped: {type(exc).__name__}: {exc}")
         if self.exit_when_done and not self.stop.is_set():
-            self.get_logger().info(f"done: {self.counts['published']} frames published")
+            self.get_logger().info(f"done: {counted(self.counts['published'], 'frame')} published")
             rclpy.try_shutdown(context=self.context)
 
     def publish(self, frame: Frame) -> None:

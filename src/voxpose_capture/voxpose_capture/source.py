@@ -25,6 +25,8 @@ from pathlib import Path
 import cv2
 import numpy as np
 
+from voxpose_common.text import counted
+
 
 class SourceError(RuntimeError):
     """A source that cannot be opened, in one line."""
@@ -78,7 +80,7 @@ class Actual:
     frames: int  # frames in a file (0: unknown or live)
 
     def __str__(self) -> str:
-        n = f", {self.frames} frames" if self.frames else ""
+        n = f", {counted(self.frames, 'frame')}" if self.frames else ""
         return f"{self.width}x{self.height} at {self.fps:g} fps, {self.fourcc or 'default format'}{n}"
 
 
@@ -197,15 +199,15 @@ class VideoSource:
                 return
             if self.spec.kind == "file":
                 if self.loop and n_this > 0:
-                    yield Event("looped", f"end of {self.spec} after {n_this} frames: playing it again")
+                    yield Event("looped", f"end of {self.spec} after {counted(n_this, 'frame')}: playing it again")
                     continue
-                yield Event("ended", f"end of {self.spec} after {n_this} frames")
-                yield Event("finished", f"{self.spec} finished: {index} frames")
+                yield Event("ended", f"end of {self.spec} after {counted(n_this, 'frame')}")
+                yield Event("finished", f"{self.spec} finished: {counted(index, 'frame')}")
                 return
             if n_this > 0:
                 self.backoff.reset()
             delay = self.backoff.next()
-            yield Event("ended", f"{self.spec} stopped delivering after {n_this} frames; reconnecting in {delay:.1f} s")
+            yield Event("ended", f"{self.spec} stopped delivering after {counted(n_this, 'frame')}; reconnecting in {delay:.1f} s")
             self._pause(delay, stop)
 
     def _read(self, cap: cv2.VideoCapture, fps: float, index: int, start_ns: int, stop: Callable[[], bool]):
@@ -227,7 +229,7 @@ class VideoSource:
                     skipped = sum(1 for _ in range(behind) if cap.grab())
                     index += skipped
                     if skipped:
-                        yield Event("skipped", f"{self.spec}: decoding behind the clock, skipped {skipped} frames",
+                        yield Event("skipped", f"{self.spec}: decoding behind the clock, skipped {counted(skipped, 'frame')}",
                                     skipped)
                     if skipped < behind:
                         return index

@@ -82,6 +82,24 @@ def test_bad_rig_files_name_the_problem(change, needle) -> None:
         parse_rig({"cameras": [bad, dict(CAM, name="cam1")]})
 
 
+@pytest.mark.parametrize(("drop", "said"), [
+    (("width",), "camera 'cam0': 'width' is missing"),
+    (("width", "height"), "camera 'cam0': 'width' and 'height' are missing"),
+    (("T",), "camera 'cam0': T missing"),
+    (("kappa1",), "the Tsai model needs kappa1: missing"),
+])
+def test_a_missing_rig_field_is_called_missing(drop, said) -> None:
+    bad = {k: v for k, v in CAM.items() if k not in drop}
+    with pytest.raises(RigError) as err:
+        parse_rig({"cameras": [bad, dict(CAM, name="cam1")]})
+    assert said in str(err.value), str(err.value)
+
+
+def test_a_count_of_one_number_is_singular() -> None:
+    with pytest.raises(RigError, match=r"f: expected 1 number, got 'x'"):
+        parse_rig({"cameras": [dict(CAM, f="x"), dict(CAM, name="cam1")]})
+
+
 def test_rig_needs_two_unique_cameras() -> None:
     with pytest.raises(RigError, match="two or more"):
         parse_rig({"cameras": [CAM]})

@@ -14,6 +14,7 @@ __all__ = [
     "ros_node",  # node helpers (rclpy)
     "rotations",  # the one quaternion convention
     "stamps",  # ROS stamps <-> nanoseconds
+    "text",  # counts with their nouns in the right number
     "tf_frames",  # the TF frames of the rig's cameras and the tracked body
     "volume",  # the capture volume
     "voxel_conversions",  # VoxelGrid / PointCloud2 <-> numpy, the grids' limits

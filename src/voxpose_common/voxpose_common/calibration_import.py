@@ -30,6 +30,7 @@ import numpy as np
 import yaml
 
 from voxpose_common.rig import CameraSpec, Rig, RigError
+from voxpose_common.text import counted
 
 FORMATS = ("opencv", "camera_info", "toml", "kalibr")
 
@@ -78,7 +79,7 @@ def _matrix(value: Any, n: int, where: str, name: str) -> np.ndarray:
     except (TypeError, ValueError) as exc:
         raise RigError(f"{where}: {name} is not numeric") from exc
     if arr.size != n:
-        raise RigError(f"{where}: {name} must have {n} numbers, has {arr.size}")
+        raise RigError(f"{where}: {name} must have {counted(n, 'number')}, has {arr.size}")
     return arr
 
 

@@ -13,6 +13,8 @@ from typing import Any
 import numpy as np
 import yaml
 
+from voxpose_common.text import counted
+
 TSAI_KEYS = ("f", "kappa1", "cx", "cy", "sx", "dx", "dy")
 
 # The studio's capture volume (min, max corners, m): the committed recordings' and the benchmarks'.
@@ -118,9 +120,9 @@ def _floats(value: Any, n: int, where: str) -> np.ndarray:
     try:
         arr = np.asarray(value, dtype=float).ravel()
     except (TypeError, ValueError) as exc:
-        raise RigError(f"{where}: expected {n} numbers, got {value!r}") from exc
+        raise RigError(f"{where}: expected {counted(n, 'number')}, got {value!r}") from exc
     if arr.size != n or not np.all(np.isfinite(arr)):
-        raise RigError(f"{where}: expected {n} finite numbers, got {value!r}")
+        raise RigError(f"{where}: expected {counted(n, 'finite number')}, got {value!r}")
     return arr
 
 
@@ -132,24 +134,29 @@ def parse_camera(d: Any, index: int) -> CameraSpec:
     if not isinstance(name, str) or not name or "/" in name:
         raise RigError(f"cameras[{index}]: 'name' must be a non-empty string without '/', got {name!r}")
     where = f"camera '{name}'"
+    missing = [k for k in ("width", "height") if k not in d]
+    if missing:
+        raise RigError(f"{where}: {' and '.join(repr(k) for k in missing)} {'is' if len(missing) == 1 else 'are'} "
+                       "missing (the image size in pixels)")
     try:
         width, height = int(d["width"]), int(d["height"])
-    except (KeyError, TypeError, ValueError) as exc:
-        raise RigError(f"{where}: 'width' and 'height' must be integers") from exc
+    except (TypeError, ValueError) as exc:
+        raise RigError(f"{where}: 'width' and 'height' must be integers, got {d['width']!r} and "
+                       f"{d['height']!r}") from exc
     if width <= 0 or height <= 0:
         raise RigError(f"{where}: width and height must be positive")
     model = str(d.get("model", "")).lower()
     if model == "tsai":
         missing = [k for k in TSAI_KEYS if k not in d]
         if missing:
-            raise RigError(f"{where}: Tsai model needs {', '.join(missing)}")
+            raise RigError(f"{where}: the Tsai model needs {', '.join(missing)}: missing")
         intr: dict[str, Any] = {k: float(_floats(d[k], 1, f"{where}: {k}")[0]) for k in TSAI_KEYS}
         for k in ("f", "sx", "dx", "dy"):
             if intr[k] <= 0:
                 raise RigError(f"{where}: {k} must be positive, got {intr[k]}")
     elif model == "pinhole":
         if "K" not in d:
-            raise RigError(f"{where}: pinhole model needs K")
+            raise RigError(f"{where}: the pinhole model needs K (9 numbers, row-major): missing")
         K = _floats(d["K"], 9, f"{where}: K").reshape(3, 3)
         D = [float(v) for v in d.get("D", [0, 0, 0, 0, 0])]
         if len(D) not in (4, 5, 8):
@@ -157,8 +164,9 @@ def parse_camera(d: Any, index: int) -> CameraSpec:
         intr = {"K": K, "D": D}
     else:
         raise RigError(f"{where}: 'model' must be 'tsai' or 'pinhole', got {d.get('model')!r}")
-    if "R" not in d or "T" not in d:
-        raise RigError(f"{where}: needs R (9 numbers, row-major) and T (3 numbers)")
+    missing = [k for k in ("R", "T") if k not in d]
+    if missing:
+        raise RigError(f"{where}: {' and '.join(missing)} missing (R: 9 numbers, row-major; T: 3 numbers)")
     R = _floats(d["R"], 9, f"{where}: R").reshape(3, 3)
     if not np.allclose(R @ R.T, np.eye(3), atol=1e-5) or np.linalg.det(R) < 0:
         raise RigError(f"{where}: R is not a rotation matrix (R R^T != I or det < 0)")

@@ -22,6 +22,7 @@ from rclpy.node import Node
 
 from voxpose_common.dds import apply_defaults
 from voxpose_common.params import ParamInfo, check_value, param_fields
+from voxpose_common.text import counted
 
 
 def _descriptor(description: str, read_only: bool, dynamic_typing: bool, default: Any,
@@ -204,7 +205,7 @@ class StageTimer:
         ms = sorted(1000.0 * self.samples)
         p95 = ms[min(len(ms) - 1, int(0.95 * len(ms)))]
         kept = "" if self.count <= len(ms) else f" (median and p95 of the last {len(ms)})"
-        return (f"[{self.name}] timing: {self.count} frames, median {ms[len(ms) // 2]:.2f} ms, p95 {p95:.2f} ms, "
+        return (f"[{self.name}] timing: {counted(self.count, 'frame')}, median {ms[len(ms) // 2]:.2f} ms, p95 {p95:.2f} ms, "
                 f"max {1000.0 * self.max_s:.2f} ms{kept}")
 
     def print_summary(self) -> None:

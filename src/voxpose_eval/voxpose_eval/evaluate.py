@@ -147,13 +147,18 @@ def plot_errors(r: dict, path: Path) -> None:
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    fig, ax = plt.subplots(figsize=(7, 3))
+    from voxpose_eval.targets import TARGETS
+
+    fig, ax = plt.subplots(figsize=(8.5, 3.4))
     if r["mpjpe_per_frame_mm"]:
         t = r["stamps_s"]
         # the swap-tolerant line wide underneath, the strict one dashed on top: both show where they coincide
         ax.plot(t, r["mpjpe_swap_tolerant_per_frame_mm"], label="MPJPE swap-tolerant", lw=3.0, alpha=0.5)
         ax.plot(t, r["mpjpe_per_frame_mm"], "--", label="MPJPE strict", lw=1.2)
-        ax.legend()
+        target = TARGETS["mpjpe_swap_tolerant_mm"]
+        ax.axhline(target.goal, color="#12802e", lw=1.0, ls=":", label=f"target ({target.bound()}, mean)")
+        ax.set_ylim(bottom=0)
+        ax.legend(loc="upper left", bbox_to_anchor=(1.01, 1.0), fontsize=9, frameon=False)
     else:
         ax.text(0.5, 0.5, "no frame with an estimated pose", ha="center", va="center", transform=ax.transAxes)
     ax.set_xlabel("time since the person appeared (s)")

@@ -1,5 +1,5 @@
-"""The accuracy targets of one recording, defined once (README: Status and limits quotes them), and
-the verdict on a figure: good (meets the target), fair (short of it, within the fair bound) or
+"""The accuracy targets of one recording, defined once (the README's Status and limits quotes
+them), and the verdict on a figure: good (meets the target), fair (short of it, within the fair bound) or
 poor. A count of tracked poses says nothing about accuracy, so `state_lines` qualifies it by the
 joint error."""
 

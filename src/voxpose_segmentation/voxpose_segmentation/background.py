@@ -39,6 +39,7 @@ import cv2
 import numpy as np
 
 from voxpose_common.params import param
+from voxpose_common.text import counted
 from voxpose_segmentation.cleanup import CleanupParams, clean_silhouette
 from voxpose_segmentation.horprasert import (
     COMPRESSED_INPUT,
@@ -203,8 +204,8 @@ class StreamSegmenter:
             self.backlog.clear()
             return []
         self.segmenter, self.model_lossy = seg, None
-        self._log("info", f"background learned from {self._training_count} frames ({self.method}) in {ms:.0f} ms; "
-                          f"{len(self.backlog)} frames waited")
+        self._log("info", f"background learned from {counted(self._training_count, 'frame')} ({self.method}) in {ms:.0f} ms; "
+                          f"{counted(len(self.backlog), 'frame')} waited")
         if self.p.save_background_model and isinstance(seg, HorprasertModel):
             seg.save(self.p.save_background_model)
             self._log("info", f"background model saved to {self.p.save_background_model}")
@@ -220,7 +221,7 @@ class StreamSegmenter:
         self.segmenter, self.collected, self.layout, self._run = None, [], None, (None, 0)
         self._generation += 1
         self.backlog.clear()
-        message = f"learning the background from the next {self.training_frames} frames"
+        message = f"learning the background from the next {counted(self.training_frames, 'frame')}"
         self._log("info", message)
         return True, message
 
@@ -272,7 +273,7 @@ class StreamSegmenter:
             self._drop("layout_mismatch", f"a {describe(layout)} frame; the background is {state} on "
                                           f"{describe(self.layout)}")
             return False
-        self._log("warn", f"{count} frames in a row of {describe(layout)} (the background's: "
+        self._log("warn", f"{counted(count, 'frame')} in a row of {describe(layout)} (the background's: "
                           f"{describe(self.layout)}): learning the background again")
         if self.method not in UNTRAINED:
             self.segmenter, self.model_lossy = None, None

@@ -10,12 +10,13 @@ from pathlib import Path
 import numpy as np
 
 from voxpose_common.bag_io import read_topics
-from voxpose_common.body import UNLABELLED
+from voxpose_common.body import FULL_MODEL_PARTS, UNLABELLED
 from voxpose_common.camera_models import make_camera
 from voxpose_common.dds import claim_domain
 from voxpose_common.image_conversions import image_to_array
 from voxpose_common.rig import load_rig
 from voxpose_common.rotations import quaternion_from_msg, quaternion_to_matrix
+from voxpose_common.text import counted
 from voxpose_eval.evaluate import evaluate, format_table, plot_errors, pose_joints
 from voxpose_eval.figures import PART_COLOURS, SKELETON, labelled_voxels_figure
 from voxpose_sim.recordings import DEFAULT
@@ -47,7 +48,7 @@ def silhouette_figure(pred_bag: Path, truth_bag: Path, path: Path) -> None:
     if not cams:
         return
     first = min(min(truth[f"/{c}/image_raw"]) for c in cams)
-    fig, axes = plt.subplots(2, len(cams), figsize=(3.2 * len(cams), 5.2), squeeze=False)
+    fig, axes = plt.subplots(2, len(cams), figsize=(3.0 * len(cams), 7.4), squeeze=False)
     t = None
     for k, c in enumerate(cams):
         imgs = truth[f"/{c}/image_raw"]
@@ -59,9 +60,10 @@ def silhouette_figure(pred_bag: Path, truth_bag: Path, path: Path) -> None:
         over[(sil > 0) & (gt > 0)] = 255
         over[(sil == 0) & (gt > 0)] = (255, 0, 0)
         over[(sil > 0) & (gt == 0)] = (0, 120, 255)
-        axes[0, k].imshow(img)
-        axes[0, k].set_title(c, fontsize=9)
-        axes[1, k].imshow(over)
+        rows, cols = person_box((sil > 0) | (gt > 0))
+        axes[0, k].imshow(img[rows, cols])
+        axes[0, k].set_title(c, fontsize=10)
+        axes[1, k].imshow(over[rows, cols])
         for ax in axes[:, k]:
             ax.set_xticks([])
             ax.set_yticks([])
@@ -69,11 +71,25 @@ def silhouette_figure(pred_bag: Path, truth_bag: Path, path: Path) -> None:
     axes[1, 0].set_ylabel("silhouette vs truth")
     handles = [Patch(facecolor="white", edgecolor="k", label="computed and true"),
                Patch(color=(1, 0, 0), label="missed (true only)"), Patch(color=(0, 0.47, 1), label="extra (computed only)")]
-    fig.legend(handles=handles, loc="lower center", ncol=3, fontsize=8)
-    fig.suptitle(f"Silhouettes at t = {(t - first) / 1e9:.2f} s of the recording" if t is not None else "Silhouettes")
+    fig.legend(handles=handles, loc="lower center", ncol=3, fontsize=9)
+    fig.suptitle(f"Silhouettes at t = {(t - first) / 1e9:.2f} s of the recording (around the person)"
+                 if t is not None else "Silhouettes")
     fig.tight_layout(rect=(0, 0.06, 1, 0.95))
     fig.savefig(path, dpi=80)
     plt.close(fig)
+
+
+def person_box(mask: np.ndarray, margin: float = 0.25, aspect: float = 1.6) -> tuple[slice, slice]:
+    """Rows and columns of the image around the person (`mask`), `margin` of its height added and
+    widened to height/width `aspect`; the whole image when the mask is empty."""
+    ys, xs = np.nonzero(mask)
+    if not len(ys):
+        return slice(None), slice(None)
+    h = (ys.max() - ys.min() + 1) * (1 + 2 * margin)
+    w = max(xs.max() - xs.min() + 1 + 2 * margin * h, h / aspect)
+    cy, cx = 0.5 * (ys.min() + ys.max()), 0.5 * (xs.min() + xs.max())
+    top, left = max(0, int(cy - h / 2)), max(0, int(cx - w / 2))
+    return slice(top, min(mask.shape[0], int(cy + h / 2) + 1)), slice(left, min(mask.shape[1], int(cx + w / 2) + 1))
 
 
 def _pick_frames(stamps: list[int], n: int = 4) -> list[int]:
@@ -98,7 +114,7 @@ def voxel_figure(pred_bag: Path, truth_bag: Path, path: Path) -> None:
                        "truth": pose_joints(truth[t]) if t in truth else None,
                        "caption": f"t = {(t - stamps[0]) / 1e9:.2f} s, {state}"})
     if frames:
-        labelled_voxels_figure(frames, path, "Voxels labelled by part, fitted model (solid) and ground truth (dotted)")
+        labelled_voxels_figure(frames, path, "Voxels labelled by part, the fitted model and the ground truth")
 
 
 def part_surface(part, n: int = 24) -> np.ndarray:
@@ -161,10 +177,14 @@ def reprojection_figure(pred_bag: Path, input_bag: Path, rig_path: Path, path: P
         axes[r, 0].set_ylabel(f"t = {(t - stamps[0]) / 1e9:.2f} s", fontsize=9)
     from matplotlib.patches import Patch
 
-    fig.legend(handles=[Patch(color=PART_COLOURS[i], label=n) for i, n in sorted(shown.items())] +
-               [Patch(facecolor="white", edgecolor="k", label="skeleton")], loc="lower center", ncol=6, fontsize=7)
-    fig.suptitle("Fitted body model projected into the camera images")
-    fig.tight_layout(rect=(0, 0.07, 1, 0.97))
+    listed = dict(enumerate(FULL_MODEL_PARTS)) | shown
+    fig.legend(handles=[Patch(color=PART_COLOURS[i], label=n) for i, n in sorted(listed.items())] +
+               [Patch(facecolor="white", edgecolor="k", label="skeleton")], loc="lower center", ncol=7, fontsize=8)
+    coarse = sorted(n for i, n in shown.items() if i >= len(FULL_MODEL_PARTS))
+    fig.suptitle("Fitted body model projected into the camera images" + (
+        f"\n{', '.join(coarse)}: a whole limb, where the tracker fell back to the multilevel model's coarser "
+        "level (paper section 6: its halves could not be told apart)" if coarse else ""), fontsize=10)
+    fig.tight_layout(rect=(0, 0.08, 1, 0.95 if coarse else 0.97))
     fig.savefig(path, dpi=80)
     plt.close(fig)
 
@@ -194,18 +214,22 @@ def main_demo(args) -> int:
     wall = time.monotonic() - t0
     result = evaluate(report / "outputs", bag)
     if not result["frames"] or not np.isfinite(result["mpjpe_swap_tolerant_mm"]):
-        print(f"voxpose demo: error: no metrics: {result['frames']} frames with a person, "
-              f"{result['pose_messages']} poses recorded (logs: {report / 'logs'})", file=sys.stderr)
+        print(f"voxpose demo: error: no metrics: {counted(result['frames'], 'frame')} with a person, "
+              f"{counted(result['pose_messages'], 'pose')} recorded (logs: {report / 'logs'})", file=sys.stderr)
         return 2
     (report / "eval.json").write_text(json.dumps(result, indent=1, default=float))
     plot_errors(result, report / "error_over_time.png")
     silhouette_figure(report / "outputs", bag, report / "silhouettes.png")
     voxel_figure(report / "outputs", bag, report / "voxels.png")
     reprojection_figure(report / "outputs", bag, rig, report / "reprojection.png")
+    from voxpose_eval.report_page import sources_of, write_report
+
+    write_report(report / "report.html", sources_of(report / "outputs", bag, rig), f"voxpose demo: {bag.name}")
     print("\nrecorded topics:")
     for topic, n in sorted(counts.items()):
         print(f"  {topic:32s} {n:5d}")
     print(f"\nresults ({wall:.1f} s through the DDS graph):")
     print(format_table(result))
-    print(f"\nreport: {report} (eval.json, error_over_time.png, silhouettes.png, voxels.png, reprojection.png, logs/)")
+    print(f"\nreport: {report / 'report.html'} (open it in a browser; beside it eval.json, error_over_time.png, "
+          "silhouettes.png, voxels.png, reprojection.png, logs/)")
     return 0

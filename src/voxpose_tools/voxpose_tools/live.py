@@ -11,6 +11,7 @@ from pathlib import Path
 from voxpose_capture.source import CaptureSettings, SourceError, actual_settings, open_capture, parse_source
 from voxpose_common.dds import claim_domain
 from voxpose_common.rig import Rig, RigError, load_rig
+from voxpose_common.text import counted
 from voxpose_tools import params_file
 from voxpose_tools.graph_run import (
     drain,
@@ -165,7 +166,7 @@ def run_live(opts: LiveOptions, domain_id: int | None = None) -> dict[str, int]:
                 raise ProcessError(f"capture node failed: {failed} (logs: {log_dir})")
             now = time.monotonic()
             if not opts.quiet and now - last_report >= 5.0:
-                print(f"voxpose live: {now - t0:6.1f} s, {len(poses)} poses, "
+                print(f"voxpose live: {now - t0:6.1f} s, {counted(len(poses), 'pose')}, "
                       f"{(len(poses) - reported) / (now - last_report):.1f} poses/s", file=sys.stderr, flush=True)
                 last_report, reported = now, len(poses)
             if all(c.name in dead for c in captures):
@@ -184,7 +185,7 @@ def run_live(opts: LiveOptions, domain_id: int | None = None) -> dict[str, int]:
         finally:
             restore_signals(saved)
     if ended and frames and len(poses) < frames - training:
-        print(f"voxpose live: warning: {len(poses)} poses for the files' {frames} frame sets"
+        print(f"voxpose live: warning: {counted(len(poses), 'pose')} for the files' {counted(frames, 'frame set')}"
               + (f" (the first {training} trained the background model)" if training else "")
               + f"; see the capture, carving and tracker logs in {log_dir}", file=sys.stderr)
     if opts.record is None:

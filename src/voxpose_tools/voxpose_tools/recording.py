@@ -15,6 +15,7 @@ from pathlib import Path
 from voxpose_carving.volume import touches_faces
 from voxpose_common.bag_io import open_reader
 from voxpose_common.stamps import cdr_header_stamp_ns
+from voxpose_common.text import counted
 from voxpose_common.voxel_conversions import msg_to_grid
 
 POSE_TOPIC = "/voxpose/body_pose"
@@ -127,7 +128,7 @@ def drop_summary(log_dir: Path) -> str:
 
 def describe_outcome(o: Outcome, unfinished_why: str, log_dir: Path) -> tuple[str, str | None]:
     """(the counts, in one line; the frame sets without a pose and why, in one line, or None)."""
-    counts = f"{o.poses} poses for {o.sets} frame sets"
+    counts = f"{counted(o.poses, 'pose')} for {counted(o.sets, 'frame set')}"
     if o.training:
         counts += f" (frame sets {ranges(o.training)} trained the background model)"
     if not o.missing:
@@ -168,7 +169,7 @@ def check_foreign(played: dict[str, list[int]] | list[list[int]], out: Path) -> 
     for topic, got in sorted(recorded.items()):
         foreign = [t for t in got if not ours(t)]
         if foreign or len(got) > sets:
-            raise ProcessError(f"the recording holds {len(got)} messages on {topic} for {sets} frame sets played, "
+            raise ProcessError(f"the recording holds {counted(len(got), 'message')} on {topic} for {counted(sets, 'frame set')} played, "
                                  f"{len(foreign)} with stamps the input does not have: another graph shares this ROS "
                                  f"domain (run without ROS_DOMAIN_ID or --domain-id to get a graph of its own)")
 
