@@ -126,5 +126,6 @@ def test_a_camera_whose_clock_is_off(tmp_path, min_cameras) -> None:
         assert len(poses) <= 2, poses  # (the players' first images may pair before the offset shows)
         # the offset shows modulo a frame period (+0.033 s as a rule); when the two players start
         # apart on a loaded machine, cam3's stamps are another stretch of the looped recording's
+        # (then carving gives the distance of the medians)
         warned = [line for line in carving.splitlines() if "no frame set for" in line]
         assert warned and any(re.search(r"cam3 [+-]\d+\.\d{3} s", line) for line in warned), warned[-3:] or carving[-3000:]

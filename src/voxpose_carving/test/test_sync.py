@@ -224,3 +224,17 @@ def test_offsets_only_from_the_stretch_both_streams_cover() -> None:
     sync.recent["b"].clear()
     sync.recent["b"].extend((1000 + 67 * (i + 29) + 30) * MS for i in range(30))  # 1 stamp in common
     assert sync.offsets("a") == {}  # too few to say
+
+
+def test_a_stream_from_another_stretch_is_told_apart_not_left_out() -> None:
+    """A stream none of whose recent stamps lies within the reference's (started 4 s late) has no
+    offset modulo a period; apart() gives the distance of the medians instead, and nothing for
+    streams that overlap."""
+    sync = ApproximateTimeSync(["a", "b", "c"], slop_ns=20 * MS, queue_size=10)
+    for i in range(10):
+        sync.recent["a"].append((5000 + 67 * i) * MS)
+        sync.recent["b"].append((5000 + 67 * i + 30) * MS)
+        sync.recent["c"].append((1000 + 67 * i) * MS)
+    assert sync.offsets("a") == {"b": 30 * MS}
+    assert sync.apart("a") == {"c": -4000 * MS}
+    assert sync.apart("c") == {"a": 4000 * MS, "b": 4000 * MS + 30 * MS}

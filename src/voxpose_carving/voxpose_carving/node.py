@@ -190,7 +190,9 @@ class CarvingNode(Node):
             return  # a camera is silent: that is logged already
         ref = self.rig.names[0]
         off = self.sync.offsets(ref)
-        apart = ", ".join(f"{n} {o / 1e9:+.3f} s" for n, o in off.items())
+        apart = ", ".join([f"{n} {o / 1e9:+.3f} s" for n, o in off.items()]
+                          + [f"{n} {o / 1e9:+.3f} s (hardly a stamp within {ref}'s recent ones)"
+                             for n, o in self.sync.apart(ref).items()])
         self.get_logger().warn(f"no frame set for {(now - self.last_set_ns) / 1e9:.1f} s although every camera "
                                f"delivers: stamps against {ref}'s (modulo a frame period): {apart} (slop "
                                f"{self.sync.slop_ns / 1e9:.3f} s); "

@@ -115,6 +115,22 @@ class ApproximateTimeSync:
             out[n] = int(np.median(np.abs(d))) * (1 if (d > 0).sum() >= (d < 0).sum() else -1)
         return out
 
+    def apart(self, ref: str) -> dict[str, int]:
+        """The streams offsets() cannot place, because fewer than 3 of their recent stamps lie
+        within ref's: the median of their stamps less the median of ref's (ns), not modulo a period
+        (a player that started seconds late, a stream from another stretch of a recording)."""
+        import numpy as np
+
+        r = sorted(self.recent[ref])
+        out: dict[str, int] = {}
+        if len(r) < 3:
+            return out
+        for n in self.names:
+            s = sorted(self.recent[n])
+            if n != ref and len(s) >= 3 and sum(r[0] <= t <= r[-1] for t in s) < 3:
+                out[n] = int(np.median(s)) - int(np.median(r))
+        return out
+
     def _check_steps(self, now: int) -> None:
         """k-of-N: leave out the streams whose stamps disagree with the largest agreeing group
         (when no set has completed for stall_timeout), take back those that agree again."""
