@@ -53,7 +53,8 @@ PIP_ONLY = {"rosbags": "rosbags", "mcap": "mcap", "mcap_ros2": "mcap-ros2-suppor
 # run-time dependencies that are not imports, and why
 NOT_IMPORTED = {
     "voxpose_common": {"voxpose_msgs": "bag_io reads its .msg files (ament index)"},
-    "voxpose_tools": {"voxpose_segmentation": "the supervisor and the launch file run segmentation_node"},
+    "voxpose_tools": {"voxpose_segmentation": "the supervisor and the launch file run segmentation_node",
+                      "voxpose_tracker": "the supervisor and the launch file run tracker_node"},
 }
 # which voxpose packages each may depend on at run time (the data flow; ARCHITECTURE.md)
 ALLOWED = {

@@ -8,6 +8,8 @@ __all__ = [
     "figures",  # labelled_voxels_figure, draw_labelled, PART_COLOURS, SKELETON
     "metrics",  # evaluate_poses, pcp_frame, silhouette_f1, f1_score, voxel_iou
     "reference",  # `voxpose eval --reference`: evaluate_reference (a real recording against a TRC)
+    "report",  # the report's data: report_data(Sources), FIT_COLOUR
+    "report_page",  # `voxpose report`: the self-contained HTML page, write_report, sources_of, main_report
     "targets",  # the targets, defined once, and the verdicts against them
     "trc",  # read_trc, TRC_JOINTS (TRC files of reference joints)
 ]
