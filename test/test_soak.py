@@ -120,8 +120,9 @@ def test_a_camera_whose_clock_is_off(tmp_path, min_cameras) -> None:
     carving = (tmp_path / "logs" / "carving.log").read_text(errors="replace")
     if min_cameras == 3:
         assert sum(c == 3 for c in poses) >= 20, poses[-5:]
-        # 100 ms is 1.5 frame periods at 15 Hz: stamps show it modulo a period, as +33 ms
-        assert "cam3: stamps +0.033 s off" in carving and "left out until they agree" in carving
+        # 100 ms is 1.5 frame periods at 15 Hz: stamps show it modulo a period, as +33 ms (when the
+        # two players start apart on a loaded machine, cam3's stamps are seconds apart instead)
+        assert re.search(r"cam3: stamps [+-]\d+\.\d{3} s off", carving) and "left out until they agree" in carving
     else:
         assert len(poses) <= 2, poses  # (the players' first images may pair before the offset shows)
         # the offset shows modulo a frame period (+0.033 s as a rule); when the two players start

@@ -179,7 +179,7 @@ def _offset_run(min_streams: int, offset_ms: int, period_ms: int = 67):
     return sets, sync
 
 
-@pytest.mark.parametrize("offset_ms", [100, -100, 33])
+@pytest.mark.parametrize("offset_ms", [100, -100, 33, 2000, -2000])
 def test_a_camera_out_of_step_is_left_out_and_taken_back(offset_ms) -> None:
     """k-of-N: a camera that keeps delivering with stamps 100 ms off (ahead or behind) no longer
     blocks every set: within about two stall timeouts the other three are carved, and once its

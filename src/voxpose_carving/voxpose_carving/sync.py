@@ -115,7 +115,7 @@ class ApproximateTimeSync:
             out[n] = int(np.median(np.abs(d))) * (1 if (d > 0).sum() >= (d < 0).sum() else -1)
         return out
 
-    def apart(self, ref: str) -> dict[str, int]:
+    def apart(self, ref: str, names: list[str] | None = None) -> dict[str, int]:
         """The streams offsets() cannot place, because fewer than 3 of their recent stamps lie
         within ref's: the median of their stamps less the median of ref's (ns), not modulo a period
         (a player that started seconds late, a stream from another stretch of a recording)."""
@@ -125,7 +125,7 @@ class ApproximateTimeSync:
         out: dict[str, int] = {}
         if len(r) < 3:
             return out
-        for n in self.names:
+        for n in names if names is not None else self.names:
             s = sorted(self.recent[n])
             if n != ref and len(s) >= 3 and sum(r[0] <= t <= r[-1] for t in s) < 3:
                 out[n] = int(np.median(s)) - int(np.median(r))
@@ -146,7 +146,8 @@ class ApproximateTimeSync:
         best: list[str] = []
         offsets: dict[str, int] = {}
         for ref in delivering:
-            off = self.offsets(ref, delivering)
+            # a stream seconds apart has no offset modulo a period, yet it is out of step
+            off = self.offsets(ref, delivering) | self.apart(ref, delivering)
             group = [ref] + [n for n, o in off.items() if abs(o) < self.slop_ns]
             if len(group) > len(best):
                 best, offsets = group, off
