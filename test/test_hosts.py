@@ -18,6 +18,7 @@ from voxpose_common.dds import ros_env
 from voxpose_tools.supervisor import Graph
 
 BAG = ROOT / "bags" / "slow"
+PLAYERS_START_S = 8.0  # the camera hosts' players start this long after they are launched, together
 pytestmark = [pytest.mark.skipif(hosts.available() is not None, reason=str(hosts.available())), pytest.mark.slow]
 
 
@@ -107,7 +108,10 @@ def test_a_camera_host_that_disappears_and_returns(tmp_path) -> None:
     out = tmp_path / "robot.jsonl"
     with hosts.HostNet(layout.hosts) as net:
         try:
-            players = _up(graph, net, layout, out, ["-p", "loop:=true", "-p", "restamp_loops:=true"])
+            # both camera hosts' players start together: stamps a host's late start put behind the
+            # carved sets' would be stale (as they are for a camera host whose clock is behind)
+            players = _up(graph, net, layout, out, ["-p", "loop:=true", "-p", "restamp_loops:=true", "-p",
+                                                    f"start_at:={time.time() + PLAYERS_START_S}"])
             graph.start(players)
 
             def since(t0: int, cams: int) -> int:

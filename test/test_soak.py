@@ -105,13 +105,15 @@ def test_a_camera_whose_clock_is_off(tmp_path, min_cameras) -> None:
         return NodeSpec(f"/{name}", [executable("voxpose_tools", "bag_player"), "--ros-args", "-r", f"__node:={name}",
                                      "-p", f"bag:={BAG}", "-p", "loop:=true", "-p", "restamp_loops:=true",
                                      "-p", f"stamp_offset:={offset}", "-p", "wait_for_subscribers:=10.0",
+                                     "-p", f"start_at:={start_at}",
                                      "-p", f"topics:={topics}"])
 
     try:
         graph.start()
         assert not watcher.wait_for_subscribers([f"/cam{k}/image_raw" for k in range(4)], 60, graph)
+        start_at = time.time() + 8.0  # the two players start together (their stamps then differ by the offset)
         graph.start([player("player_a", [0, 1, 2], 0.0), player("player_b", [3], 0.1)])
-        end = time.monotonic() + 20.0
+        end = time.monotonic() + 28.0
         while time.monotonic() < end and sum(c == 3 for c in poses) < 20:
             watcher.spin_for(0.2)
     finally:

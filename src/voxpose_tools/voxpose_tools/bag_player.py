@@ -4,7 +4,8 @@ Parameters: bag, rate (1.0 = original timing; 0 = unpaced), loop, start_offset (
 (empty = all), publish_clock, reliable (publish reliably whatever the bag's QoS),
 wait_for_subscribers (s to wait until every topic has a subscriber before starting), exit_when_done,
 restamp_loops (each loop's header stamps shifted by the bag's length, so that they keep increasing),
-stamp_offset (s added to every header stamp: a host whose clock is off),
+stamp_offset (s added to every header stamp: a host whose clock is off), start_at (the wall-clock
+time the first pass starts: players on several hosts together),
 settle (s to wait after the subscribers appear: best-effort data sent before discovery has finished
 on the subscribers' side is lost), pace_topic (hold frame sets back until the graph's output on it
 catches up: voxpose_tools.pacing), report (a JSON file written at the end: what was played).
@@ -53,6 +54,8 @@ class PlayerParams:
     exit_when_done: bool = param(False, "shut down when playback ends")
     restamp_loops: bool = param(False, "when looping, shift each pass's header stamps by the bag's length, so that "
                                        "stamps keep increasing")
+    start_at: float = param(0.0, "wall-clock time (Unix seconds) at which the first pass starts, after the waits "
+                                  "(0: at once): players on several hosts start together")
     stamp_offset: float = param(0.0, "seconds added to every header stamp (a camera host whose clock is off, for "
                                      "tests of synchronisation across hosts)")
     pace_topic: str = param("", "hold frame sets back until the graph's output on this topic (header stamps) has "
@@ -79,7 +82,7 @@ class BagPlayer(Node):
         self.topics = [t for t in p.topics if t]
         self.publish_clock, self.wait_s, self.settle_s = p.publish_clock, p.wait_for_subscribers, p.settle
         self.reliable, self.exit_when_done, self.restamp_loops = p.reliable, p.exit_when_done, p.restamp_loops
-        self.stamp_offset, self.report_path = p.stamp_offset, p.report
+        self.stamp_offset, self.report_path, self.start_at = p.stamp_offset, p.report, p.start_at
         self.loop_index = 0
         self.drops = DropCounter(self)
         self.published = 0
@@ -99,6 +102,14 @@ class BagPlayer(Node):
             return
         self._thread = threading.Thread(target=self._play_safe, daemon=True)
         self._thread.start()
+
+    def _wait_until(self, wall_s: float) -> None:
+        """Sleep until the wall clock reads `wall_s` (a late start is said, not waited for)."""
+        late = time.time() - wall_s
+        if late > 0:
+            self.get_logger().warn(f"start_at was {late:.1f} s ago when the player was ready: playing at once")
+        while rclpy.ok(context=self.context) and (left := wall_s - time.time()) > 0:
+            time.sleep(min(0.05, left))
 
     def _on_output(self, msg) -> None:
         if self.pacer is not None:
@@ -172,6 +183,8 @@ class BagPlayer(Node):
             self._wait_for_subscribers(pubs)
             if self.settle_s > 0 and self.loop_index == 0:
                 time.sleep(self.settle_s)
+            if self.start_at > 0 and self.loop_index == 0:
+                self._wait_until(self.start_at)
             t_bag0 = reader.start_time + int(self.start_offset * 1e9)
             t_wall0 = None  # set at the first message: opening and indexing a bag can take a second
             shift = self.loop_index * (reader.end_time - reader.start_time + 10**9 // 15) if self.restamp_loops else 0
