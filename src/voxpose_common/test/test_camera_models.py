@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import cv2
 import numpy as np
-import pytest
 
 from voxpose_common.camera_models import PinholeCamera, TsaiCamera
 from voxpose_common.rig import parse_camera
@@ -70,55 +69,3 @@ def test_new_extrinsics_move_the_projection() -> None:
     ref = TsaiCamera(parse_camera(dict(TSAI, R=R2.ravel().tolist(), T=T2.tolist()), 0)).project(PTS[:5])[0]
     np.testing.assert_allclose(moved, ref)
     assert np.abs(moved - before).max() > 10
-
-
-def _central_differences(project, pts: np.ndarray, h: float = 1e-6) -> np.ndarray:
-    """d(pixel)/d(world point) (N, 2, 3) by central differences of `project` with steps of h m."""
-    J = np.zeros((len(pts), 2, 3))
-    for k in range(3):
-        step = np.zeros(3)
-        step[k] = h
-        J[:, :, k] = (project(pts + step)[0] - project(pts - step)[0]) / (2 * h)
-    return J
-
-
-def _assert_jacobian(cam, pts: np.ndarray) -> None:
-    """project_with_jacobian: the pixels and depths of project(), and a Jacobian within 1e-5 of
-    central differences (relative to each point's largest entry)."""
-    uv, z, J = cam.project_with_jacobian(pts)
-    uv_ref, z_ref = cam.project(pts)
-    np.testing.assert_array_equal(uv, uv_ref)
-    np.testing.assert_array_equal(z, z_ref)
-    assert J.shape == (len(pts), 2, 3)
-    fd = _central_differences(cam.project, pts)
-    scale = np.abs(fd).max(axis=(1, 2), keepdims=True)
-    assert np.all(np.abs(J - fd) <= 1e-5 * scale), float(np.max(np.abs(J - fd) / scale))
-
-
-def _in_view(cam, pts: np.ndarray) -> np.ndarray:
-    """The points in front of the camera whose pixels lie in its image (all of it is covered)."""
-    uv, z = cam.project(pts)
-    ok = (z > 0.1) & (uv[:, 0] >= 0) & (uv[:, 0] < cam.width) & (uv[:, 1] >= 0) & (uv[:, 1] < cam.height)
-    assert ok.sum() > 200
-    return pts[ok]
-
-
-WIDE = np.random.default_rng(1).uniform([-2.0, -2.0, -0.5], [2.0, 2.0, 2.5], (2000, 3))  # to the image's corners
-
-
-def test_pinhole_jacobian_with_distortion_matches_central_differences() -> None:
-    K = [300.0, 0.8, 158.0, 0.0, 305.0, 122.0, 0.0, 0.0, 1.0]  # a skewed one
-    cam = PinholeCamera(parse_camera({"name": "p", "width": 320, "height": 240, "model": "pinhole", "K": K,
-                                      "D": [-0.21, 0.05, 0.004, -0.006, 0.01], "R": R.ravel().tolist(),
-                                      "T": T.tolist()}, 0))
-    pts = _in_view(cam, WIDE)
-    xn, yn, _ = cam.normalized(pts)
-    assert np.hypot(xn, yn).max() > 0.6  # the distortion terms matter where the points are
-    _assert_jacobian(cam, pts)
-
-
-@pytest.mark.parametrize("kappa1", [900.0, -3000.0])
-def test_tsai_jacobian_matches_central_differences(kappa1: float) -> None:
-    cam = TsaiCamera(parse_camera(dict(TSAI, kappa1=kappa1), 0))
-    pts = _in_view(cam, WIDE)
-    _assert_jacobian(cam, pts)

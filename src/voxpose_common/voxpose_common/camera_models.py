@@ -49,26 +49,6 @@ class CameraModel:
         u, v = self.normalized_to_pixel(xn, yn)
         return np.stack([u, v], axis=-1), z
 
-    def project_with_jacobian(self, xw: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """World points (N, 3) -> pixels (N, 2), depth (N,) and d(pixel)/d(world point) (N, 2, 3),
-        analytic: the normalised coordinates' derivative through the camera's distortion."""
-        xc = self.to_camera(xw)
-        z = xc[..., 2]
-        with np.errstate(divide="ignore", invalid="ignore"):
-            xn, yn = xc[..., 0] / z, xc[..., 1] / z
-        u, v, G = self.pixel_jacobian(xn, yn)  # G: d(u, v)/d(xn, yn), (N, 2, 2)
-        # d(xn, yn)/d(xc) = [[1/z, 0, -xn/z], [0, 1/z, -yn/z]]
-        with np.errstate(divide="ignore", invalid="ignore"):
-            iz = 1.0 / z
-        D = np.zeros(xc.shape[:-1] + (2, 3))
-        D[..., 0, 0], D[..., 0, 2] = iz, -xn * iz
-        D[..., 1, 1], D[..., 1, 2] = iz, -yn * iz
-        return np.stack([u, v], axis=-1), z, np.einsum("...ij,...jk,kl->...il", G, D, self.R)
-
-    def pixel_jacobian(self, xn: np.ndarray, yn: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """Pixels of normalised coordinates and their derivative d(u, v)/d(xn, yn) (N, 2, 2)."""
-        raise NotImplementedError
-
     def ray(self, u: np.ndarray, v: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Camera centre and unit world directions of the rays through pixels (u, v)."""
         xn, yn = self.pixel_to_normalized(np.asarray(u, float), np.asarray(v, float))
@@ -105,20 +85,6 @@ class TsaiCamera(CameraModel):
         xd, yd = self.undistorted_to_distorted(np.asarray(xn) * self.f, np.asarray(yn) * self.f)
         return self.sx * xd / self.dx + self.cx, yd / self.dy + self.cy  # eq. 1, last two lines
 
-    def pixel_jacobian(self, xn, yn):
-        xu, yu = np.asarray(xn, float) * self.f, np.asarray(yn, float) * self.f
-        xd, yd = self.undistorted_to_distorted(xu, yu)
-        # eq. 1 forward: (X_u, Y_u) = (1 + k r_d^2) (X_d, Y_d); its inverse's derivative inverts it
-        k = self.kappa1
-        a = 1 + k * (xd * xd + yd * yd)
-        j00, j01, j11 = a + 2 * k * xd * xd, 2 * k * xd * yd, a + 2 * k * yd * yd
-        det = j00 * j11 - j01 * j01
-        sxf, syf = self.sx * self.f / self.dx, self.f / self.dy
-        G = np.empty(xd.shape + (2, 2))
-        G[..., 0, 0], G[..., 0, 1] = sxf * j11 / det, -sxf * j01 / det
-        G[..., 1, 0], G[..., 1, 1] = -syf * j01 / det, syf * j00 / det
-        return self.sx * xd / self.dx + self.cx, yd / self.dy + self.cy, G
-
     def pixel_to_normalized(self, u, v):
         xd = (np.asarray(u) - self.cx) * self.dx / self.sx
         yd = (np.asarray(v) - self.cy) * self.dy
@@ -146,20 +112,6 @@ class PinholeCamera(CameraModel):
     def normalized_to_pixel(self, xn, yn):
         xd, yd = self._distort(np.asarray(xn, float), np.asarray(yn, float))
         return self.fx * xd + self.skew * yd + self.cx, self.fy * yd + self.cy
-
-    def pixel_jacobian(self, xn, yn):
-        x, y = np.asarray(xn, float), np.asarray(yn, float)
-        xd, yd = self._distort(x, y)
-        r2 = x * x + y * y
-        radial = 1 + r2 * (self.k1 + r2 * (self.k2 + r2 * self.k3))
-        dr = self.k1 + r2 * (2 * self.k2 + 3 * self.k3 * r2)  # d(radial)/d(r2)
-        dxx = radial + 2 * x * x * dr + 2 * self.p1 * y + 6 * self.p2 * x
-        dxy = 2 * x * y * dr + 2 * self.p1 * x + 2 * self.p2 * y
-        dyy = radial + 2 * y * y * dr + 6 * self.p1 * y + 2 * self.p2 * x
-        G = np.empty(x.shape + (2, 2))
-        G[..., 0, 0], G[..., 0, 1] = self.fx * dxx + self.skew * dxy, self.fx * dxy + self.skew * dyy
-        G[..., 1, 0], G[..., 1, 1] = self.fy * dxy, self.fy * dyy
-        return self.fx * xd + self.skew * yd + self.cx, self.fy * yd + self.cy, G
 
     def pixel_to_normalized(self, u, v):
         yd = (np.asarray(v, float) - self.cy) / self.fy

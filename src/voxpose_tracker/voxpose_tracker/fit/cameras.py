@@ -24,10 +24,6 @@ class ScaledCamera:
         uv, z = self.model.project(pts)
         return (uv + 0.5) * self.scale - 0.5, z
 
-    def project_with_jacobian(self, pts: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        uv, z, J = self.model.project_with_jacobian(pts)
-        return (uv + 0.5) * self.scale - 0.5, z, J * self.scale
-
 
 @dataclass
 class Cameras:

@@ -30,12 +30,9 @@ from voxpose_tracker.fit.capsules import (
 from voxpose_tracker.fit.params import FitParams
 
 
-def project_with_jacobian(cam, pts: np.ndarray, eps: float = 1e-3) -> tuple[np.ndarray, np.ndarray]:
-    """Pixels (n, 2) of world points and d(pixel)/d(point) (n, 2, 3): the camera's analytic
-    derivative where it has one, else forward differences of `eps` m in one projection call."""
-    if hasattr(cam, "project_with_jacobian"):
-        uv, _, J = cam.project_with_jacobian(pts)
-        return uv, J
+def project_with_jacobian(cam, pts: np.ndarray, eps: float) -> tuple[np.ndarray, np.ndarray]:
+    """Pixels (n, 2) of world points and d(pixel)/d(point) (n, 2, 3) by forward differences, in
+    one projection call."""
     n = len(pts)
     stacked = np.concatenate([pts] + [pts + eps * np.eye(3)[k] for k in range(3)])
     uv_all, _ = cam.project(stacked)
