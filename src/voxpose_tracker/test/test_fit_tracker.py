@@ -1,6 +1,5 @@
-"""The whole-body fit tracker around the fit: the projection's analytic derivative at a working
-resolution, the prediction's velocity across a change of model, and a fresh fit spread over
-frames (`fresh_fits_per_frame`)."""
+"""The whole-body fit tracker around the fit: the prediction's velocity across a change of model,
+and a fresh fit spread over frames (`fresh_fits_per_frame`)."""
 
 from __future__ import annotations
 
@@ -17,11 +16,9 @@ from voxpose_common.rig import CameraSpec
 from voxpose_common.voxel_conversions import Grid
 from voxpose_sim.studio import look_at
 from voxpose_tracker.contract import TRACKING, Views
-from voxpose_tracker.fit.cameras import ScaledCamera
 from voxpose_tracker.fit.capsules import body_forward, capsule_coefficients
 from voxpose_tracker.fit.hypotheses import template
 from voxpose_tracker.fit.params import FitTrackerParams
-from voxpose_tracker.fit.terms import project_with_jacobian
 from voxpose_tracker.fit.tracker import MIRROR, FitTracker
 
 H = 1.75
@@ -70,32 +67,6 @@ def _views(X: np.ndarray) -> Views:
         models.append(cam)
         sils.append(cv2.morphologyEx(sil, cv2.MORPH_CLOSE, np.ones((3, 3), np.uint8)))
     return Views(models, sils)
-
-
-# -- the projection's derivative at a working resolution ----------------------------------------
-
-def test_scaled_camera_jacobian_matches_central_differences() -> None:
-    cam = ScaledCamera(_pinhole([3.0, 1.0, 2.2], D=(-0.2, 0.05, 0.003, -0.004, 0.01), size=(640, 480)), 0.5)
-    pts = np.random.default_rng(2).uniform([-0.8, -0.8, 0.0], [0.8, 0.8, 2.0], (500, 3))
-    uv, z, J = cam.project_with_jacobian(pts)
-    uv_ref, z_ref = cam.project(pts)
-    np.testing.assert_array_equal(uv, uv_ref)
-    np.testing.assert_array_equal(z, z_ref)
-    assert np.all(z > 0)
-    h = 1e-6
-    fd = np.stack([(cam.project(pts + h * e)[0] - cam.project(pts - h * e)[0]) / (2 * h) for e in np.eye(3)], -1)
-    scale = np.abs(fd).max(axis=(1, 2), keepdims=True)
-    assert np.all(np.abs(J - fd) <= 1e-5 * scale), float(np.max(np.abs(J - fd) / scale))
-    # the fit takes the analytic derivative; a camera with project() only gets forward differences
-    uv_t, J_t = project_with_jacobian(cam, pts)
-    np.testing.assert_array_equal(J_t, J)
-
-    class ProjectOnly:
-        project = cam.project
-
-    uv_f, J_f = project_with_jacobian(ProjectOnly(), pts, 1e-4)
-    np.testing.assert_array_equal(uv_f, uv)
-    np.testing.assert_allclose(J_f, J, atol=1e-3 * np.abs(J).max())
 
 
 # -- the prediction's velocity ------------------------------------------------------------------

@@ -131,7 +131,7 @@ def test_image_jacobian_matches_finite_differences() -> None:
     num = _numeric_jacobian(lambda v: img(v)[0], x, eps=1e-6)
     sel = r > 0.05
     assert sel.sum() > 20
-    # the analytic Jacobian agrees within 5 % (the coverage term's own approximations)
+    # the analytic Jacobian differentiates the projection numerically (1 mm steps): 5 % agreement
     np.testing.assert_allclose(Jm[sel][:, :IH], num[sel][:, :IH], atol=0.05 * np.abs(Jm[sel]).max())
 
 
