@@ -238,3 +238,34 @@ def test_a_stream_from_another_stretch_is_told_apart_not_left_out() -> None:
     assert sync.offsets("a") == {"b": 30 * MS}
     assert sync.apart("a") == {"c": -4000 * MS}
     assert sync.apart("c") == {"a": 4000 * MS, "b": 4000 * MS + 30 * MS}
+
+
+@pytest.mark.parametrize("ordered", [True, False])
+def test_a_silent_stream_releases_the_waiting_sets_without_a_new_arrival(ordered: bool) -> None:
+    """2 of 3: c falls silent after frame 5 while a and b queue frames 6-9 within its stall
+    timeout (a paced player then waits for their poses and sends nothing more). add() can form no
+    set yet; poll() once c is stalled forms the four partial sets, in stamp order."""
+    sync = ApproximateTimeSync(["a", "b", "c"], slop_ns=20 * MS, min_streams=2, stall_timeout_ns=500 * MS,
+                               ordered=ordered)
+    got = []
+    for i in range(10):
+        t = (1000 + 67 * i) * MS
+        for n in ("a", "b", "c") if i < 6 else ("a", "b"):
+            arrival = (1000 + 67 * min(i, 6) + 10 * (i - 6 if i >= 6 else 0)) * MS  # 6-9 in a burst
+            done = sync.add(n, t, n, now_ns=arrival)
+            if done is not None:
+                got.append((done.stamp_ns // MS, tuple(done.streams)))
+    assert [s for s, _ in got] == [1000 + 67 * i for i in range(6)]
+    assert sync.poll((1000 + 67 * 6 + 200) * MS) == []  # c not yet stalled
+    late = sync.poll((1000 + 67 * 6 + 600) * MS)
+    assert [(d.stamp_ns // MS, tuple(d.streams)) for d in late] == [(1000 + 67 * i, ("a", "b")) for i in range(6, 10)]
+    assert sync.poll((1000 + 67 * 6 + 700) * MS) == []  # each set once
+
+
+def test_poll_leaves_no_camera_out_when_every_camera_is_required() -> None:
+    """N of N: a silent camera's frames are waited for however long the quiet lasts."""
+    sync = ApproximateTimeSync(["a", "b"], slop_ns=20 * MS, stall_timeout_ns=500 * MS, ordered=True)
+    sync.add("a", 1000 * MS, "a", now_ns=1000 * MS)
+    sync.add("b", 1000 * MS, "b", now_ns=1000 * MS)
+    sync.add("a", 1067 * MS, "a", now_ns=1067 * MS)
+    assert sync.poll(5000 * MS) == [] and sorted(sync.queues["a"]) == [1067 * MS]

@@ -129,6 +129,7 @@ class CarvingNode(Node):
                 self.subs.append(self.create_subscription(CameraInfo, c.camera_info_topic.lstrip("/"),
                                                           partial(self.on_camera_info, c.name), 10))
         self.create_timer(10.0, self.report)
+        self.create_timer(max(0.05, timeout / 2), self.poll)  # a silent camera's waiting sets
         self.get_logger().info(f"carving {n} cameras ({', '.join(self.rig.names)}), {k} needed, "
                                f"{voxel_size * 1000:.0f} mm voxels, grid {self.carver.shape}")
 
@@ -147,15 +148,7 @@ class CarvingNode(Node):
         before, jumps = self.sync.counts["stale"], self.sync.counts["clock_jumps"]
         now = self.get_clock().now().nanoseconds
         done = self.sync.add(camera, stamp_to_ns(msg.header.stamp), sil, now)
-        live = set(self.sync.live(now))
-        if live != self.live_cameras:  # a camera (its host, its link) went silent, or came back
-            lost, back = sorted(self.live_cameras - live), sorted(live - self.live_cameras)
-            if lost:
-                self.get_logger().warn(f"no silhouette from {', '.join(lost)} for {self.sync.stall_timeout_ns / 1e9:.1f} s: "
-                                       f"left out while {self.sync.min_streams} of {len(self.rig.names)} cameras remain")
-            if back:
-                self.get_logger().info(f"{', '.join(back)} delivering again: carved again")
-            self.live_cameras = live
+        self._log_liveness(now)
         if self.sync.out_of_step.keys() != self.out_of_step:
             for name in sorted(self.sync.out_of_step.keys() - self.out_of_step):
                 self.get_logger().warn(
@@ -176,6 +169,30 @@ class CarvingNode(Node):
             self.get_logger().warn(f"{camera}: stamps jumped back by {self.sync.last_jump_ns / 1e9:.3f} s (clock "
                                    f"reset?): synchroniser reset ({self.sync.counts['clock_jumps']} so far)")
         if done is not None:
+            with self.timer.measure():
+                self.carve_and_publish(done)
+
+    def _log_liveness(self, now: int) -> None:
+        """Say when a camera (its host, its link) went silent, or came back."""
+        live = set(self.sync.live(now))
+        if live == self.live_cameras:
+            return
+        lost, back = sorted(self.live_cameras - live), sorted(live - self.live_cameras)
+        if lost:
+            self.get_logger().warn(f"no silhouette from {', '.join(lost)} for {self.sync.stall_timeout_ns / 1e9:.1f} s: "
+                                   f"left out while {self.sync.min_streams} of {len(self.rig.names)} cameras remain")
+        if back:
+            self.get_logger().info(f"{', '.join(back)} delivering again: carved again")
+        self.live_cameras = live
+
+    def poll(self) -> None:
+        """Carve the sets that a camera falling silent completes while nothing else arrives (the
+        paced player of an offline run waits for their poses)."""
+        if self.carver is None:
+            return
+        now = self.get_clock().now().nanoseconds
+        for done in self.sync.poll(now):  # (carve_and_publish says which cameras it carves without)
+            self.last_set_ns = now
             with self.timer.measure():
                 self.carve_and_publish(done)
 

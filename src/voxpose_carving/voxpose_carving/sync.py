@@ -204,9 +204,37 @@ class ApproximateTimeSync:
             self.ready[done.stamp_ns] = done
         return self._release(now)
 
-    def _release(self, now: int) -> SyncedSet | None:
-        """ordered mode: the oldest held set, once no older queued message can complete."""
-        live = self.live(now)
+    def poll(self, now_ns: int) -> list[SyncedSet]:
+        """The sets that time passing completes. When no message at all has arrived for
+        stall_timeout, the streams whose newest stamp lies behind the others' queued ones (a camera
+        that stopped while the others' next frames came in) are left out of the queued sets, which
+        then complete from the rest (k of N; in stamp order when ordered): a paced player waits for
+        these very sets and sends nothing more."""
+        out: list[SyncedSet] = []
+        if not self.latest or now_ns - max(self.latest.values()) <= self.stall_timeout_ns:
+            return out
+        queued = [t for q in self.queues.values() for t in q]
+        if not queued:
+            return out
+        newest = max(queued)
+        live = [n for n in self.names if n not in self.out_of_step
+                and self.latest_stamp.get(n, -1) >= newest - self.slop_ns]
+        if len(live) == len(self.names) or len(live) < self.need:
+            return out
+        if self.ordered:
+            while (done := self._release(now_ns, live)) is not None:
+                out.append(done)
+            return out
+        for a in live:
+            for stamp in sorted(self.queues[a]):
+                if stamp in self.queues[a] and (done := self._match(a, stamp, live)) is not None:
+                    out.append(done)
+        return sorted(out, key=lambda d: d.stamp_ns)
+
+    def _release(self, now: int, live: list[str] | None = None) -> SyncedSet | None:
+        """ordered mode: the oldest held set, once no older queued message can complete (`live`:
+        the streams that count, default those not stalled)."""
+        live = self.live(now) if live is None else live
         if len(live) < len(self.names):
             # a stream has stalled: messages queued while waiting for it can now form partial sets
             for a in live:
