@@ -6,7 +6,7 @@ the benchmarks; it depends on neither."""
 __all__ = [
     "evaluate",  # `voxpose eval`: evaluate(pred, truth), format_table, plot_errors, pose_joints, main_eval
     "figures",  # labelled_voxels_figure, draw_labelled, PART_COLOURS, SKELETON
-    "metrics",  # evaluate_poses, pcp_frame, silhouette_f1, f1_score, voxel_iou
+    "metrics",  # evaluate_poses, pcp_frame, silhouette_f1, f1_score, voxel_iou, joint_array
     "reference",  # `voxpose eval --reference`: evaluate_reference (a real recording against a TRC)
     "report",  # the report's data: report_data(Sources), FIT_COLOUR
     "report_page",  # `voxpose report`: the self-contained HTML page, write_report, sources_of, main_report

@@ -17,11 +17,10 @@ from pathlib import Path
 import numpy as np
 
 from voxpose_common.bag_io import read_topics
-from voxpose_common.body import JOINT_ID, JOINT_NAMES
 from voxpose_common.image_conversions import image_to_array
 from voxpose_common.rig import load_rig
 from voxpose_common.voxel_conversions import msg_to_grid
-from voxpose_eval.metrics import evaluate_poses, f1_score, silhouette_f1, voxel_iou
+from voxpose_eval.metrics import evaluate_poses, f1_score, joint_array, silhouette_f1, voxel_iou
 from voxpose_eval.targets import judge, lost_percent, overall, state_lines
 from voxpose_sim.record import spec_from_rig, truth_occupancy
 
@@ -37,14 +36,6 @@ class NoTruth(ValueError):
 def pose_joints(pose) -> dict[str, np.ndarray]:
     """A BodyPose's joints by name (only those it estimates)."""
     return {n: np.array([p.x, p.y, p.z]) for n, p in zip(pose.joint_names, pose.joint_positions, strict=True)}
-
-
-def _joints(pose) -> np.ndarray:
-    j = np.full((len(JOINT_NAMES), 3), np.nan)
-    for name, p in zip(pose.joint_names, pose.joint_positions, strict=False):
-        if name in JOINT_ID:
-            j[JOINT_ID[name]] = (p.x, p.y, p.z)
-    return j
 
 
 def _head(pose) -> np.ndarray | None:
@@ -69,9 +60,9 @@ def evaluate(pred_bag: Path, truth_bag: Path) -> dict:
         p = poses.get(t)
         states["missing" if p is None else int(p.tracking_state)] += 1
         ok = p is not None and p.tracking_state != STATE_LOST and len(p.joint_names) > 0
-        preds.append(_joints(p) if ok else None)
+        preds.append(joint_array(p) if ok else None)
         hp.append(_head(p) if ok else None)
-        truths.append(_joints(gt[t]))
+        truths.append(joint_array(gt[t]))
         ht.append(_head(gt[t]))
     result = evaluate_poses(preds, truths, hp, ht)
     result["stamps_s"] = [(t - stamps[0]) / 1e9 for t, p in zip(stamps, preds, strict=True) if p is not None] if stamps else []

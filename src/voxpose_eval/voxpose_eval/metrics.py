@@ -129,3 +129,12 @@ def voxel_iou(pred: np.ndarray, truth: np.ndarray) -> float:
     inter = np.count_nonzero(pred & truth)
     union = np.count_nonzero(pred | truth)
     return inter / union if union else 1.0
+
+
+def joint_array(pose) -> np.ndarray:
+    """(14, 3) joints of a BodyPose in JOINT_NAMES order, NaN where not estimated."""
+    j = np.full((len(JOINT_NAMES), 3), np.nan)
+    for name, p in zip(pose.joint_names, pose.joint_positions, strict=False):
+        if name in JOINT_ID:
+            j[JOINT_ID[name]] = (p.x, p.y, p.z)
+    return j

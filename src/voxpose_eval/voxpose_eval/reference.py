@@ -20,7 +20,7 @@ import numpy as np
 from voxpose_common.bag_io import open_reader, read_topics
 from voxpose_common.body import JOINT_ID, JOINT_NAMES
 from voxpose_common.stamps import cdr_header_stamp_ns
-from voxpose_eval.metrics import PCP_PARTS, best_swap, frame_errors, pcp_frame
+from voxpose_eval.metrics import PCP_PARTS, best_swap, frame_errors, joint_array, pcp_frame
 from voxpose_eval.targets import judge, overall
 from voxpose_eval.trc import TRC_JOINTS, read_trc
 
@@ -68,11 +68,7 @@ def pose_rows(pred: Path, t0: int, rate: float) -> dict[int, np.ndarray]:
     for stamp, p in poses.items():
         if p.tracking_state == STATE_LOST or not len(p.joint_names):
             continue
-        j = np.full((len(JOINT_NAMES), 3), np.nan)
-        for name, q in zip(p.joint_names, p.joint_positions, strict=False):
-            if name in JOINT_ID:
-                j[JOINT_ID[name]] = (q.x, q.y, q.z)
-        rows[int(round((stamp - t0) * 1e-9 * rate))] = j
+        rows[int(round((stamp - t0) * 1e-9 * rate))] = joint_array(p)
     return rows
 
 

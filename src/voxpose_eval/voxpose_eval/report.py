@@ -25,7 +25,7 @@ from voxpose_common.image_conversions import frame_to_array
 from voxpose_common.rig import Rig
 from voxpose_common.stamps import cdr_header_stamp_ns
 from voxpose_eval.evaluate import STATE_LABELS, evaluate
-from voxpose_eval.metrics import best_swap, frame_errors
+from voxpose_eval.metrics import best_swap, frame_errors, joint_array
 from voxpose_eval.targets import TARGETS, lost_percent, overall, state_lines
 
 MAX_FRAMES = 400
@@ -50,15 +50,6 @@ class Sources:
     reference_offset: int = 0
 
 
-def _joints(pose) -> np.ndarray:
-    """(14, 3) joints of a BodyPose, NaN where not estimated."""
-    j = np.full((len(JOINT_NAMES), 3), np.nan)
-    for name, p in zip(pose.joint_names, pose.joint_positions, strict=False):
-        if name in JOINT_ID:
-            j[JOINT_ID[name]] = (p.x, p.y, p.z)
-    return j
-
-
 def _listed(a: np.ndarray | None, digits: int = 4) -> list | None:
     """An array as nested lists with None for NaN (JSON), rounded."""
     if a is None:
@@ -72,7 +63,7 @@ def truth_joints(s: Sources, stamps: list[int]) -> tuple[dict[int, np.ndarray], 
     if s.bag is not None:
         gt = read_topics(s.bag, lambda t: t == "/ground_truth/body_pose").get("/ground_truth/body_pose", {})
         if gt:
-            return {t: _joints(m) for t, m in gt.items() if m.tracking_state != 0}, evaluate(s.pred, s.bag), \
+            return {t: joint_array(m) for t, m in gt.items() if m.tracking_state != 0}, evaluate(s.pred, s.bag), \
                 "ground truth"
     if s.reference is None:
         return {}, None, ""
@@ -227,7 +218,7 @@ def report_data(s: Sources, title: str = "") -> dict:
         raise ValueError(f"{s.pred} holds no /voxpose/body_pose: nothing to report")
     all_stamps = sorted(poses)
     stamps = pick(all_stamps, MAX_FRAMES)
-    fit = {t: _joints(poses[t]) for t in stamps if poses[t].joint_names and poses[t].tracking_state != 3}
+    fit = {t: joint_array(poses[t]) for t in stamps if poses[t].joint_names and poses[t].tracking_state != 3}
     truth, result, kind = truth_joints(s, stamps)
     voxels, origin, size = voxel_frames(s.pred, stamps)
     t0 = stamps[0]
