@@ -76,6 +76,17 @@ def silhouette_msg(sil: np.ndarray, stamp: int, transport: str):
     return msg
 
 
+def carved_grids(stamps: list[int], sils: dict[int, dict[str, np.ndarray]], domain_id: int) -> list:
+    """The VoxelGrid messages a CarvingNode in this process publishes for these frame sets."""
+    from voxpose_carving.node import CarvingNode
+
+    with in_process(CarvingNode, domain_id, rig_file=RIG) as carving:
+        for t in stamps:
+            for cam, s in sils[t].items():
+                carving.on_silhouette(cam, silhouette_msg(s, t, "raw"))
+        return list(carving.published["voxpose/voxels"])
+
+
 def png_claiming(width: int, height: int) -> bytes:
     """The issue's 69-byte PNG: an IHDR of width x height, four zero bytes of data."""
     def chunk(kind: bytes, data: bytes) -> bytes:
@@ -290,16 +301,11 @@ def bad_grids(draw, valid):
 
 @pytest.mark.slow
 def test_the_tracker_drops_every_malformed_grid_and_tracks_as_before(recording, domain_id) -> None:
-    from voxpose_carving.node import CarvingNode
     from voxpose_tracker import make_tracker
     from voxpose_tracker.node import TrackerNode
 
     stamps, sils = recording
-    with in_process(CarvingNode, domain_id, rig_file=RIG) as carving:
-        for t in stamps[:3]:
-            for cam, s in sils[t].items():
-                carving.on_silhouette(cam, silhouette_msg(s, t, "raw"))
-        grids = list(carving.published["voxpose/voxels"])
+    grids = carved_grids(stamps[:3], sils, domain_id)
     with in_process(TrackerNode, domain_id, rig_file=RIG) as node:
         poses = node.published["voxpose/body_pose"]
         for g in grids:
@@ -362,15 +368,10 @@ def test_the_issues_grids_at_the_tracker_node(recording, domain_id) -> None:
     """The issue's cases, each with its exact message: 300 camera names (a uint8 count would wrap to
     44) and 1 m voxels are refused from the header, no BodyPose; with the limits raised, 1 m voxels
     give a LOST pose (numbers not finite), never TRACKING with NaN joints."""
-    from voxpose_carving.node import CarvingNode
     from voxpose_tracker.node import TrackerNode
 
     stamps, sils = recording
-    with in_process(CarvingNode, domain_id, rig_file=RIG) as carving:
-        for t in stamps[:3]:
-            for cam, s in sils[t].items():
-                carving.on_silhouette(cam, silhouette_msg(s, t, "raw"))
-        grids = list(carving.published["voxpose/voxels"])
+    grids = carved_grids(stamps[:3], sils, domain_id)
     many, metre = copy.deepcopy(grids[2]), copy.deepcopy(grids[2])
     many.cameras_used = [f"cam{i}" for i in range(300)]
     metre.voxel_size = 1.0
