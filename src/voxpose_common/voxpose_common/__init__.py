@@ -4,12 +4,14 @@ QoS and DDS defaults, bag I/O and node helpers. Import the modules named here.""
 __all__ = [
     "bag_io",  # the one rosbag2 reader and writer
     "body",  # the articulated body, defined once
+    "breakdown",  # where a node's time goes: sections, callbacks, the trace of its frames
     "calibration_import",  # rig files from other tools' calibrations
     "camera_models",  # Tsai and pinhole projection
     "dds",  # the environment of every ROS process, domain claims
     "image_conversions",  # Image / CompressedImage <-> numpy
     "params",  # parameter dataclass fields
     "qos",  # the QoS profiles
+    "node_runtime",  # a node process's executor, threads, allocator and the watch on its stop
     "rig",  # the rig file
     "ros_node",  # node helpers (rclpy)
     "rotations",  # the one quaternion convention

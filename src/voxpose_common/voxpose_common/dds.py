@@ -63,6 +63,36 @@ def apply_defaults() -> None:
     os.environ.update(ros_env())
 
 
+# glibc's malloc serves an allocation above its mmap threshold (128 kB at first) with a fresh
+# mmap, and returns freed memory above its trim threshold to the system: every received image
+# (230 kB at 320x240 rgb8, 6.3 MB at 1088x1920) is then page-faulted in again. Measured here,
+# receiving one through rclpy: 1.2 ms of CPU instead of 0.6 (320x240), 16 ms instead of 3.9
+# (1088x1920). A node keeps up to the trim threshold of freed memory instead.
+MALLOC_MMAP_THRESHOLD = 32 * 2**20
+MALLOC_TRIM_THRESHOLD = 64 * 2**20
+
+
+def tune_malloc() -> bool:
+    """Raise this process's malloc mmap and trim thresholds (glibc mallopt) unless the
+    environment sets them (MALLOC_MMAP_THRESHOLD_, MALLOC_TRIM_THRESHOLD_); False where there
+    is no glibc."""
+    import ctypes
+    import ctypes.util
+
+    try:
+        libc = ctypes.CDLL(ctypes.util.find_library("c") or "libc.so.6")
+        mallopt = libc.mallopt
+    except (OSError, AttributeError):
+        return False
+    m_trim_threshold, m_mmap_threshold = -1, -3  # <malloc.h>
+    ok = True
+    if "MALLOC_TRIM_THRESHOLD_" not in os.environ:
+        ok = bool(mallopt(m_trim_threshold, MALLOC_TRIM_THRESHOLD)) and ok
+    if "MALLOC_MMAP_THRESHOLD_" not in os.environ:
+        ok = bool(mallopt(m_mmap_threshold, MALLOC_MMAP_THRESHOLD)) and ok
+    return ok
+
+
 def limit_blas_threads() -> None:
     """BLAS_DEFAULTS into this process's environment unless set: call before numpy is imported
     (a node started by `ros2 run` directly, without the wrapper)."""

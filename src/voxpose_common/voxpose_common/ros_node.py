@@ -21,6 +21,7 @@ from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 
 from voxpose_common.dds import apply_defaults
+from voxpose_common.node_runtime import StopWatch, limit_threads, make_executor
 from voxpose_common.params import ParamInfo, check_value, param_fields
 from voxpose_common.text import counted
 
@@ -265,19 +266,26 @@ def run_node(factory: Callable[[], Node], args: list[str] | None = None) -> int:
             rclpy.try_shutdown()
         return 0
     rclpy.init(args=argv)
+    limit_threads()
 
     def hang_up(_signum, _frame):  # SIGHUP (a closed terminal): the same clean stop as Ctrl-C
         raise KeyboardInterrupt
 
     signal.signal(signal.SIGHUP, hang_up)
+    # SIGUSR1 prints every thread's stack (faulthandler's C handler, which needs no GIL): the
+    # supervisor sends it to a node that does not stop, before SIGKILL, so its log says where it hung
+    faulthandler.register(signal.SIGUSR1, all_threads=True)
     node: Node | None = None
     code = 0
+    stop_watch = StopWatch(rclpy.ok)
     try:
-        # the executor rclpy.spin uses, made before the node: a SIGINT once the node is in the graph
-        # cannot land in its constructor (seen in CI: an executor half made, a traceback from its __del__)
-        rclpy.get_global_executor()
+        # the executor, made before the node: a SIGINT once the node is in the graph cannot land in
+        # its constructor (seen in CI: an executor half made, a traceback from its __del__)
+        executor = make_executor()
         node = factory()
-        rclpy.spin(node)
+        executor.add_node(node)
+        while rclpy.ok():  # (the events executor's own spin() busy-waits in rclpy 7.1.6)
+            executor.spin_once(timeout_sec=0.5)
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     except StartError as exc:
@@ -289,6 +297,7 @@ def run_node(factory: Callable[[], Node], args: list[str] | None = None) -> int:
         # a SIGINT while the node was starting: rclpy's handler shut the context down under it (a
         # parameter being declared, the executor being made then fail): the same clean stop
     finally:
+        stop_watch.cancel()
         for sig in (signal.SIGINT, signal.SIGTERM, signal.SIGHUP):  # nothing may interrupt the cleanup ...
             signal.signal(sig, signal.SIG_IGN)
         watchdog = threading.Timer(SHUTDOWN_TIMEOUT_S, _shutdown_hung)  # ... nor may it hang for ever
