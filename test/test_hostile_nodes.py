@@ -44,9 +44,10 @@ def recording() -> tuple[list[int], dict[int, dict[str, np.ndarray]]]:
 
 
 @contextmanager
-def in_process(node_cls, domain_id: int, **params) -> Iterator:
+def in_process(node_cls, domain_id: int, unsubscribed: tuple[str, ...] = (), **params) -> Iterator:
     """The node in this process (its callbacks called directly), with what it publishes kept in
-    node.published[topic]."""
+    node.published[topic]; every topic but those in `unsubscribed` has a subscriber (a node builds
+    some outputs only while somebody subscribes)."""
     import rclpy
 
     args = ["t", "--ros-args"] + [a for k, v in params.items() for a in ("-p", f"{k}:={v}")]
@@ -55,8 +56,10 @@ def in_process(node_cls, domain_id: int, **params) -> Iterator:
         node = node_cls()
         node.published = {}
         for pub in node.publishers:
-            node.published[pub.topic_name.lstrip("/")] = out = []
+            topic = pub.topic_name.lstrip("/")
+            node.published[topic] = out = []
             pub.publish = out.append
+            pub.get_subscription_count = (lambda n=int(topic not in unsubscribed): n)
         try:
             yield node
         finally:
@@ -415,3 +418,32 @@ def test_the_issues_200_cubed_grid_costs_the_tracker_little_without_a_rig(domain
         assert node.published["voxpose/labelled_voxels"][-1].width == 0
         assert node.drops.counts["implausible_grid"] == 1
         assert seconds < 1.0 and peak < 40e6, (seconds, peak)
+
+
+@pytest.mark.parametrize("node_name", ["tracker", "carving"])
+def test_outputs_nobody_subscribes_to_are_not_built(node_name, recording, domain_id) -> None:
+    """The tracker's markers, TF and labelled voxels and carving's points are built and published only
+    while somebody subscribes; the pose and the grid always; with subscribers, the same frames give
+    all of them."""
+    from voxpose_carving.node import CarvingNode
+    from voxpose_tracker.node import TrackerNode
+
+    stamps, sils = recording
+    extras = {"tracker": ("voxpose/body_markers", "tf", "voxpose/labelled_voxels"),
+              "carving": ("voxpose/voxels/points",)}[node_name]
+    grids = carved_grids(stamps[:2], sils, domain_id)
+    for unsubscribed in (extras, ()):
+        cls = TrackerNode if node_name == "tracker" else CarvingNode
+        with in_process(cls, domain_id, unsubscribed=unsubscribed, rig_file=RIG) as node:
+            for i, t in enumerate(stamps[:2]):
+                if node_name == "tracker":
+                    node.on_voxels(grids[i])
+                else:
+                    for cam, s in sils[t].items():
+                        node.on_silhouette(cam, silhouette_msg(s, t, "raw"))
+            main = "voxpose/body_pose" if node_name == "tracker" else "voxpose/voxels"
+            assert len(node.published[main]) == 2
+            for topic in extras:
+                assert len(node.published[topic]) == (0 if unsubscribed else 2), topic
+            names = node.breakdown.sections
+            assert all((f"publish {'/' if t == 'tf' else ''}{t}" in names) == (not unsubscribed) for t in extras)

@@ -24,6 +24,7 @@ from sensor_msgs.msg import CameraInfo, CompressedImage, Image
 
 from voxpose_capture.frame_size import SizeMismatch, fit_note, fit_to_rig
 from voxpose_capture.source import CaptureSettings, Event, Frame, SourceError, VideoSource, parse_source
+from voxpose_common.breakdown import Breakdown
 from voxpose_common.image_conversions import fill_image
 from voxpose_common.params import param
 from voxpose_common.qos import LOSSLESS_QOS, SENSOR_QOS
@@ -80,6 +81,7 @@ class CaptureNode(Node):
         self.exit_when_done, lossless = p.exit_when_done, p.lossless
         self.drops = DropCounter(self)
         self.timer = StageTimer(f"capture {self.camera}")
+        self.breakdown = Breakdown(f"capture {self.camera}")
         self.counts = {"published": 0, "skipped": 0, "reconnects": 0}
         self._last_log: dict[str, float] = {}
         qos = LOSSLESS_QOS if lossless else SENSOR_QOS
@@ -106,7 +108,7 @@ class CaptureNode(Node):
         self.source = VideoSource(spec, settings, rate=rate, loop=loop, lossless=lossless,
                                   start_stamp_ns=int(round(start_stamp * 1e9)) if start_stamp > 0 else None,
                                   start_time_ns=int(round(start_time * 1e9)) if start_time > 0 else None)
-        self.create_timer(10.0, self.report)
+        self.create_timer(10.0, self.breakdown.callback("report timer", self.report))
         self._thread = threading.Thread(target=self._capture, daemon=True)
         self._thread.start()
 
@@ -158,6 +160,7 @@ class CaptureNode(Node):
             for item in self.source.run(lambda: self.stop.is_set() or not rclpy.ok(context=self.context)):
                 if isinstance(item, Frame):
                     t0 = time.perf_counter()
+                    self.breakdown.add("read", item.read_s)
                     self.publish(item)
                     # the capture cost of a frame: reading and decoding, converting, publishing
                     self.timer.add(item.read_s + time.perf_counter() - t0)
@@ -177,6 +180,8 @@ class CaptureNode(Node):
             rclpy.try_shutdown(context=self.context)
 
     def publish(self, frame: Frame) -> None:
+        """The frame on image_raw; camera_info and image_raw/compressed while somebody subscribes."""
+        start = time.monotonic()
         h, w = frame.image.shape[:2]
         image = frame.image
         if self.size is not None and (w, h) != self.size:
@@ -194,13 +199,25 @@ class CaptureNode(Node):
         msg = Image()
         msg.header.stamp.sec, msg.header.stamp.nanosec = sec, nanosec
         msg.header.frame_id = self.frame_id
-        # cvtColor: 0.07 ms at 320x240, against 1.3 ms for a reversed-channel copy
-        fill_image(msg, cv2.cvtColor(image, cv2.COLOR_BGR2RGB) if self.encoding == "rgb8" else image, self.encoding)
-        self.pub.publish(msg)
-        if self.info is not None:
-            self.info.header.stamp = msg.header.stamp
-            self.pub_info.publish(self.info)
-        if self.pub_jpeg is not None:
+        bd = self.breakdown
+        with bd.section("publish image_raw"):
+            # cvtColor: 0.07 ms at 320x240, against 1.3 ms for a reversed-channel copy
+            fill_image(msg, cv2.cvtColor(image, cv2.COLOR_BGR2RGB) if self.encoding == "rgb8" else image,
+                       self.encoding)
+            self.pub.publish(msg)
+        published = time.monotonic()
+        if self.info is not None and self.pub_info.get_subscription_count():
+            with bd.section("publish camera_info"):
+                self.info.header.stamp = msg.header.stamp
+                self.pub_info.publish(self.info)
+        if self.pub_jpeg is not None and self.pub_jpeg.get_subscription_count():
+            self._publish_jpeg(msg, image, frame.index)
+        self.counts["published"] += 1
+        bd.frame(frame.stamp_ns, start, published)
+
+    def _publish_jpeg(self, msg: Image, image, index: int) -> None:
+        assert self.pub_jpeg is not None
+        with self.breakdown.section("publish image_raw/compressed"):
             ok, data = cv2.imencode(".jpg", image, [cv2.IMWRITE_JPEG_QUALITY, int(self.jpeg_quality)])
             if ok:
                 jpeg = CompressedImage()
@@ -209,8 +226,7 @@ class CaptureNode(Node):
                 jpeg.data = data.tobytes()
                 self.pub_jpeg.publish(jpeg)
             else:
-                self.drops.drop("jpeg_failed", f"{self.camera}: frame {frame.index} could not be JPEG-encoded")
-        self.counts["published"] += 1
+                self.drops.drop("jpeg_failed", f"{self.camera}: frame {index} could not be JPEG-encoded")
 
     def report(self) -> None:
         self.get_logger().info(f"published {self.counts['published']}, skipped {self.counts['skipped']}, "
@@ -222,6 +238,7 @@ class CaptureNode(Node):
         if thread is not None:
             thread.join(timeout=2.0)
         self.timer.print_summary()
+        self.breakdown.print_summary()
         print(f"[capture {self.camera}] final: published {self.counts['published']}, skipped {self.counts['skipped']}, "
               f"reconnects {self.counts['reconnects']}, dropped {dict(self.drops.counts)}", file=sys.stderr, flush=True)
         super().destroy_node()

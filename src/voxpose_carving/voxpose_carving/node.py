@@ -28,6 +28,7 @@ from sensor_msgs.msg import CameraInfo, CompressedImage, Image, PointCloud2, Poi
 from voxpose_carving.carve import VoxelCarver
 from voxpose_carving.inputs import extrinsics_from, intrinsics_from
 from voxpose_carving.sync import ApproximateTimeSync
+from voxpose_common.breakdown import Breakdown
 from voxpose_common.camera_models import make_camera
 from voxpose_common.image_conversions import ImageFormatError, ImageSizeError, silhouette_to_array
 from voxpose_common.params import param
@@ -83,6 +84,7 @@ class CarvingNode(Node):
         self.input_qos, self.output_qos = stage_qos(self, STAGE_INPUT_QOS)
         self.drops = DropCounter(self)
         self.timer = StageTimer("carving")
+        self.breakdown = Breakdown("carving")
         self.frame_id = "world"
         self.pub = self.create_publisher(VoxelGrid, "voxpose/voxels", self.output_qos)
         self.pub_points = self.create_publisher(PointCloud2, "voxpose/voxels/points", self.output_qos)
@@ -119,26 +121,32 @@ class CarvingNode(Node):
         for c in self.rig.cameras:
             if self.transport == "compressed":
                 self.subs.append(self.create_subscription(CompressedImage, c.silhouette_topic.lstrip("/") + "/compressed",
-                                                          partial(self.on_silhouette, c.name), self.input_qos))
+                                                          self._timed("silhouette", partial(self.on_silhouette, c.name)),
+                                                          self.input_qos))
             else:
                 self.subs.append(self.create_subscription(Image, c.silhouette_topic.lstrip("/"),
-                                                          partial(self.on_silhouette, c.name), self.input_qos))
+                                                          self._timed("silhouette", partial(self.on_silhouette, c.name)),
+                                                          self.input_qos))
             self.subs.append(self.create_subscription(TransformStamped, f"{c.name}/extrinsics",
                                                       partial(self.on_extrinsics, c.name), 10))
             if use_info:
                 self.subs.append(self.create_subscription(CameraInfo, c.camera_info_topic.lstrip("/"),
                                                           partial(self.on_camera_info, c.name), 10))
-        self.create_timer(10.0, self.report)
-        self.create_timer(max(0.05, timeout / 2), self.poll)  # a silent camera's waiting sets
+        self.create_timer(10.0, self._timed("report timer", self.report))
+        self.create_timer(max(0.05, timeout / 2), self._timed("poll timer", self.poll))  # a silent camera's waiting sets
         self.get_logger().info(f"carving {n} cameras ({', '.join(self.rig.names)}), {k} needed, "
                                f"{voxel_size * 1000:.0f} mm voxels, grid {self.carver.shape}")
+
+    def _timed(self, name: str, fn):
+        return self.breakdown.callback(name, fn)
 
     def on_silhouette(self, camera: str, msg: Image | CompressedImage) -> None:
         if self.carver is None:
             return
         cam = self.carver.cameras[camera]
         try:  # the rig camera's size, checked before the data is read or decoded
-            sil = silhouette_to_array(msg, shape=(cam.height, cam.width))
+            with self.breakdown.section("convert"):
+                sil = silhouette_to_array(msg, shape=(cam.height, cam.width))
         except ImageSizeError as exc:
             self.drops.drop("wrong_size", f"{camera}: {exc}, the rig's")
             return
@@ -147,7 +155,8 @@ class CarvingNode(Node):
             return
         before, jumps = self.sync.counts["stale"], self.sync.counts["clock_jumps"]
         now = self.get_clock().now().nanoseconds
-        done = self.sync.add(camera, stamp_to_ns(msg.header.stamp), sil, now)
+        with self.breakdown.section("sync"):
+            done = self.sync.add(camera, stamp_to_ns(msg.header.stamp), sil, now)
         self._log_liveness(now)
         if self.sync.out_of_step.keys() != self.out_of_step:
             for name in sorted(self.sync.out_of_step.keys() - self.out_of_step):
@@ -169,8 +178,13 @@ class CarvingNode(Node):
             self.get_logger().warn(f"{camera}: stamps jumped back by {self.sync.last_jump_ns / 1e9:.3f} s (clock "
                                    f"reset?): synchroniser reset ({self.sync.counts['clock_jumps']} so far)")
         if done is not None:
-            with self.timer.measure():
-                self.carve_and_publish(done)
+            self._carve_timed(done)
+
+    def _carve_timed(self, done) -> None:
+        start = time.monotonic()
+        with self.timer.measure():
+            self.carve_and_publish(done)
+        self.breakdown.frame(done.stamp_ns, start)
 
     def _log_liveness(self, now: int) -> None:
         """Say when a camera (its host, its link) went silent, or came back."""
@@ -193,8 +207,7 @@ class CarvingNode(Node):
         now = self.get_clock().now().nanoseconds
         for done in self.sync.poll(now):  # (carve_and_publish says which cameras it carves without)
             self.last_set_ns = now
-            with self.timer.measure():
-                self.carve_and_publish(done)
+            self._carve_timed(done)
 
     def _warn_if_sets_stopped(self, now: int) -> None:
         """Every camera delivers but no set has completed for 2 s: say how far apart the stamps
@@ -218,8 +231,10 @@ class CarvingNode(Node):
     def carve_and_publish(self, done) -> None:
         if self.carver is None:
             return
+        bd = self.breakdown
         try:
-            grid = self.carver.carve(done.messages, coarse_to_fine=self.coarse_to_fine)
+            with bd.section("core"):
+                grid = self.carver.carve(done.messages, coarse_to_fine=self.coarse_to_fine)
         except ValueError as exc:
             self.drops.drop("carve_error", str(exc))
             return
@@ -229,17 +244,19 @@ class CarvingNode(Node):
             if now - self._without_logged.get(missing, -1e9) >= 5.0:  # each set of missing cameras on its own throttle
                 self._without_logged[missing] = now
                 self.get_logger().warn(f"carving without {', '.join(missing)} ({len(done.messages)} cameras)")
-        out = grid_to_msg(grid, VoxelGrid())
-        set_stamp(out.header.stamp, done.stamp_ns)
-        out.camera_stamps = [Time() for _ in grid.cameras_used]  # which silhouettes the grid came from
-        for t, name in zip(out.camera_stamps, grid.cameras_used, strict=True):
-            set_stamp(t, done.stamps[name])
-        out.header.frame_id = self.frame_id
-        self.pub.publish(out)
-        if self.publish_points:
-            pts = fill_point_cloud(PointCloud2(), PointField, grid.centres())
-            pts.header = out.header
-            self.pub_points.publish(pts)
+        with bd.section("publish voxpose/voxels"):
+            out = grid_to_msg(grid, VoxelGrid())
+            set_stamp(out.header.stamp, done.stamp_ns)
+            out.camera_stamps = [Time() for _ in grid.cameras_used]  # which silhouettes the grid came from
+            for t, name in zip(out.camera_stamps, grid.cameras_used, strict=True):
+                set_stamp(t, done.stamps[name])
+            out.header.frame_id = self.frame_id
+            self.pub.publish(out)
+        if self.publish_points and self.pub_points.get_subscription_count():  # built only for a subscriber
+            with bd.section("publish voxpose/voxels/points"):
+                pts = fill_point_cloud(PointCloud2(), PointField, grid.centres())
+                pts.header = out.header
+                self.pub_points.publish(pts)
 
     def on_extrinsics(self, camera: str, msg: TransformStamped) -> None:
         if self.carver is None:
@@ -271,6 +288,7 @@ class CarvingNode(Node):
 
     def destroy_node(self) -> None:
         self.timer.print_summary()
+        self.breakdown.print_summary()
         if self.carver is not None:
             c = self.sync.counts  # printed: the context may already be shut down (Ctrl-C)
             print(f"[carving] final: sets {c['sets']} (partial {c['partial_sets']}), unused silhouettes "

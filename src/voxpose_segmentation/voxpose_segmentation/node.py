@@ -35,6 +35,7 @@ from rclpy.timer import Timer
 from sensor_msgs.msg import CompressedImage, Image
 from std_srvs.srv import Trigger
 
+from voxpose_common.breakdown import Breakdown
 from voxpose_common.image_conversions import (
     DEFAULT_MAX_PIXELS,
     ImageFormatError,
@@ -92,8 +93,10 @@ class SegmentationNode(Node):
         except ModelFileError as exc:
             raise StartError(f"segmentation method person: {exc}") from exc
         self._training_poll: Timer | None = None
+        self._start = time.monotonic()  # when the callback of the frame being segmented began
         ns = self.get_namespace().strip("/")
         self.timer = StageTimer(f"segmentation {ns}".strip())
+        self.breakdown = Breakdown(f"segmentation {ns}".strip())
         # method person: the model's own steps, each frame (the detector only on the frames it ran)
         self.person_timers = {step: StageTimer(f"person {step} {ns}".strip()) for step in ("detector", "landmarks",
                                                                                           "mask")}
@@ -104,15 +107,16 @@ class SegmentationNode(Node):
         # somebody subscribes: what carving on another host reads (issue 18)
         self.pub_compressed = self.create_publisher(CompressedImage, "silhouette/compressed", self.output_qos)
         self.pub_classes = self.create_publisher(Image, "~/classes", 10) if self.settings.publish_classes else None
-        self.create_service(Trigger, "~/retrain", self.on_retrain)
+        self.create_service(Trigger, "~/retrain", self.breakdown.callback("retrain", self.on_retrain))
         self._report()
         self.transport = self.settings.image_transport
         self.decode_timer = StageTimer(f"decode {self.get_namespace().strip('/')}".strip())
         if self.transport == "compressed":
-            self.sub = self.create_subscription(CompressedImage, "image_raw/compressed", self.on_compressed,
-                                                self.input_qos)
+            self.sub = self.create_subscription(CompressedImage, "image_raw/compressed",
+                                                self.breakdown.callback("image", self.on_compressed), self.input_qos)
         else:
-            self.sub = self.create_subscription(Image, "image_raw", self.on_image, self.input_qos)
+            self.sub = self.create_subscription(Image, "image_raw", self.breakdown.callback("image", self.on_image),
+                                                self.input_qos)
         self.live.activate()  # the clean-up applies live; the rest is read at start-up
         also = f" and '{self.pub_keypoints.topic_name}'" if self.pub_keypoints is not None else ""
         self.get_logger().info(f"segmentation ({self.core.method}) on '{self.sub.topic_name}' -> "
@@ -147,8 +151,9 @@ class SegmentationNode(Node):
 
     def _on_frame(self, msg: Image | CompressedImage, bad: str, timer: StageTimer | None = None) -> None:
         """A frame of the expected size (read, or decoded, only then) to the core; a drop otherwise."""
+        self._start = time.monotonic()
         try:
-            with timer.measure() if timer is not None else nullcontext():
+            with timer.measure() if timer is not None else nullcontext(), self.breakdown.section("convert"):
                 img, jpeg = frame_to_array(msg, self.shape, self.max_pixels)
         except ImageSizeError as exc:
             self.drops.drop(exc.reason, str(exc))
@@ -156,9 +161,12 @@ class SegmentationNode(Node):
         except ImageFormatError as exc:
             self.drops.drop(bad, str(exc))
             return
-        self._after(self.core.push(msg.header, img, jpeg=jpeg, stamp=stamp_to_ns(msg.header.stamp) * 1e-9))
+        with self.breakdown.section("core"):
+            done = self.core.push(msg.header, img, jpeg=jpeg, stamp=stamp_to_ns(msg.header.stamp) * 1e-9)
+        self._after(done)
 
     def _poll_training(self) -> None:
+        self._start = time.monotonic()
         self._after(self.core.poll())
 
     def _after(self, done: list[Segmented]) -> None:
@@ -167,7 +175,8 @@ class SegmentationNode(Node):
         for seg in done:
             self._publish(seg)
         if self.core.training and self._training_poll is None:
-            self._training_poll = self.create_timer(0.005, self._poll_training)
+            self._training_poll = self.create_timer(0.005, self.breakdown.callback("training timer",
+                                                                                   self._poll_training))
         elif not self.core.training and self._training_poll is not None:
             self.destroy_timer(self._training_poll)
             self._training_poll = None
@@ -186,18 +195,24 @@ class SegmentationNode(Node):
 
     def _publish(self, seg: Segmented) -> None:
         t0 = time.perf_counter()
+        bd = self.breakdown
         if self.pub_classes is not None and seg.classes is not None:
-            dbg = Image(header=seg.tag)
-            fill_image(dbg, CLASS_COLOURS[seg.classes], "rgb8")
-            self.pub_classes.publish(dbg)
-        out = Image(header=seg.tag)
-        fill_image(out, seg.silhouette, "mono8")
-        self.pub.publish(out)
+            with bd.section("publish ~/classes"):
+                dbg = Image(header=seg.tag)
+                fill_image(dbg, CLASS_COLOURS[seg.classes], "rgb8")
+                self.pub_classes.publish(dbg)
+        with bd.section("publish silhouette"):
+            out = Image(header=seg.tag)
+            fill_image(out, seg.silhouette, "mono8")
+            self.pub.publish(out)
         if self.pub_compressed.get_subscription_count() > 0:
-            self.pub_compressed.publish(silhouette_to_compressed(CompressedImage(header=seg.tag), seg.silhouette))
+            with bd.section("publish silhouette/compressed"):
+                self.pub_compressed.publish(silhouette_to_compressed(CompressedImage(header=seg.tag), seg.silhouette))
         if seg.person is not None:
-            self._publish_keypoints(seg.tag, seg.person)
+            with bd.section("publish keypoints"):
+                self._publish_keypoints(seg.tag, seg.person)
         self.timer.add(seg.seconds + time.perf_counter() - t0)
+        bd.frame(stamp_to_ns(seg.tag.stamp), self._start)
 
     def _publish_keypoints(self, header, result: PersonResult) -> None:
         """The frame's keypoints (empty without a person) and the model's step timings."""
@@ -212,6 +227,7 @@ class SegmentationNode(Node):
     def destroy_node(self) -> None:
         self.core.shutdown()
         self.timer.print_summary()
+        self.breakdown.print_summary()
         model = getattr(self.core.segmenter, "counts", None)  # method person's
         if self.core.method == "person" and model is not None:
             for timer in self.person_timers.values():

@@ -17,6 +17,7 @@ file and what was not played, and the player exits with code 2 (exit_when_done).
 from __future__ import annotations
 
 import json
+import os
 import threading
 import time
 from dataclasses import dataclass
@@ -28,6 +29,7 @@ from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
 from rosgraph_msgs.msg import Clock
 
 from voxpose_common.bag_io import corrupt_file, open_reader
+from voxpose_common.breakdown import TRACE_ENV, Breakdown
 from voxpose_common.params import param
 from voxpose_common.ros_node import DropCounter, declare_params, run_node
 from voxpose_common.stamps import cdr_header_stamp_ns, ns_to_sec_nanosec, stamp_to_ns
@@ -89,6 +91,8 @@ class BagPlayer(Node):
         self.total = 0  # messages of the played topics in the bag (each pass)
         self.error = ""  # why playback stopped before the bag's end
         self.sets = FrameSets()
+        # with $VOXPOSE_TRACE_DIR (the graph benchmark): when each stamped message was published
+        self.trace = Breakdown("bag_player", capacity=100_000) if os.environ.get(TRACE_ENV) else None
         self.pacer: Pacer | None = None
         if p.pace_topic:
             self.pacer = Pacer(p.pace_window, p.pace_free, p.pace_timeout)
@@ -191,7 +195,8 @@ class BagPlayer(Node):
             shift += round(self.stamp_offset * 1e9)
             classes = {c.topic: message_class(c.msgtype) for c in conns if c.topic in pubs}
             # the frame sets are counted for pacing and the report only (a looping soak keeps none)
-            stamped = {t for t, cls in classes.items() if _has_header(cls)} if self.pacer or self.report_path else set()
+            stamped = ({t for t, cls in classes.items() if _has_header(cls)}
+                       if self.pacer or self.report_path or self.trace else set())
             self.total += sum(c.msgcount for c in conns if c.topic in pubs)
             for conn, t, raw in reader.messages(connections=[c for c in conns if c.topic in pubs], start=t_bag0):
                 if not rclpy.ok(context=self.context):
@@ -210,8 +215,11 @@ class BagPlayer(Node):
                     self.clock_pub.publish(clk)
                 if shift:
                     raw = _restamped(raw, classes[conn.topic], shift)
+                t_pub = time.monotonic()
                 pubs[conn.topic].publish(bytes(raw))
                 self.published += 1
+                if self.trace is not None and conn.topic in stamped:
+                    self.trace.frame(cdr_header_stamp_ns(raw) or 0, t_pub)
 
     def _wait_for_subscribers(self, pubs: dict) -> None:
         if self.wait_s <= 0:
@@ -239,6 +247,12 @@ class BagPlayer(Node):
             self.get_logger().warn(f"no output from the graph for {stall_limit(pacer.timeout_s, pacer.longest_gap_s):.0f}"
                                    f" s: frame set {index} and the next go without waiting until it gives one "
                                    f"({pacer.timeouts} times so far)")
+
+
+    def destroy_node(self) -> None:
+        if self.trace is not None:
+            self.trace.save_trace()
+        super().destroy_node()
 
 
 def _has_header(cls) -> bool:

@@ -9,6 +9,7 @@ dies; ``Graph`` is the same as a library for ``voxpose process`` and the tests.
 from __future__ import annotations
 
 import argparse
+import contextlib
 import os
 import signal
 import subprocess
@@ -42,8 +43,6 @@ def raise_on_signals(signals=(signal.SIGINT, signal.SIGTERM, signal.SIGHUP)) -> 
 def ignore_signals(signals=(signal.SIGINT, signal.SIGTERM, signal.SIGHUP)) -> dict:
     """While the graph is being taken down, a second Ctrl-C must not interrupt that; returns the
     handlers it replaced (for restore_signals)."""
-    import contextlib
-
     old = {}
     for sig in signals:
         with contextlib.suppress(ValueError):  # not the main thread: signals are not ours to handle
@@ -129,18 +128,22 @@ class Graph:
         """CPU time (user + system, s) the named nodes' processes (default: the graph's stages, not
         the extra nodes) have used so far; from /proc (0 where it cannot be read)."""
         names = names if names is not None else [s.name for s in self.specs() if s not in self.extra]
+        by_node = self.cpu_by_node()
+        return sum(by_node.get(n, 0.0) for n in names)
+
+    def cpu_by_node(self) -> dict[str, float]:
+        """CPU time (user + system, s, every thread) of each running node's process, from /proc."""
         tick = os.sysconf("SC_CLK_TCK") if hasattr(os, "sysconf") else 100
-        total = 0
-        for name in names:
-            p = self.procs.get(name)
-            if p is None or p.poll() is not None:
+        out = {}
+        for name, p in self.procs.items():
+            if p.poll() is not None:
                 continue
             try:
                 fields = Path(f"/proc/{p.pid}/stat").read_text().rsplit(")", 1)[1].split()
-                total += int(fields[11]) + int(fields[12])  # utime, stime
+                out[name] = (int(fields[11]) + int(fields[12])) / tick  # utime, stime
             except (OSError, IndexError, ValueError):
                 continue
-        return total / tick
+        return out
 
     def dead(self) -> dict[str, int]:
         """Nodes that have exited, with their exit codes."""
@@ -153,6 +156,10 @@ class Graph:
         for sig, wait in ((signal.SIGINT, timeout), (signal.SIGTERM, STOP_SIGTERM_S), (signal.SIGKILL, STOP_SIGKILL_S)):
             if p.poll() is not None:
                 break
+            if sig == signal.SIGKILL:  # where it hangs, into its log (run_node's SIGUSR1 handler)
+                with contextlib.suppress(ProcessLookupError):
+                    os.kill(p.pid, signal.SIGUSR1)
+                    time.sleep(0.5)
             try:
                 os.killpg(p.pid, sig) if sig != signal.SIGINT else p.send_signal(sig)
             except ProcessLookupError:

@@ -30,6 +30,7 @@ from tf2_msgs.msg import TFMessage  # noqa: E402
 from visualization_msgs.msg import MarkerArray  # noqa: E402
 
 from voxpose_common.body import UNLABELLED  # noqa: E402
+from voxpose_common.breakdown import Breakdown  # noqa: E402
 from voxpose_common.camera_models import make_camera  # noqa: E402
 from voxpose_common.image_conversions import ImageFormatError, silhouette_to_array  # noqa: E402
 from voxpose_common.params import param, param_fields  # noqa: E402
@@ -112,13 +113,15 @@ class TrackerNode(Node):
         self.publish_labelled = settings.publish_labelled_voxels
         self.drops = DropCounter(self)
         self.timer = StageTimer("tracker")
+        self.breakdown = Breakdown("tracker")
         self.limits = declare_params(self, GridLimits, "grid")
         rig = self._load_rig(settings)
         self.input_qos, self.output_qos = stage_qos(self, STAGE_INPUT_QOS)
         self.pub = self.create_publisher(BodyPose, "voxpose/body_pose", self.output_qos)
         self.pub_markers = self.create_publisher(MarkerArray, "voxpose/body_markers", self.output_qos)
         self.pub_labelled = self.create_publisher(PointCloud2, "voxpose/labelled_voxels", self.output_qos)
-        self.sub = self.create_subscription(VoxelGrid, "voxpose/voxels", self.on_voxels, self.input_qos)
+        self.sub = self.create_subscription(VoxelGrid, "voxpose/voxels",
+                                            self.breakdown.callback("voxels", self.on_voxels), self.input_qos)
         self.tf_prefix = settings.tf_prefix
         self.pub_tf = self._publish_tf_static(rig) if settings.publish_tf else None
         self.views: ViewsBuffer | None = None
@@ -129,7 +132,7 @@ class TrackerNode(Node):
         if self.method == "fit" and settings.silhouettes:
             self.views = self._subscribe_silhouettes(settings, rig)
             if self.views is not None:
-                self.create_timer(max(0.5 * self.wait, 0.005), self._flush_pending)
+                self.create_timer(max(0.5 * self.wait, 0.005), self.breakdown.callback("flush timer", self._flush_pending))
         self.state: int | None = None
         self.states = {name: 0 for name in STATE_NAMES.values()}
         self.live.activate()
@@ -181,13 +184,14 @@ class TrackerNode(Node):
         for c in rig.cameras:
             topic = c.silhouette_topic.lstrip("/")
             if s.silhouette_transport == "compressed":
-                self.create_subscription(CompressedImage, topic + "/compressed", partial(self.on_silhouette, c.name),
-                                         self.input_qos)
+                self.create_subscription(CompressedImage, topic + "/compressed", self.breakdown.callback(
+                    "silhouette", partial(self.on_silhouette, c.name)), self.input_qos)
             else:
-                self.create_subscription(Image, topic, partial(self.on_silhouette, c.name), self.input_qos)
+                self.create_subscription(Image, topic, self.breakdown.callback(
+                    "silhouette", partial(self.on_silhouette, c.name)), self.input_qos)
             if s.keypoints:
-                self.create_subscription(Keypoints2D, c.keypoints_topic.lstrip("/"), partial(self.on_keypoints, c.name),
-                                         self.input_qos)
+                self.create_subscription(Keypoints2D, c.keypoints_topic.lstrip("/"), self.breakdown.callback(
+                    "keypoints", partial(self.on_keypoints, c.name)), self.input_qos)
         self.get_logger().info(f"fitting the silhouettes of {', '.join(rig.names)} as well as the hull"
                                + (" (and their keypoints, where a camera sends them)" if s.keypoints else ""))
         return buffer
@@ -255,12 +259,16 @@ class TrackerNode(Node):
             if not self._set_complete(msg):
                 self.pending, self.pending_since = msg, time.monotonic()  # its silhouettes are on their way
                 return
+        start = time.monotonic()
         with self.timer.measure():
             self._on_voxels(msg)
+        self.breakdown.frame(stamp_to_ns(msg.header.stamp), start)
 
     def _on_voxels(self, msg: VoxelGrid) -> None:
+        bd = self.breakdown
         try:
-            grid = msg_to_grid(msg, self.limits)
+            with bd.section("convert"):
+                grid = msg_to_grid(msg, self.limits)
         except ValueError as exc:
             self.drops.drop("bad_grid", str(exc))
             return
@@ -274,7 +282,8 @@ class TrackerNode(Node):
                 self.drops.drop("silhouettes_missing", "fewer than 2 of the silhouettes the grid was carved from "
                                                        "arrived: the hull alone fitted in this frame")
         try:
-            res = self.tracker.process(grid, stamp, views)
+            with bd.section("core"):
+                res = self.tracker.process(grid, stamp, views)
         except Exception as exc:  # noqa: BLE001 - a bad frame must not take the node down
             self.drops.drop("tracker_error", f"{type(exc).__name__}: {exc}; model reset")
             self.tracker.reset()
@@ -290,20 +299,35 @@ class TrackerNode(Node):
         if res.state != self.state or (res.reacquired and res.state != TRACKING):
             self.get_logger().info(f"{STATE_NAMES[res.state]}: {res.event}" if res.event else STATE_NAMES[res.state])
             self.state = res.state
-        pose = pose_message(res, msg.header, int(grid.occupancy.sum()), len(grid.cameras_used))
-        self.pub.publish(pose)
-        self.pub_markers.publish(marker_array(pose))
-        frames = body_frames(pose, self.tf_prefix) if self.pub_tf is not None else []
-        if frames and self.pub_tf is not None:
-            self.pub_tf.publish(tf_message(frames, msg.header.stamp))
-        if self.publish_labelled:  # (not the voxels of a grid that is not one person: there may be millions)
-            idx = grid.occupied_indices() if not res.implausible else np.empty((0, 3), int)
-            labels = res.labels if res.labels is not None and len(res.labels) == len(idx) else np.full(len(idx), UNLABELLED)
-            cloud = PointCloud2(header=msg.header)
-            self.pub_labelled.publish(fill_point_cloud(cloud, PointField, grid.centres(idx), labels.astype(np.uint8)))
+        with bd.section("publish voxpose/body_pose"):
+            pose = pose_message(res, msg.header, int(grid.occupancy.sum()), len(grid.cameras_used))
+            self.pub.publish(pose)
+        self._publish_extras(msg, grid, res, pose)
+
+    def _publish_extras(self, msg: VoxelGrid, grid, res: TrackResult, pose: BodyPose) -> None:
+        """Markers, TF and the labelled voxels, each built only while somebody subscribes."""
+        bd = self.breakdown
+        if self.pub_markers.get_subscription_count():
+            with bd.section("publish voxpose/body_markers"):
+                self.pub_markers.publish(marker_array(pose))
+        if self.pub_tf is not None and self.pub_tf.get_subscription_count():
+            with bd.section("publish /tf"):
+                frames = body_frames(pose, self.tf_prefix)
+                if frames:
+                    self.pub_tf.publish(tf_message(frames, msg.header.stamp))
+        # (not the voxels of a grid that is not one person: there may be millions)
+        if self.publish_labelled and self.pub_labelled.get_subscription_count():
+            with bd.section("publish voxpose/labelled_voxels"):
+                idx = grid.occupied_indices() if not res.implausible else np.empty((0, 3), int)
+                labels = (res.labels if res.labels is not None and len(res.labels) == len(idx)
+                          else np.full(len(idx), UNLABELLED))
+                cloud = PointCloud2(header=msg.header)
+                self.pub_labelled.publish(fill_point_cloud(cloud, PointField, grid.centres(idx),
+                                                           labels.astype(np.uint8)))
 
     def destroy_node(self) -> None:
         self.timer.print_summary()
+        self.breakdown.print_summary()
         print(f"[tracker] final: states {self.states}, counters {self.tracker.counters}, "
               f"dropped input {dict(self.drops.counts)}", file=sys.stderr, flush=True)
         super().destroy_node()
