@@ -16,8 +16,16 @@ SILHOUETTE_KINDS = {"truth": "true", "computed": "computed", "jpeg": "computed (
 def build_parser() -> argparse.ArgumentParser:
     """`voxpose bench`'s parser: which benchmark, and each one's options."""
     b = argparse.ArgumentParser(prog="voxpose bench")
-    b.add_argument("what", choices=["carving", "segmentation", "tracker", "graph", "generalization", "soak", "hosts"],
-                   help="which benchmark")
+    b.add_argument("what", choices=["carving", "segmentation", "tracker", "graph", "generalization", "soak", "hosts",
+                                    "compare"],
+                   help="which benchmark (compare: two `graph` JSON files, OLD NEW)")
+    b.add_argument("old", nargs="?", help="compare: the earlier run's JSON (bench graph --json)")
+    b.add_argument("new", nargs="?", help="compare: the later run's JSON")
+    b.add_argument("--json", help="graph: also write the rows as JSON here (default: beside --out)")
+    b.add_argument("--margin-ms", type=float, default=None,
+                   help="compare: flag a figure slower by more than this many ms and --margin-pct (default: each "
+                        "figure's own, docs/benchmarks.md)")
+    b.add_argument("--margin-pct", type=float, default=None, help="compare: the relative part of the margin, %%")
     b.add_argument("--out", help="markdown file to write the table to")
     b.add_argument("--figures", help="tracker, generalization: folder for the PNGs (default: beside --out)")
     b.add_argument("--half", choices=["dev", "check", "both"], default="both",
@@ -62,11 +70,16 @@ def main_bench(args) -> int:
 
         table = run_segmentation()
     elif args.what == "graph":
-        from voxpose_bench.graph_bench import format_rows as format_graph
-        from voxpose_bench.graph_bench import run as run_graph
-        from voxpose_bench.graph_bench import run_person
+        table = bench_graph(args)
+    elif args.what == "compare":
+        from voxpose_bench.compare import compare_files
 
-        table = format_graph(run_person() if args.person else run_graph())
+        if not (args.old and args.new):
+            print("voxpose bench compare: give two files, OLD.json NEW.json (from bench graph --json)", file=sys.stderr)
+            return 2
+        table, slower = compare_files(Path(args.old), Path(args.new), args.margin_ms, args.margin_pct)
+        print(table)
+        return 1 if slower else 0
     elif args.what == "tracker":
         from voxpose_bench.tracker import format_rows as format_tracker
         from voxpose_bench.tracker import run as run_tracker
@@ -88,6 +101,23 @@ def main_bench(args) -> int:
     if args.out:
         Path(args.out).write_text(header + "\n\n" + table + "\n")
     return 0
+
+
+def bench_graph(args) -> str:
+    """The graph's rows, their breakdown, and the rows as JSON (--json, else beside --out)."""
+    import json
+    from pathlib import Path
+
+    from voxpose_bench.graph_bench import format_rows, run, run_person
+    from voxpose_bench.graph_breakdown import format_breakdown
+
+    rows = run_person() if args.person else run()
+    path = Path(args.json) if args.json else (Path(args.out).with_suffix(".json") if args.out else None)
+    if path is not None:
+        path.parent.mkdir(parents=True, exist_ok=True)
+        path.write_text(json.dumps({"rows": rows}, indent=1))
+    return (format_rows(rows) + "\n\nWhere the time goes (rows numbered as above):\n\n" + format_breakdown(rows)
+            + (f"\n\nRows as JSON: {path}" if path is not None else ""))
 
 
 def bench_soak(args) -> str:

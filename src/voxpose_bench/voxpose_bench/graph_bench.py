@@ -17,6 +17,7 @@ the segmentation's parameters for compressed input)."""
 
 from __future__ import annotations
 
+import os
 import re
 import shutil
 import tempfile
@@ -25,9 +26,11 @@ from pathlib import Path
 
 import numpy as np
 
+from voxpose_bench.graph_breakdown import frame_times, load_traces, node_breakdown, published_sets, stage_latency
 from voxpose_bench.segmentation import COMPRESSED_PARAMS, learned_backgrounds
 from voxpose_capture.videos import bag_from_videos
 from voxpose_common.bag_io import compress_images, open_reader, read_topics
+from voxpose_common.breakdown import TRACE_ENV
 from voxpose_common.image_conversions import compressed_to_array
 from voxpose_common.rig import load_rig
 from voxpose_common.stamps import stamp_to_ns
@@ -35,6 +38,7 @@ from voxpose_sim.record import RecordingSpec, record
 from voxpose_tools.supervisor import Graph, GraphWatcher, NodeSpec, executable
 
 BACKGROUND_FRAMES = 20  # the recording's empty-scene frames, which the segmentation nodes learn from
+CAPTURE_START_BENCH_S = 8.0  # capture rows: the capture nodes' common start, this long after they are started
 TIMING = re.compile(r"\[(?P<stage>[^\]]+)\] timing: (?P<n>\d+) frames, median (?P<med>[\d.]+) ms, p95 (?P<p95>[\d.]+) ms")
 
 
@@ -112,36 +116,38 @@ def videos_bag(bag: Path, videos: list[Path], out_dir: Path) -> Path:
 def run_rate(bag: Path, rate: float, domain_id: int, log_dir: Path, params: Path | None = None,
              videos: list[Path] | None = None, compressed: bool = False, silhouette_transport: str = "raw") -> dict:
     """One row: the bag player at 15 Hz x rate, or (videos) capture nodes playing one video file
-    per camera at the videos' own rate (15 Hz x rate as well), in front of the graph."""
-    from rclpy.qos import qos_profile_sensor_data
-    from sensor_msgs.msg import Image
-
+    per camera at the videos' own rate (15 Hz x rate as well), in front of the graph. Each row
+    logs into a folder of its own under log_dir; the nodes trace their frames there
+    ($VOXPOSE_TRACE_DIR), which gives when each frame set's images were published."""
     from voxpose_common.qos import RESULT_QOS
     from voxpose_msgs.msg import BodyPose
 
-    graph = Graph(bag / "rig.yaml", params, log_dir, domain_id=domain_id,
-                  image_transport="compressed" if compressed else "raw", silhouette_transport=silhouette_transport)
-    watcher = GraphWatcher(domain_id)
-    images: dict[int, list[float]] = {}
-    poses: dict[int, list[float]] = {}
-    last_cam = graph.rig.cameras[-1]
-    if compressed:
-        from sensor_msgs.msg import CompressedImage
-
-        _subscribe(watcher, f"{last_cam.image_topic}/compressed", CompressedImage, qos_profile_sensor_data, images)
-    else:
-        _subscribe(watcher, last_cam.image_topic, Image, qos_profile_sensor_data, images)
-    _subscribe(watcher, "/voxpose/body_pose", BodyPose, RESULT_QOS, poses)
-    n_sets = _play(graph, watcher, bag, rate, log_dir, params, videos, compressed)
+    row_dir = Path(tempfile.mkdtemp(prefix="row-", dir=log_dir))
+    trace_dir = row_dir / "trace"
+    os.environ[TRACE_ENV] = str(trace_dir)  # (the graph's processes inherit it)
+    try:
+        graph = Graph(bag / "rig.yaml", params, row_dir, domain_id=domain_id,
+                      image_transport="compressed" if compressed else "raw", silhouette_transport=silhouette_transport)
+        watcher = GraphWatcher(domain_id)
+        poses: dict[int, list[float]] = {}
+        _subscribe(watcher, "/voxpose/body_pose", BodyPose, RESULT_QOS, poses)
+        n_sets, cpu = _play(graph, watcher, bag, rate, row_dir, params, videos, compressed)
+    finally:
+        os.environ.pop(TRACE_ENV, None)
+    traces = load_traces(trace_dir)
+    images = published_sets(traces)
     return {
         "input_hz": 15.0 * rate, "background": "saved" if params else "learned",
-        "frame_sets_sent": sum(len(v) for v in images.values()),
+        "frame_sets_sent": len(images),
         "input": ("bag player" + (f" ({bag.name})" if compressed else "")
                   + (" (PNG silhouettes)" if silhouette_transport == "compressed" else "")) if videos is None
         else f"capture nodes ({videos[0].parent.name} files)",
         **_pose_timing(images, poses, rate, n_sets),
-        "stages": _stage_timings(log_dir),
+        "stages": _stage_timings(row_dir),
         **_latencies(images, poses, rate),
+        **node_breakdown(row_dir, cpu, images, len(images)),
+        "stage_latency": stage_latency(traces, images, poses, BACKGROUND_FRAMES),
+        "frame_ms": frame_times(traces, BACKGROUND_FRAMES),
     }
 
 
@@ -155,16 +161,20 @@ def _feeders(graph: Graph, bag: Path, rate: float, params: Path | None, videos: 
                                          f"bag:={bag.resolve()}", "-p", f"rate:={rate}",
                                          "-p", "wait_for_subscribers:=10.0", "-p", "settle:=2.0",
                                          "-p", "exit_when_done:=true", "-p", f"topics:={topics}"])]
-    from voxpose_tools.live import CAPTURE_START_S, LiveOptions, capture_specs, check_sources
+    from voxpose_tools.live import LiveOptions, capture_specs, check_sources
 
     opts = LiveOptions(bag / "rig.yaml", [str(v) for v in videos], params=params)
+    # a common start time far enough ahead that four capture processes starting at once on two
+    # cores are ready for it (a file source skips the frames it is late for, as a camera would)
     return capture_specs(opts, graph.rig, check_sources(graph.rig, opts.sources),
-                         start_stamp=round(time.time() + CAPTURE_START_S, 3))
+                         start_stamp=round(time.time() + CAPTURE_START_BENCH_S, 3))
 
 
 def _play(graph: Graph, watcher: GraphWatcher, bag: Path, rate: float, log_dir: Path, params: Path | None,
-          videos: list[Path] | None, compressed: bool) -> int:
-    """Bring the graph up, feed it the recording once, take it down; the frame sets in the bag."""
+          videos: list[Path] | None, compressed: bool) -> tuple[int, list[tuple[float, dict[str, float]]]]:
+    """Bring the graph up, feed it the recording once, take it down; the frame sets in the bag, and
+    every node's CPU time sampled while it played (time.monotonic(), {node: CPU s})."""
+    cpu: list[tuple[float, dict[str, float]]] = []
     try:
         graph.start()
         missing = watcher.wait_for_nodes([s.name for s in graph.specs()], 60.0, graph)
@@ -180,19 +190,22 @@ def _play(graph: Graph, watcher: GraphWatcher, bag: Path, rate: float, log_dir: 
         end = t0 + duration + 30.0  # the feeders start, wait for their subscribers, settle, play, exit
         while any(graph.procs[f.name].poll() is None for f in feeders) and time.monotonic() < end:
             watcher.spin_for(0.2)
+            cpu.append((time.monotonic(), graph.cpu_by_node()))
         for f in feeders:
             graph.stop_node(f.name)
-        watcher.spin_for(1.5)  # the last poses
+        for _ in range(5):  # the last poses
+            watcher.spin_for(0.3)
+            cpu.append((time.monotonic(), graph.cpu_by_node()))
     finally:
         graph.stop()
         watcher.close()
-    return n_sets
+    return n_sets, cpu
 
 
 def _stage_timings(log_dir: Path) -> dict[str, list[tuple[int, float, float]]]:
     """Each stage's timing lines in the node logs: (frames, median ms, p95 ms) per node."""
     stages: dict[str, list[tuple[int, float, float]]] = {}
-    for log in log_dir.glob("*.log"):
+    for log in sorted(log_dir.glob("*.log")):
         for m in TIMING.finditer(log.read_text(errors="replace")):
             stages.setdefault(m["stage"], []).append((int(m["n"]), float(m["med"]), float(m["p95"])))
     return stages
@@ -310,7 +323,10 @@ def run(bag: Path | None = None, domain_id: int = 91) -> list[dict]:
 
 
 def format_rows(rows: list[dict]) -> str:
-    out = ["| input | fed by | background | frame sets seen by the benchmark | poses (of the bag's sets after the 20 background frames) | poses / s | latency median (p95; p95 after the first 2 s), ms | "
+    """The rows as a markdown table (frame sets published of the bag's; poses of the published sets
+    after the first 20, which segmentation learns from)."""
+    out = ["| input | fed by | background | frame sets published (of the bag's) | poses (of the published sets after "
+           "the first 20) | poses / s | latency median (p95; p95 after the first 2 s), ms | "
            "per-stage ms / frame, median (p95) |", "|---|---|---|---|---|---|---|---|"]
     for r in rows:
         st = []
@@ -319,8 +335,9 @@ def format_rows(rows: list[dict]) -> str:
             med = np.average([v[1] for v in vals], weights=[max(v[0], 1) for v in vals])
             p95 = max(v[2] for v in vals)
             st.append(f"{stage} {med:.1f} ({p95:.1f})" + (f" x{len(vals)}" if len(vals) > 1 else "") + f" [{n}]")
-        kept = 100.0 * r["poses_after_background"] / max(r["frame_sets_in_bag"] - BACKGROUND_FRAMES, 1)
-        out.append(f"| {r['input_hz']:.3g} Hz x 4 cameras | {r.get('input', 'bag player')} | {r['background']} | {r['frame_sets_sent']} | {r['poses_after_background']} ({kept:.0f} %) | "
+        kept = 100.0 * r["poses_after_background"] / max(r["frame_sets_sent"] - BACKGROUND_FRAMES, 1)
+        out.append(f"| {r['input_hz']:.3g} Hz x 4 cameras | {r.get('input', 'bag player')} | {r['background']} | "
+                   f"{r['frame_sets_sent']} ({r['frame_sets_in_bag']}) | {r['poses_after_background']} ({kept:.0f} %) | "
                    f"{r['poses_per_s']:.1f} | "
                    f"{r['latency_ms_median']:.0f} ({r['latency_ms_p95']:.0f}; {r['steady_latency_ms_p95']:.0f}) | "
                    f"{'; '.join(st)} |")
