@@ -11,9 +11,10 @@ from typing import Any
 import numpy as np
 import pytest
 
-from voxpose_segmentation.background import InlineExecutor, StreamParams, StreamSegmenter
+from voxpose_segmentation.background import StreamParams, StreamSegmenter
 from voxpose_segmentation.cleanup import CleanupParams, clean_silhouette
 from voxpose_segmentation.horprasert import HorprasertModel, HorprasertParams, for_lossy_input
+from voxpose_segmentation.segmented import InlineExecutor
 
 SHAPE = (48, 64)
 

@@ -25,7 +25,8 @@ from voxpose_common.image_conversions import (
     fill_image,
     frame_to_array,
 )
-from voxpose_segmentation.background import InlineExecutor, StreamParams, StreamSegmenter
+from voxpose_segmentation.background import StreamParams, StreamSegmenter
+from voxpose_segmentation.segmented import InlineExecutor
 
 SHAPE = (48, 64)
 

@@ -29,7 +29,6 @@ from __future__ import annotations
 
 import time
 from collections import Counter, deque
-from collections.abc import Callable
 from concurrent.futures import Executor, Future, ThreadPoolExecutor
 from dataclasses import dataclass
 from pathlib import Path
@@ -50,7 +49,8 @@ from voxpose_segmentation.horprasert import (
 )
 from voxpose_segmentation.learned import LearnedSegmenter
 from voxpose_segmentation.mog2 import Mog2Segmenter
-from voxpose_segmentation.person import PersonModel, PersonParams, PersonResult
+from voxpose_segmentation.person import PersonModel, PersonParams
+from voxpose_segmentation.segmented import Event, Segmented, describe, frame_layout, model_layout
 
 METHODS = ("horprasert", "opencv_mog2", "learned", "person")
 LOSSY_MODES = ("auto", "true", "false")
@@ -82,40 +82,6 @@ class StreamParams:
                                      "its parameters left at the default): auto: when the frames arrive as JPEG; "
                                      "true: always (a camera whose driver decoded MJPG, say); false: never",
                              choices=LOSSY_MODES)
-
-
-@dataclass(frozen=True)
-class Event:
-    """A line for the node's log (level info, warn or error), or a drop (level drop) by reason."""
-
-    level: str
-    text: str
-    reason: str = ""
-
-
-@dataclass
-class Segmented:
-    """A frame's silhouette (uint8, 255 = person), its classes (with `classes`), the seconds it
-    took, the tag the frame came with (the message header, say), and method person's answer
-    (landmarks, timings)."""
-
-    tag: Any
-    silhouette: np.ndarray
-    classes: np.ndarray | None
-    seconds: float
-    person: PersonResult | None = None
-
-
-class InlineExecutor(Executor):
-    """Runs what is submitted at once, in the caller's thread (a synchronous training)."""
-
-    def submit(self, fn: Callable, /, *args: Any, **kwargs: Any) -> Future:
-        future: Future = Future()
-        try:
-            future.set_result(fn(*args, **kwargs))
-        except BaseException as exc:  # noqa: BLE001 - handed to whoever reads the future
-            future.set_exception(exc)
-        return future
 
 
 class StreamSegmenter:
@@ -161,7 +127,7 @@ class StreamSegmenter:
         if model_file and Path(model_file).exists():
             try:
                 model = HorprasertModel.load(model_file, self.params)
-                self.segmenter, self.layout = model, _model_layout(model)
+                self.segmenter, self.layout = model, model_layout(model)
                 self._log("info", f"background model loaded from {model_file} ({describe(self.layout)})")
             except (OSError, KeyError, ValueError) as exc:
                 self._log("error", f"cannot load {model_file}: {exc}; learning from the stream")
@@ -353,21 +319,3 @@ class StreamSegmenter:
     def _drop(self, reason: str, detail: str) -> None:
         self.counts[reason] += 1
         self.events.append(Event("drop", detail, reason))
-
-
-def frame_layout(img: np.ndarray) -> tuple:
-    """(shape, encoding) of a frame: what a background model is learned on."""
-    return img.shape, "mono" if img.ndim == 2 else "colour"
-
-
-def _model_layout(model: HorprasertModel) -> tuple:
-    h, w = (int(v) for v in model.shape)
-    return ((h, w), "mono") if model.channels == 1 else ((h, w, model.channels), "colour")
-
-
-def describe(layout: tuple | None) -> str:
-    """'640x480 colour' for a layout."""
-    if layout is None:
-        return "nothing"
-    shape, encoding = layout
-    return f"{shape[1]}x{shape[0]} {encoding}"

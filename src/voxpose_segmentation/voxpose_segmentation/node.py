@@ -50,10 +50,11 @@ from voxpose_common.rig import RigError, load_rig
 from voxpose_common.ros_node import DropCounter, LiveParameters, StageTimer, StartError, declare_params, run_node
 from voxpose_common.stamps import stamp_to_ns
 from voxpose_msgs.msg import Keypoints2D
-from voxpose_segmentation.background import Segmented, StreamParams, StreamSegmenter
+from voxpose_segmentation.background import StreamParams, StreamSegmenter
 from voxpose_segmentation.cleanup import CleanupParams
 from voxpose_segmentation.horprasert import CLASS_COLOURS, HorprasertParams
 from voxpose_segmentation.person import PersonParams, PersonResult, keypoints_of
+from voxpose_segmentation.segmented import Segmented
 from voxpose_segmentation.tflite_model import ModelFileError
 
 
