@@ -160,3 +160,42 @@ def test_a_camera_that_took_the_back_for_the_front_is_mirrored() -> None:
         uv, _ = c.project(X)
         np.testing.assert_allclose(o.uv, uv[o.joints], atol=1e-6)  # every camera's labels right again
     assert mirror_if_swapped(cams, obs, X, margin=0.3) == 0
+
+
+def test_most_cameras_mirrored_means_the_model_is() -> None:
+    from voxpose_tracker.fit.tracker import MIRROR
+    from voxpose_tracker.keypoints import mirrored_cameras, model_mirrored
+
+    cams = _cameras()
+    X = _pose()
+    obs = [joint_observations(_keypoints(c, X), 0.5) for c in cams]
+    assert mirrored_cameras(cams, obs, X[MIRROR], margin=0.3) == list(range(len(cams)))
+    assert model_mirrored(cams, obs, X[MIRROR], margin=0.3)  # every camera sees the other side
+    assert not model_mirrored(cams, obs, X, margin=0.3)
+    obs[0] = obs[0].mirrored()  # type: ignore[union-attr]
+    assert not model_mirrored(cams, obs, X, margin=0.3)  # one camera of several: that camera's model
+    assert not model_mirrored(cams[:1], obs[:1], X, margin=0.3)  # one camera alone cannot outvote the model
+
+
+def test_the_mirror_image_is_fitted_with_its_own_sides() -> None:
+    """The tracker's alternatives and fresh fits score a skeleton with each camera's keypoints
+    exchanged where that skeleton explains them so: a skeleton and its mirror image then cost the
+    same on the keypoints, and the hull and the silhouettes tell them apart."""
+    from voxpose_tracker.factory import default_params
+    from voxpose_tracker.fit.cameras import Cameras
+    from voxpose_tracker.fit.tracker import MIRROR, FitTracker
+
+    cams = _cameras()
+    X = _pose()
+    obs = [joint_observations(_keypoints(c, X), 0.5) for c in cams]
+    p = default_params("fit")
+    tracker = FitTracker(p["fit_tracker"], p["fit"], p["acquisition"], p["hull"])
+    cameras = Cameras(cams, [np.zeros((240, 320), np.uint8)] * len(cams), list(obs))
+    for skeleton in (X, X[MIRROR]):
+        sided = tracker._sided(cameras, skeleton)
+        assert sided is not None and sided is not cameras
+        for c, o in zip(cams, sided.keypoints, strict=True):
+            uv, _ = c.project(skeleton)
+            assert o is not None
+            np.testing.assert_allclose(o.uv, uv[o.joints], atol=1e-6)  # labelled as the skeleton's sides
+    assert [o.uv.tolist() for o in cameras.keypoints if o is not None] == [o.uv.tolist() for o in obs if o is not None]

@@ -136,12 +136,12 @@ def skeleton_from_triangulated(tri: dict[int, tuple[np.ndarray, int]], template:
 assert JOINT_NAMES[0] == "head" and JOINT_NAMES[1] == "neck"
 
 
-def mirror_if_swapped(models: Sequence[Any], observations: list[JointObservations | None], X: np.ndarray,
-                      margin: float) -> int:
-    """Exchange left and right in the cameras whose keypoints the mirrored labelling explains better
-    (by the fraction `margin` of the confidence-weighted reprojection distance) for the skeleton X
-    (a prediction); returns how many were exchanged."""
-    swapped = 0
+def mirrored_cameras(models: Sequence[Any], observations: Sequence[JointObservations | None], X: np.ndarray,
+                     margin: float) -> list[int]:
+    """The cameras whose keypoints the mirrored labelling (left and right exchanged) explains
+    better, by the fraction `margin` of the confidence-weighted reprojection distance, for the
+    skeleton X (a prediction)."""
+    out = []
     for i, (model, obs) in enumerate(zip(models, observations, strict=True)):
         if obs is None:
             continue
@@ -150,6 +150,24 @@ def mirror_if_swapped(models: Sequence[Any], observations: list[JointObservation
         same = float(np.sum(obs.confidence * np.linalg.norm(uv[obs.joints] - obs.uv, axis=1)))
         other = float(np.sum(mirrored.confidence * np.linalg.norm(uv[mirrored.joints] - mirrored.uv, axis=1)))
         if other < (1.0 - margin) * same:
-            observations[i] = mirrored
-            swapped += 1
-    return swapped
+            out.append(i)
+    return out
+
+
+def mirror_if_swapped(models: Sequence[Any], observations: list[JointObservations | None], X: np.ndarray,
+                      margin: float) -> int:
+    """Exchange left and right in the cameras of `mirrored_cameras`; returns how many were exchanged."""
+    swapped = mirrored_cameras(models, observations, X, margin)
+    for i in swapped:
+        obs = observations[i]
+        assert obs is not None
+        observations[i] = obs.mirrored()
+    return len(swapped)
+
+
+def model_mirrored(models: Sequence[Any], observations: Sequence[JointObservations | None], X: np.ndarray,
+                   margin: float) -> bool:
+    """Whether most cameras with keypoints (at least two) see the skeleton X with left and right
+    exchanged: then the model, not each camera's person model, took the back for the front."""
+    seen = sum(o is not None for o in observations)
+    return seen >= 2 and 2 * len(mirrored_cameras(models, observations, X, margin)) > seen

@@ -86,6 +86,8 @@ class FitTrackerParams:
                                             "cameras whose keypoints' rays all pass within this distance of it, m")
     keypoint_mirror_margin: float = live_param(0.3, "with keypoints: a camera's left and right are exchanged for the "
                                                     "frame when the prediction explains the exchanged labels better "
-                                                    "by this fraction (0: never)", maximum=1.0)
-    keypoint_joints: int = live_param(8, "with keypoints: acquisition starts from the triangulated skeleton when at "
-                                         "least this many joints are triangulated (else the standing hypotheses)")
+                                                    "by this fraction; when most cameras do, the model is mirrored "
+                                                    "instead (0: never)", maximum=1.0)
+    keypoint_joints: int = live_param(8, "with keypoints: acquisition tries the triangulated skeleton and its mirror "
+                                         "image, beside the standing hypotheses, when at least this many joints are "
+                                         "triangulated")

@@ -19,7 +19,7 @@ from voxpose_tracker.fit.hypotheses import keypoint_hypothesis, standing_hypothe
 from voxpose_tracker.fit.params import FitParams, FitTrackerParams
 from voxpose_tracker.fit.pose import capsule_labels, configuration_from_joints
 from voxpose_tracker.head import HeadParams, crust_score_at, find_head
-from voxpose_tracker.keypoints import joint_observations, mirror_if_swapped, triangulate
+from voxpose_tracker.keypoints import joint_observations, mirror_if_swapped, model_mirrored, triangulate
 from voxpose_tracker.plausibility import PlausibilityParams
 
 J = JOINT_ID
@@ -73,7 +73,8 @@ class FitTracker:
         self.since_acquire = 0
         self._fresh_job: _FreshJob | None = None
         self.counters = {"frames": 0, "clock_jumps": 0, "acquisitions": 0, "acquisition_failures": 0, "losses": 0,
-                         "switches": 0, "reacquisitions": 0, "keypoints_mirrored": 0}
+                         "switches": 0, "reacquisitions": 0, "keypoints_mirrored": 0,
+                         "model_mirrored": 0}
         self.start = FrameStart(self.counters, person)
 
     def reset(self) -> None:
@@ -159,9 +160,16 @@ class FitTracker:
         body_vel = vel[[J["hip_left"], J["hip_right"]]].mean(axis=0)
         pred = self.X + (body_vel + self.p.velocity_damping * (vel - body_vel)) * min(scale, 2.0)
         if d.cameras is not None and d.cameras.keypoints and self.p.keypoint_mirror_margin > 0:
+            margin = self.p.keypoint_mirror_margin
+            if model_mirrored(d.cameras.models, d.cameras.keypoints, pred, margin):
+                # most cameras see the other side: the model took the back for the front (exchanging
+                # those cameras' keypoints instead would hold it there for good)
+                pred, self.X = pred[MIRROR], self.X[MIRROR]
+                self.X_prev = self.X_prev[MIRROR] if self.X_prev is not None else None
+                self.counters["model_mirrored"] += 1
             # a camera whose person model took the back for the front: its left and right exchanged
             self.counters["keypoints_mirrored"] += mirror_if_swapped(d.cameras.models, d.cameras.keypoints, pred,
-                                                                     self.p.keypoint_mirror_margin)
+                                                                     margin)
         sig = np.full(len(JOINT_NAMES), self.p.sigma_motion * scale)
         for n in STEADY:
             sig[J[n]] = self.p.sigma_motion_torso * scale
@@ -176,7 +184,7 @@ class FitTracker:
         best, name = r, ""
         for label, X in (("mirrored", r.X[MIRROR]), ("legs swapped", self._swap(r.X, LEGS)),
                          ("arms swapped", self._swap(r.X, ARMS))):
-            alt = self.fitter.fit(X, r.height, d.pts, d.field, d.vs, d.cameras, iterations=3,
+            alt = self.fitter.fit(X, r.height, d.pts, d.field, d.vs, self._sided(d.cameras, X), iterations=3,
                                   height_sigma=self.p.height_sigma_track, girth0=r.girth,
                                   girth_sigma=self.p.girth_sigma_track)
             if alt.cost < best.cost * (1 - self.p.switch_margin):
@@ -185,6 +193,16 @@ class FitTracker:
             self.counters["switches"] += 1
             return best, f"switched to the {name} model"
         return None
+
+    def _sided(self, cameras: Cameras | None, X: np.ndarray) -> Cameras | None:
+        """The cameras with each one's keypoints given the sides of the skeleton X (left and right
+        exchanged where X explains them better so): a person model cannot tell a back from a front
+        without a face, so that among X and its mirror image the hull and the silhouettes decide."""
+        if cameras is None or not cameras.keypoints or self.p.keypoint_mirror_margin <= 0:
+            return cameras
+        sided = dataclasses.replace(cameras, keypoints=list(cameras.keypoints))
+        mirror_if_swapped(sided.models, sided.keypoints, X, self.p.keypoint_mirror_margin)
+        return sided
 
     @staticmethod
     def _swap(X: np.ndarray, idx: list[int]) -> np.ndarray:
@@ -203,12 +221,13 @@ class FitTracker:
         return self._finish(d, self._hull_fits(d, cands, keep is not None), keep is not None)
 
     def _candidates(self, d: _Data, tracking: bool) -> list[np.ndarray]:
-        """The skeletons to fit afresh: the one the keypoints triangulate, or the standing hypotheses."""
+        """The skeletons to fit afresh: the one the keypoints triangulate and its mirror image (a
+        person model may take a back for a front), then the standing hypotheses (the hull and the
+        silhouettes tell front from back where the keypoints cannot)."""
         H0 = self._fresh_height(d, tracking)
         from_keypoints = self._keypoint_hypothesis(d, H0)
-        if from_keypoints is not None:  # the cameras' keypoints say where the joints are
-            return [from_keypoints]
-        return standing_hypotheses(d.pts, find_head(d.grid, self.head_params), H0, self.p.headings)
+        standing = standing_hypotheses(d.pts, find_head(d.grid, self.head_params), H0, self.p.headings)
+        return standing if from_keypoints is None else [from_keypoints, from_keypoints[MIRROR], *standing]
 
     def _fresh_height(self, d: _Data, tracking: bool) -> float:
         top = d.pts[:, 2].max() + 0.5 * d.vs
@@ -235,12 +254,12 @@ class FitTracker:
         pr = self._fresh_priors(tracking)
         if d.cameras is not None:  # the silhouettes (slower) decide among the hull's best few
             results = sorted(results, key=lambda r: r.cost)[:max(1, self.p.camera_hypotheses)]
-            results = [self.fitter.fit(r.X, r.height, d.pts, d.field, d.vs, d.cameras,
+            results = [self.fitter.fit(r.X, r.height, d.pts, d.field, d.vs, self._sided(d.cameras, r.X),
                                        iterations=self.p.acquire_iterations, **pr) for r in results]
             stale = False  # every one refitted on this frame
         best = min(results, key=lambda r: r.cost)
         pr["girth0"] = best.girth
-        refined = self.fitter.fit(best.X.copy(), best.height, d.pts, d.field, d.vs, d.cameras,
+        refined = self.fitter.fit(best.X.copy(), best.height, d.pts, d.field, d.vs, self._sided(d.cameras, best.X),
                                   iterations=self.p.refine_iterations, **pr)
         return refined if stale or refined.cost < best.cost else best
 
