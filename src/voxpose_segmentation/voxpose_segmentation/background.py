@@ -49,12 +49,13 @@ from voxpose_segmentation.horprasert import (
 )
 from voxpose_segmentation.learned import LearnedSegmenter
 from voxpose_segmentation.mog2 import Mog2Segmenter
-from voxpose_segmentation.person import PersonModel, PersonParams
+from voxpose_segmentation.person import PersonModel, PersonParams, PersonResult
 from voxpose_segmentation.segmented import Event, Segmented, describe, frame_layout, model_layout
 
-METHODS = ("horprasert", "opencv_mog2", "learned", "person")
+METHODS = ("auto", "horprasert", "opencv_mog2", "learned", "person")
 LOSSY_MODES = ("auto", "true", "false")
 UNTRAINED = ("learned", "person")  # the methods that learn nothing from the stream
+KEYPOINT_METHODS = ("person", "auto")  # the methods that give the person model's keypoints
 
 Segmenter = HorprasertModel | Mog2Segmenter | LearnedSegmenter | PersonModel
 
@@ -63,7 +64,9 @@ Segmenter = HorprasertModel | Mog2Segmenter | LearnedSegmenter | PersonModel
 class StreamParams:
     """How a camera's stream is segmented (segmentation_node parameters of the same names)."""
 
-    method: str = param("horprasert", "horprasert (background model), opencv_mog2, learned (MediaPipe's selfie "
+    method: str = param("horprasert", "auto (the background model's silhouettes where the scene was seen empty "
+                                      "first, else the person model's; the person model's 2D keypoints always), "
+                                      "horprasert (background model), opencv_mog2, learned (MediaPipe's selfie "
                                       "segmentation) or person (BlazePose: the person's silhouette and 2D keypoints); "
                                       "learned and person need no empty frames", choices=METHODS)
     training_frames: int = param(20, "frames of the empty scene to learn from, frames (at least 2)")
@@ -115,6 +118,9 @@ class StreamSegmenter:
         self.model_lossy: bool | None = None  # the settings the model has (None: its own)
         self.frames = 0  # frames segmented
         self.person_found: bool | None = None  # method person: whether the last frame had a person
+        # method auto: the person model, for every frame's keypoints (and the silhouettes while no
+        # empty scene was seen)
+        self.keypointer: PersonModel | None = PersonModel(person) if self.method == "auto" else None
         if self.method == "person":
             self.segmenter = PersonModel(person)
         if self.method == "learned":
@@ -128,9 +134,22 @@ class StreamSegmenter:
             try:
                 model = HorprasertModel.load(model_file, self.params)
                 self.segmenter, self.layout = model, model_layout(model)
-                self._log("info", f"background model loaded from {model_file} ({describe(self.layout)})")
+                self._log("info", f"background model loaded from {model_file} ({describe(self.layout)})"
+                          + ("; the person model's keypoints" if self.keypointer is not None else ""))
             except (OSError, KeyError, ValueError) as exc:
                 self._log("error", f"cannot load {model_file}: {exc}; learning from the stream")
+
+    @property
+    def person_model(self) -> PersonModel | None:
+        """The person model this stream runs (methods person and auto), for its counts."""
+        if self.keypointer is not None:
+            return self.keypointer
+        return self.segmenter if isinstance(self.segmenter, PersonModel) else None
+
+    @property
+    def keypoints(self) -> bool:
+        """Whether this stream gives the person model's keypoints (methods person and auto)."""
+        return self.method in KEYPOINT_METHODS
 
     # -- what the node calls -----------------------------------------------------------------
     @property
@@ -171,7 +190,9 @@ class StreamSegmenter:
             return []
         self.segmenter, self.model_lossy = seg, None
         self._log("info", f"background learned from {counted(self._training_count, 'frame')} ({self.method}) in {ms:.0f} ms; "
-                          f"{counted(len(self.backlog), 'frame')} waited")
+                          f"{counted(len(self.backlog), 'frame')} waited"
+                          + ("; silhouettes from the background model, keypoints from the person model"
+                             if self.keypointer is not None else ""))
         if self.p.save_background_model and isinstance(seg, HorprasertModel):
             seg.save(self.p.save_background_model)
             self._log("info", f"background model saved to {self.p.save_background_model}")
@@ -184,6 +205,8 @@ class StreamSegmenter:
                 self.segmenter.reset()
                 return True, "person model: nothing to learn; the person is detected again"
             return True, "learned segmentation: nothing to learn"
+        if self.keypointer is not None:
+            self.keypointer.reset()
         self.segmenter, self.collected, self.layout, self._run = None, [], None, (None, 0)
         self._generation += 1
         self.backlog.clear()
@@ -215,6 +238,14 @@ class StreamSegmenter:
             self._run = (None, 0)
         if self.segmenter is None:
             self.layout = layout
+            if self.keypointer is not None:  # method auto: is the scene empty?
+                seen = self.keypointer.process(img, stamp)
+                if seen.found:  # a person before an empty scene was seen: the person model's silhouettes
+                    self.segmenter, self.collected = self.keypointer, []
+                    self._log("info", "a person in view before the empty scene was seen: silhouettes and keypoints "
+                                      "from the person model")
+                    self.frames += 1
+                    return [self._person_frame(tag, seen)]
             self.collected.append(img)
             if len(self.collected) >= self.training_frames:
                 self._start_training(lossy)
@@ -224,8 +255,13 @@ class StreamSegmenter:
             self._use_settings(self.segmenter, lossy)
         self.frames += 1
         if isinstance(self.segmenter, PersonModel):
-            return [self._person(self.segmenter, tag, img, stamp)]
-        return self._segment(tag, img)
+            return [self._person_frame(tag, self.segmenter.process(img, stamp))]
+        out = self._segment(tag, img)
+        if out and self.keypointer is not None:  # method auto: the background's silhouette, the person's keypoints
+            t0 = time.perf_counter()
+            out[0].person = self.keypointer.process(img, stamp)
+            out[0].seconds += time.perf_counter() - t0
+        return out
 
     def _stretch_of(self, layout: tuple) -> bool:
         """A frame of another layout than the background's: dropped and counted (False), unless it
@@ -266,7 +302,7 @@ class StreamSegmenter:
 
     def _segment(self, tag: Any, img: np.ndarray) -> list[Segmented]:
         seg = self.segmenter
-        if seg is None or isinstance(seg, PersonModel):  # (method person: _person)
+        if seg is None or isinstance(seg, PersonModel):  # (the person model's: _person_frame)
             return []
         t0 = time.perf_counter()
         classes = None
@@ -283,10 +319,9 @@ class StreamSegmenter:
         sil = clean_silhouette(fg, self.cleanup)
         return [Segmented(tag, sil, classes, time.perf_counter() - t0)]
 
-    def _person(self, model: PersonModel, tag: Any, img: np.ndarray, stamp: float | None) -> Segmented:
-        """Method person: the model's silhouette and landmarks; a change between frames with and
+    def _person_frame(self, tag: Any, res: PersonResult) -> Segmented:
+        """The person model's silhouette and landmarks of a frame; a change between frames with and
         without a person is logged."""
-        res = model.process(img, stamp)
         if res.found != self.person_found:
             self._log("info", "person found" if res.found else "no person found: empty silhouettes until one is")
             self.person_found = res.found
@@ -295,7 +330,7 @@ class StreamSegmenter:
     def _learn(self, frames: np.ndarray, params: HorprasertParams) -> tuple[Segmenter, float]:
         """The background model of frames and the ms it took (in the executor; numpy releases the GIL)."""
         t0 = time.perf_counter()
-        seg = HorprasertModel(params) if self.method == "horprasert" else Mog2Segmenter()
+        seg = Mog2Segmenter() if self.method == "opencv_mog2" else HorprasertModel(params)  # (auto: Horprasert)
         seg.train(frames)
         return seg, 1000.0 * (time.perf_counter() - t0)
 
@@ -319,3 +354,5 @@ class StreamSegmenter:
     def _drop(self, reason: str, detail: str) -> None:
         self.counts[reason] += 1
         self.events.append(Event("drop", detail, reason))
+
+

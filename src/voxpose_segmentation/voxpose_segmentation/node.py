@@ -102,7 +102,7 @@ class SegmentationNode(Node):
         self.person_timers = {step: StageTimer(f"person {step} {ns}".strip()) for step in ("detector", "landmarks",
                                                                                           "mask")}
         self.pub_keypoints = (self.create_publisher(Keypoints2D, "keypoints", self.output_qos)
-                              if self.core.method == "person" else None)
+                              if self.core.keypoints else None)
         self.pub = self.create_publisher(Image, "silhouette", self.output_qos)
         # the same silhouette as a 1-bit PNG (about 0.5 kB instead of 77 kB), encoded only while
         # somebody subscribes: what carving on another host reads (issue 18)
@@ -229,8 +229,9 @@ class SegmentationNode(Node):
         self.core.shutdown()
         self.timer.print_summary()
         self.breakdown.print_summary()
-        model = getattr(self.core.segmenter, "counts", None)  # method person's
-        if self.core.method == "person" and model is not None:
+        person = self.core.person_model
+        model = person.counts if person is not None else None
+        if model is not None:
             for timer in self.person_timers.values():
                 timer.print_summary()
             print(f"[segmentation {self.get_namespace().strip('/')}] person: {model.frames} frames, {model.found} "

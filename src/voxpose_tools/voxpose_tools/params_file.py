@@ -13,7 +13,7 @@ from pathlib import Path
 from typing import Any
 
 from voxpose_common.rig import Rig
-from voxpose_segmentation import UNTRAINED, StreamParams
+from voxpose_segmentation import KEYPOINT_METHODS, UNTRAINED, StreamParams
 
 DEFAULT_TRAINING_FRAMES = StreamParams().training_frames
 
@@ -83,8 +83,8 @@ def segmentation_method(params: Path | None, camera: str) -> str:
 
 def keypoints_topics(params: Path | None, rig: Rig) -> list[str]:
     """The keypoints topics the graph will publish: those of the cameras whose segmentation is
-    method person."""
-    return [c.keypoints_topic for c in rig.cameras if segmentation_method(params, c.name) == "person"]
+    method person or auto."""
+    return [c.keypoints_topic for c in rig.cameras if segmentation_method(params, c.name) in KEYPOINT_METHODS]
 
 
 def room_bounds(params: Path | None) -> tuple[list[float], list[float]]:

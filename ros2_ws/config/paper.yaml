@@ -1,0 +1,12 @@
+# The paper's pipeline (Mikić, Trivedi, Hunter and Cosman, CVPR 2001), as a named configuration:
+#   voxpose process --bag BAG --rig RIG.yaml --out OUT --params ros2_ws/config/paper.yaml
+# Each camera's segmentation learns the empty scene from the first frames (Horprasert's background
+# model: the recording or the cameras must start without the person), and the tracker is the
+# paper's: crust-template head, torso and limbs grown from it, the EKF, Mahalanobis labelling
+# (`ekf`: with the multilevel model and the corrections; `paper`: the paper's tracker alone).
+/**/segmentation:
+  ros__parameters:
+    method: horprasert      # auto | horprasert | opencv_mog2 | learned | person
+/tracker:
+  ros__parameters:
+    method: ekf             # ekf | paper | fit (read-only)
