@@ -91,3 +91,32 @@ def test_jpeg_kind_round_trips_frames_as_a_camera_stream_would() -> None:
     diff = np.abs(out.astype(int) - img.astype(int))
     assert 0.1 < diff.mean() < 4.0, diff.mean()
     assert np.abs(out[100:140, 130:170].mean(axis=(0, 1)) - (200, 40, 40)).max() < 6
+
+
+@pytest.mark.slow
+def test_the_default_method_gets_each_cameras_person_keypoints() -> None:
+    """Method `default` is the fit with each camera's person-model keypoints of its rendered images
+    (the same as a person model run on those images here), `fit` the same frames without them; the
+    keypoints land on the true joints' projections."""
+    from voxpose_bench.generalization import uses_keypoints, uses_views
+    from voxpose_bench.tracker import frame_views
+    from voxpose_sim.variation import suite
+
+    spec = dataclasses.replace(suite("check", 30)[3], duration_s=0.6)
+    _, frames = sequence_frames(spec, "computed", keypoints=True)
+    _, plain = sequence_frames(spec, "computed")
+    assert all(f["keypoints"] is not None and len(f["keypoints"]) == len(f["cameras"]) for f in frames)
+    assert all(p["keypoints"] is None for p in plain)
+    for f, p in zip(frames, plain, strict=True):  # keypoints change nothing else
+        assert np.array_equal(f["grid"].occupancy, p["grid"].occupancy)
+    assert uses_keypoints("default") and uses_views("default") and not uses_keypoints("fit")
+    f = next(f for f in frames if f["person"])
+    assert frame_views(f, True).keypoints is f["keypoints"] and frame_views(f).keypoints is None
+    errors = []
+    for cam, kp in zip(f["cameras"], f["keypoints"], strict=True):
+        names = {n: i for i, n in enumerate(kp.names)}
+        for joint, landmark in (("wrist_left", "left_wrist"), ("knee_right", "right_knee")):
+            if landmark in names and kp.confidence[names[landmark]] > 0.5:
+                uv, _ = cam.project(f["joints"][joint][None])
+                errors.append(np.linalg.norm(uv[0] - kp.uv[names[landmark]]))
+    assert errors and np.median(errors) < 15.0, errors  # pixels

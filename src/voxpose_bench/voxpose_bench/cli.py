@@ -34,9 +34,10 @@ def build_parser() -> argparse.ArgumentParser:
     b.add_argument("--silhouettes", choices=["truth", "computed", "both", "jpeg"], default="both",
                    help="generalization: exact silhouettes (the tracker alone) or the graph's stages offline "
                         "(both: the two; jpeg: the stages on JPEG q90 frames, with the compressed-input settings)")
-    b.add_argument("--methods", default="fit,ekf,paper,standing",
-                   help="generalization: comma-separated methods: fit (whole-body fit to the hull and the "
-                        "silhouettes), fit_hull (the hull alone), ekf (the default tracker), paper, standing "
+    b.add_argument("--methods", default="default,fit,ekf,paper,standing",
+                   help="generalization: comma-separated methods: default (the whole-body fit to the hull, the "
+                        "silhouettes and the person model's keypoints), fit (the hull and the silhouettes), "
+                        "fit_hull (the hull alone), ekf (the paper's tracker with its corrections), paper, standing "
                         "(no tracker)")
     b.add_argument("--only", help="generalization: comma-separated sequence names")
     b.add_argument("--ablation", action="store_true",

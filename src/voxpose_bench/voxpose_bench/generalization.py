@@ -12,6 +12,8 @@ too), with the parameters for compressed input. Methods, side by side on the sam
 - `fit_hull`: the same on the hull alone (`silhouettes: false`);
 - `ekf`: the node's `method: ekf` (the default);
 - `paper`: the node's `method: paper` (the paper's tracker alone);
+- `default`: what the graph runs by default: the whole-body fit on the hull, the silhouettes and each
+  camera's person-model keypoints (BlazePose on each rendered image, frame after frame);
 - `standing`: no tracker at all, a yardstick: a standing skeleton of average proportions, arms
   hanging, dropped into each frame's hull (feet on its floor, head at its top, turned to its
   widest horizontal axis).
@@ -36,20 +38,27 @@ from voxpose_common.camera_models import make_camera
 from voxpose_common.rig import STUDIO_VOLUME
 from voxpose_eval.figures import draw_labelled
 from voxpose_eval.metrics import evaluate_poses
-from voxpose_segmentation import CleanupParams, HorprasertModel, clean_silhouette
+from voxpose_segmentation import CleanupParams, HorprasertModel, PersonModel, clean_silhouette, keypoints_of
 from voxpose_sim.body import PoseParams, Subject, skeleton
 from voxpose_sim.studio import make_view, person_silhouette, render
 from voxpose_sim.variation import layout_rig, placed, suite
-from voxpose_tracker import LOST, NO_PERSON, Tracker, default_params, make_tracker, with_overrides
+from voxpose_tracker import LOST, NO_PERSON, Tracker, default_params, keypoints_from_msg, make_tracker, with_overrides
 
-METHODS = ("fit", "fit_hull", "ekf", "paper", "standing")
+METHODS = ("default", "fit", "fit_hull", "ekf", "paper", "standing")
 EMPTY_FRAMES = 20
-TRACKER_METHOD = {"fit": "fit", "fit_hull": "fit", "ekf": "ekf", "paper": "paper"}  # bench -> tracker method
+# bench -> tracker method
+TRACKER_METHOD = {"default": "fit", "fit": "fit", "fit_hull": "fit", "ekf": "ekf", "paper": "paper"}
 
 
 def uses_views(method: str) -> bool:
-    """Whether a bench method's tracker is given the frames' silhouettes (`fit` and its ablations)."""
-    return method == "fit" or method.startswith("fit+")
+    """Whether a bench method's tracker is given the frames' silhouettes (`fit`, `default` and
+    their ablations)."""
+    return method.split("+")[0] in ("fit", "default")
+
+
+def uses_keypoints(method: str) -> bool:
+    """Whether a bench method's tracker is given each camera's keypoints (`default`, its ablations)."""
+    return method.split("+")[0] == "default"
 
 
 def make_bench_tracker(method: str) -> Tracker:
@@ -89,9 +98,11 @@ ABLATION = {
 JPEG_QUALITY = 90
 
 
-def sequence_frames(spec, silhouettes: str = "truth", voxel_size: float = 0.05) -> tuple[object, list[dict]]:
+def sequence_frames(spec, silhouettes: str = "truth", voxel_size: float = 0.05,
+                    keypoints: bool = False) -> tuple[object, list[dict]]:
     """(the placed spec, frames): per frame the stamp, the carved grid, whether the person is wholly
-    in view, the true joints, and the silhouettes used."""
+    in view, the true joints, the silhouettes used and (keypoints) each camera's person-model
+    keypoints of its rendered image."""
     rig = layout_rig(spec.layout)
     spec, frames = placed(spec, [make_camera(c) for c in rig.cameras])
     rig = layout_rig(spec.layout)
@@ -112,18 +123,23 @@ def sequence_frames(spec, silhouettes: str = "truth", voxel_size: float = 0.05) 
             m = HorprasertModel(params)
             m.train(np.stack(empty))
             models.append(m)
+    people = [PersonModel() for _ in rig.cameras] if keypoints else None  # one per camera: it tracks its crop
     out = []
     for f in frames:
+        images: list[np.ndarray] = []
+        if models is None or people is not None:
+            images = [codec(render(v, f.caps, gain=1.0 + 0.01 * rng.standard_normal(),
+                                   noise=rng.normal(0, 2.0, v.background.shape).astype(np.float32))[0])
+                      for v in views]
         if models is None:
             sils = {c.name: person_silhouette(v, f.caps) for c, v in zip(rig.cameras, views, strict=True)}
         else:
-            sils = {}
-            for c, v, m in zip(rig.cameras, views, models, strict=True):
-                img, _, _ = render(v, f.caps, gain=1.0 + 0.01 * rng.standard_normal(),
-                                   noise=rng.normal(0, 2.0, v.background.shape).astype(np.float32))
-                sils[c.name] = clean_silhouette(m.foreground(codec(img)), CleanupParams())
+            sils = {c.name: clean_silhouette(m.foreground(img), CleanupParams())
+                    for c, m, img in zip(rig.cameras, models, images, strict=True)}
+        kps = None if people is None else [keypoints_from_msg(keypoints_of(p.process(img, f.stamp_ns * 1e-9)))
+                                           for p, img in zip(people, images, strict=True)]
         out.append({"stamp": f.stamp_ns, "grid": carver.carve(sils, coarse_to_fine=True), "person": f.present,
-                    "joints": f.joints, "silhouettes": sils, "cameras": cams})
+                    "joints": f.joints, "silhouettes": sils, "cameras": cams, "keypoints": kps})
     return spec, out
 
 
@@ -162,7 +178,8 @@ def track_sequence(frames: list[dict], method: str) -> dict:
             joints = standing_skeleton(pts, f["grid"].voxel_size) if len(pts) >= 20 else {}
             state = 2 if joints else NO_PERSON
         else:
-            r = tracker.process(f["grid"], f["stamp"] * 1e-9, frame_views(f) if uses_views(method) else None)
+            views = frame_views(f, uses_keypoints(method)) if uses_views(method) else None
+            r = tracker.process(f["grid"], f["stamp"] * 1e-9, views)
             joints, state = (r.joints if r.state != LOST else {}), r.state
         ms.append((time.perf_counter() - t0) * 1000)
         if not f["person"]:
@@ -189,7 +206,7 @@ def run_sequence(args: tuple) -> dict:
     """Render, carve and track one sequence with every method (a worker's job)."""
     spec, silhouettes, methods = args
     t0 = time.perf_counter()
-    placed_spec, frames = sequence_frames(spec, silhouettes)
+    placed_spec, frames = sequence_frames(spec, silhouettes, keypoints=any(uses_keypoints(m) for m in methods))
     render_s = time.perf_counter() - t0
     row = {"spec": placed_spec, "frames": sum(f["person"] for f in frames), "render_s": render_s, "methods": {}}
     for method in methods:

@@ -23,8 +23,19 @@ from voxpose_common.voxel_conversions import Grid
 from voxpose_eval.evaluate import pose_joints
 from voxpose_eval.figures import labelled_voxels_figure
 from voxpose_eval.metrics import evaluate_poses
-from voxpose_segmentation import CleanupParams, clean_silhouette
-from voxpose_tracker import INITIALIZING, LOST, STATE_NAMES, TRACKING, Tracker, Views, acquire, make_tracker
+from voxpose_segmentation import CleanupParams, PersonModel, clean_silhouette, keypoints_of
+from voxpose_tracker import (
+    INITIALIZING,
+    LOST,
+    STATE_NAMES,
+    TRACKING,
+    Tracker,
+    Views,
+    acquire,
+    keypoints_from_msg,
+    make_tracker,
+)
+from voxpose_tracker.contract import Keypoints
 
 # a limb "reveals" its two parts (paper section 5: "at least a slight angle in the knees and
 # elbows or legs apart"): bent by at least this much, and away from the body by at least this much
@@ -33,7 +44,7 @@ MIN_AWAY_M = {"arm": 0.25, "leg": 0.25}  # elbow from the torso axis; ankles apa
 
 
 def carved_frames(bag: Path, voxel_size: float = 0.05, silhouettes: str = "truth",
-                  training_frames: int = 20) -> list[dict]:
+                  training_frames: int = 20, keypoints: bool = False) -> list[dict]:
     """Every frame of a studio recording: stamp, the carved grid, and the ground-truth joints and
     part centroids (empty dicts while nobody is in view).
 
@@ -41,13 +52,17 @@ def carved_frames(bag: Path, voxel_size: float = 0.05, silhouettes: str = "truth
     computes, offline: each camera's Horprasert model learned from the first `training_frames`
     images and the default clean-up (those frames then give no grid, as in the graph). "jpeg": the
     same from every image through JPEG q90 (as `voxpose bag compress` makes it), with the
-    parameters for compressed input (what the segmentation node takes for JPEG frames)."""
+    parameters for compressed input (what the segmentation node takes for JPEG frames). keypoints:
+    each camera's person-model keypoints of its images too (one model per camera, every image in
+    order, as the graph's segmentation `method: auto` runs it)."""
     rig = load_rig(bag / "rig.yaml")
     cameras = [make_camera(c) for c in rig.cameras]
     carver = VoxelCarver(cameras, *STUDIO_VOLUME, voxel_size=voxel_size)
     sil_topics = {c.name: f"/{c.name}/silhouette_truth" if silhouettes == "truth" else c.image_topic for c in rig.cameras}
-    topics = read_topics(bag, lambda t: t in sil_topics.values() or t == "/ground_truth/body_pose")
+    image_topics = {c.image_topic for c in rig.cameras} if keypoints else set()
+    topics = read_topics(bag, lambda t: t in sil_topics.values() or t in image_topics or t == "/ground_truth/body_pose")
     truth = topics["/ground_truth/body_pose"]
+    kps = person_keypoints({c.name: topics[c.image_topic] for c in rig.cameras}) if keypoints else None
     if silhouettes == "truth":
         sils = {cam: {t: image_to_array(m, ("mono8",)) for t, m in topics[topic].items()}
                 for cam, topic in sil_topics.items()}
@@ -67,6 +82,7 @@ def carved_frames(bag: Path, voxel_size: float = 0.05, silhouettes: str = "truth
         frames.append({
             "stamp": t, "grid": carver.carve(frame_sils, coarse_to_fine=True),
             "silhouettes": frame_sils, "cameras": cameras,
+            "keypoints": [kps[c.name][t] for c in rig.cameras] if kps is not None else None,
             "person": m.tracking_state != 0,
             "joints": pose_joints(m),
             "parts": {p.name: np.array([p.pose.position.x, p.pose.position.y, p.pose.position.z]) for p in m.parts},
@@ -74,9 +90,22 @@ def carved_frames(bag: Path, voxel_size: float = 0.05, silhouettes: str = "truth
     return frames
 
 
-def frame_views(frame: dict) -> Views:
-    """The whole-body fit's image terms for one frame: its cameras and their silhouettes."""
-    return Views(frame["cameras"], [frame["silhouettes"][c.spec.name] for c in frame["cameras"]])
+def person_keypoints(images: dict[str, dict[int, object]]) -> dict[str, dict[int, Keypoints]]:
+    """Per camera, stamp -> the person model's keypoints of its Image messages, each camera's
+    images in stamp order through a model of its own."""
+    out: dict[str, dict[int, Keypoints]] = {}
+    for cam, msgs in images.items():
+        model = PersonModel()
+        out[cam] = {t: keypoints_from_msg(keypoints_of(model.process(image_to_array(msgs[t]), t * 1e-9)))
+                    for t in sorted(msgs)}
+    return out
+
+
+def frame_views(frame: dict, keypoints: bool = False) -> Views:
+    """The whole-body fit's image terms for one frame: its cameras, their silhouettes and, with
+    `keypoints` where the frame has them, their keypoints."""
+    return Views(frame["cameras"], [frame["silhouettes"][c.spec.name] for c in frame["cameras"]],
+                 frame.get("keypoints") if keypoints else None)
 
 
 def _angle(a: np.ndarray, b: np.ndarray) -> float:
@@ -147,10 +176,12 @@ def acquisition_stats(frames: list[dict], params=None) -> dict:
     }
 
 
-def tracking_stats(frames: list[dict], tracker: Tracker | None = None, silhouettes: bool = True) -> dict:
+def tracking_stats(frames: list[dict], tracker: Tracker | None = None, silhouettes: bool = True,
+                   keypoints: bool = False) -> dict:
     """The tracker over a whole recording: contract section 5 metrics, states, ms per frame. The
-    tracker is given the frames' views (their silhouettes) as well, as the node gives them with its
-    default `silhouettes` (methods that do not use them ignore them)."""
+    tracker is given the frames' views (their silhouettes, and with `keypoints` their keypoints) as
+    well, as the node gives them with its default `silhouettes` (methods that do not use them
+    ignore them)."""
     tracker = tracker or make_tracker("ekf")
     preds: list = []
     truths: list = []
@@ -158,13 +189,16 @@ def tracking_stats(frames: list[dict], tracker: Tracker | None = None, silhouett
     ht: list = []
     track_ms: list[float] = []
     init_ms: list[float] = []
+    all_ms: list[float] = []  # every frame with the person in view
     states: list = []
     results: list = []
     for f in frames:
         t0 = time.perf_counter()
-        r = tracker.process(f["grid"], f["stamp"] * 1e-9, frame_views(f) if silhouettes else None)
+        r = tracker.process(f["grid"], f["stamp"] * 1e-9, frame_views(f, keypoints) if silhouettes else None)
         dt = time.perf_counter() - t0
         (track_ms if r.state == TRACKING else init_ms if r.state == INITIALIZING else []).append(dt * 1000)
+        if f["person"]:
+            all_ms.append(dt * 1000)
         if not f["person"]:
             continue
         states.append(r.state)
@@ -179,6 +213,8 @@ def tracking_stats(frames: list[dict], tracker: Tracker | None = None, silhouett
     m["tracking_ms_median"] = float(np.median(track_ms)) if track_ms else float("nan")
     m["tracking_ms_p95"] = float(np.percentile(track_ms, 95)) if track_ms else float("nan")
     m["initializing_ms_median"] = float(np.median(init_ms)) if init_ms else float("nan")
+    m["ms_median"] = float(np.median(all_ms)) if all_ms else float("nan")
+    m["ms_p99"] = float(np.percentile(all_ms, 99)) if all_ms else float("nan")
     m["results"] = results
     return m
 
@@ -225,7 +261,11 @@ def run(bags_dir: str = "bags", out_dir: str | None = None, progress: bool = Tru
             acquisition_figure(bag.name, acq, Path(out_dir) / f"acquisition_{bag.name}.png")
             tracking_figure(bag.name, trk, Path(out_dir) / f"tracking_{bag.name}.png")
         computed = tracking_stats(carved_frames(bag, silhouettes="computed"))  # the graph, offline
-        rows.append({"recording": bag.name, "acquisition": acq, "tracking": trk, "paper": base, "computed": computed})
+        # the default pipeline, offline: computed silhouettes, the person model's keypoints, the fit
+        default = tracking_stats(carved_frames(bag, silhouettes="computed", keypoints=True), make_tracker("fit"),
+                                 keypoints=True)
+        rows.append({"recording": bag.name, "acquisition": acq, "tracking": trk, "paper": base, "computed": computed,
+                     "default": default})
     return rows
 
 
@@ -261,4 +301,13 @@ def format_rows(rows: list[dict]) -> str:
                    f"{b['mpjpe_mm']:.0f} / {b['mpjpe_swap_tolerant_mm']:.0f}, {b['pcp_mean_percent']:.0f} | "
                    f"{c['mpjpe_swap_tolerant_mm']:.0f}, {c['pcp_swap_tolerant_mean_percent']:.0f}, "
                    f"{c['head_located_percent']:.0f} % |")
+    out += ["", "The default pipeline offline (computed silhouettes, each camera's person-model keypoints, the "
+            "whole-body fit):", "",
+            "| recording | swap-tolerant / strict MPJPE, mm | PCP % (swap-tol.) | head located | lost | "
+            "ms / frame with the person in view: median (p99) |", "|---|---|---|---|---|---|"]
+    for r in rows:
+        d = r["default"]
+        out.append(f"| {r['recording']} | {d['mpjpe_swap_tolerant_mm']:.0f} / {d['mpjpe_mm']:.0f} | "
+                   f"{d['pcp_swap_tolerant_mean_percent']:.0f} | {d['head_located_percent']:.0f} % | "
+                   f"{d['lost_frames']} | {d['ms_median']:.1f} ({d['ms_p99']:.0f}) |")
     return "\n".join(out)

@@ -17,9 +17,10 @@ from voxpose_tracker.contract import (
 )
 from voxpose_tracker.ekf.acquisition import Acquisition, acquire
 from voxpose_tracker.factory import DEFAULT_METHOD, METHODS, PARAM_GROUPS, default_params, make_tracker, with_overrides
+from voxpose_tracker.views import keypoints_from_msg
 
 __all__ = [
     "DEFAULT_METHOD", "INITIALIZING", "LEVEL_COARSE", "LEVEL_FULL", "LEVEL_INTERMEDIATE", "LOST", "METHODS",
     "NO_PERSON", "PARAM_GROUPS", "STATE_NAMES", "TRACKING", "Configuration", "TrackResult", "Tracker", "Views",
-    "Acquisition", "acquire", "default_params", "make_tracker", "with_overrides",
+    "Acquisition", "acquire", "default_params", "keypoints_from_msg", "make_tracker", "with_overrides",
 ]
