@@ -179,18 +179,21 @@ def test_most_cameras_mirrored_means_the_model_is() -> None:
 
 def test_the_mirror_image_is_fitted_with_its_own_sides() -> None:
     """The tracker's alternatives and fresh fits score a skeleton with each camera's keypoints
-    exchanged where that skeleton explains them so: a skeleton and its mirror image then cost the
-    same on the keypoints, and the hull and the silhouettes tell them apart."""
+    exchanged where that skeleton explains them so, when at most half the cameras need it: with the
+    cameras split (a person model without a face), a skeleton and its mirror image cost the same on
+    the keypoints; keypoints that agree against a skeleton keep their sides."""
     from voxpose_tracker.factory import default_params
     from voxpose_tracker.fit.cameras import Cameras
     from voxpose_tracker.fit.tracker import MIRROR, FitTracker
 
     cams = _cameras()
     X = _pose()
-    obs = [joint_observations(_keypoints(c, X), 0.5) for c in cams]
     p = default_params("fit")
     tracker = FitTracker(p["fit_tracker"], p["fit"], p["acquisition"], p["hull"])
-    cameras = Cameras(cams, [np.zeros((240, 320), np.uint8)] * len(cams), list(obs))
+    sils = [np.zeros((240, 320), np.uint8)] * len(cams)
+    split = [joint_observations(_keypoints(c, X), 0.5) for c in cams]
+    split[1], split[3] = split[1].mirrored(), split[3].mirrored()  # type: ignore[union-attr]
+    cameras = Cameras(cams, sils, list(split))
     for skeleton in (X, X[MIRROR]):
         sided = tracker._sided(cameras, skeleton)
         assert sided is not None and sided is not cameras
@@ -198,4 +201,6 @@ def test_the_mirror_image_is_fitted_with_its_own_sides() -> None:
             uv, _ = c.project(skeleton)
             assert o is not None
             np.testing.assert_allclose(o.uv, uv[o.joints], atol=1e-6)  # labelled as the skeleton's sides
-    assert [o.uv.tolist() for o in cameras.keypoints if o is not None] == [o.uv.tolist() for o in obs if o is not None]
+    assert [o.uv.tolist() for o in cameras.keypoints if o] == [o.uv.tolist() for o in split if o]  # a copy
+    agreeing = Cameras(cams, sils, [joint_observations(_keypoints(c, X), 0.5) for c in cams])
+    assert tracker._sided(agreeing, X[MIRROR]) is agreeing  # every camera against the mirror image: kept

@@ -89,5 +89,5 @@ class FitTrackerParams:
                                                     "by this fraction; when most cameras do, the model is mirrored "
                                                     "instead (0: never)", maximum=1.0)
     keypoint_joints: int = live_param(8, "with keypoints: acquisition tries the triangulated skeleton and its mirror "
-                                         "image, beside the standing hypotheses, when at least this many joints are "
-                                         "triangulated")
+                                         "image beside the standing hypotheses (a fresh fit while tracking: those two "
+                                         "alone) when at least this many joints are triangulated")

@@ -196,9 +196,13 @@ class FitTracker:
 
     def _sided(self, cameras: Cameras | None, X: np.ndarray) -> Cameras | None:
         """The cameras with each one's keypoints given the sides of the skeleton X (left and right
-        exchanged where X explains them better so): a person model cannot tell a back from a front
-        without a face, so that among X and its mirror image the hull and the silhouettes decide."""
+        exchanged where X explains them better so) when at most half of them need it: a person
+        model without a face to go by (a back, a render) takes the side facing it for the front, so
+        that X and its mirror image cost the same on split keypoints and the hull and the
+        silhouettes decide; keypoints that mostly agree against X keep their sides and count."""
         if cameras is None or not cameras.keypoints or self.p.keypoint_mirror_margin <= 0:
+            return cameras
+        if model_mirrored(cameras.models, cameras.keypoints, X, self.p.keypoint_mirror_margin):
             return cameras
         sided = dataclasses.replace(cameras, keypoints=list(cameras.keypoints))
         mirror_if_swapped(sided.models, sided.keypoints, X, self.p.keypoint_mirror_margin)
@@ -222,10 +226,13 @@ class FitTracker:
 
     def _candidates(self, d: _Data, tracking: bool) -> list[np.ndarray]:
         """The skeletons to fit afresh: the one the keypoints triangulate and its mirror image (a
-        person model may take a back for a front), then the standing hypotheses (the hull and the
-        silhouettes tell front from back where the keypoints cannot)."""
+        person model may take a back for a front), at acquisition with the standing hypotheses as
+        well (the hull and the silhouettes tell front from back where the keypoints cannot); the
+        standing hypotheses alone without keypoints."""
         H0 = self._fresh_height(d, tracking)
         from_keypoints = self._keypoint_hypothesis(d, H0)
+        if from_keypoints is not None and tracking:
+            return [from_keypoints, from_keypoints[MIRROR]]
         standing = standing_hypotheses(d.pts, find_head(d.grid, self.head_params), H0, self.p.headings)
         return standing if from_keypoints is None else [from_keypoints, from_keypoints[MIRROR], *standing]
 
