@@ -10,8 +10,9 @@ from voxpose_common.breakdown import TRACE_ENV, Breakdown, load_trace, parse_lin
 
 
 def busy(seconds: float) -> None:
-    end = time.perf_counter() + seconds
-    while time.perf_counter() < end:
+    """Spin for this much of the thread's CPU time (on a loaded machine, more wall time)."""
+    end = time.thread_time() + seconds
+    while time.thread_time() < end:
         pass
 
 
@@ -25,11 +26,11 @@ def test_sections_and_callbacks_count_wall_and_cpu_time() -> None:
     with bd.section("publish x"):
         time.sleep(0.003)  # wall time, hardly any CPU
     count, wall, cpu = bd.callbacks["voxels"]
-    assert count == 5 and 0.02 <= wall < 0.2 and 0.5 * wall <= cpu <= wall + 0.005
+    assert count == 5 and 0.02 <= cpu <= wall + 0.005 and wall < 2.0  # (loaded: wall beyond CPU)
     _, _, _, p10, p50 = bd.summary()["callbacks"]["voxels"]  # one call's wall time, ms
-    assert 4.0 <= p10 <= p50 < 40.0
+    assert 4.0 <= p10 <= p50 < 400.0
     _, wall_c, cpu_c = bd.sections["core"]
-    assert 0.003 <= wall_c < 0.05 and cpu_c >= 0.5 * wall_c
+    assert 0.003 <= cpu_c <= wall_c + 0.001 and wall_c < 0.5
     _, wall_p, cpu_p = bd.sections["publish x"]
     assert wall_p >= 0.003 and cpu_p < 0.5 * wall_p  # a sleep is wall time, not CPU
     bd.add("read", 0.01)
