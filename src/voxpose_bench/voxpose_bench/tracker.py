@@ -29,13 +29,13 @@ from voxpose_tracker import (
     LOST,
     STATE_NAMES,
     TRACKING,
+    Keypoints,
     Tracker,
     Views,
     acquire,
     keypoints_from_msg,
     make_tracker,
 )
-from voxpose_tracker.contract import Keypoints
 
 # a limb "reveals" its two parts (paper section 5: "at least a slight angle in the knees and
 # elbows or legs apart"): bent by at least this much, and away from the body by at least this much
@@ -88,6 +88,14 @@ def carved_frames(bag: Path, voxel_size: float = 0.05, silhouettes: str = "truth
             "parts": {p.name: np.array([p.pose.position.x, p.pose.position.y, p.pose.position.z]) for p in m.parts},
         })
     return frames
+
+
+def default_pipeline_stats(bag: Path) -> dict:
+    """The default pipeline offline, as the graph runs it without a parameters file: computed
+    silhouettes (segmentation method auto after the empty frames: the background model's), each
+    camera's person-model keypoints, the fit (tracking_stats' figures)."""
+    return tracking_stats(carved_frames(bag, silhouettes="computed", keypoints=True), make_tracker("fit"),
+                          keypoints=True)
 
 
 def person_keypoints(images: dict[str, dict[int, object]]) -> dict[str, dict[int, Keypoints]]:
@@ -262,8 +270,7 @@ def run(bags_dir: str = "bags", out_dir: str | None = None, progress: bool = Tru
             tracking_figure(bag.name, trk, Path(out_dir) / f"tracking_{bag.name}.png")
         computed = tracking_stats(carved_frames(bag, silhouettes="computed"))  # the graph, offline
         # the default pipeline, offline: computed silhouettes, the person model's keypoints, the fit
-        default = tracking_stats(carved_frames(bag, silhouettes="computed", keypoints=True), make_tracker("fit"),
-                                 keypoints=True)
+        default = default_pipeline_stats(bag)
         rows.append({"recording": bag.name, "acquisition": acq, "tracking": trk, "paper": base, "computed": computed,
                      "default": default})
     return rows

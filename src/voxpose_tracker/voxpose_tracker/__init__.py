@@ -11,6 +11,7 @@ from voxpose_tracker.contract import (
     STATE_NAMES,
     TRACKING,
     Configuration,
+    Keypoints,
     Tracker,
     TrackResult,
     Views,
@@ -21,6 +22,6 @@ from voxpose_tracker.views import keypoints_from_msg
 
 __all__ = [
     "DEFAULT_METHOD", "INITIALIZING", "LEVEL_COARSE", "LEVEL_FULL", "LEVEL_INTERMEDIATE", "LOST", "METHODS",
-    "NO_PERSON", "PARAM_GROUPS", "STATE_NAMES", "TRACKING", "Configuration", "TrackResult", "Tracker", "Views",
+    "NO_PERSON", "PARAM_GROUPS", "STATE_NAMES", "TRACKING", "Configuration", "Keypoints", "TrackResult", "Tracker", "Views",
     "Acquisition", "acquire", "default_params", "keypoints_from_msg", "make_tracker", "with_overrides",
 ]
