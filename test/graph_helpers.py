@@ -140,3 +140,19 @@ def console_scripts(pkg: str) -> list[str]:
 
 
 NODE_EXECUTABLES = [(pkg, exe) for pkg in PACKAGES for exe in console_scripts(pkg)]
+
+
+PAPER_YAML = ROOT / "ros2_ws" / "config" / "paper.yaml"
+
+
+def paper_params(path: Path, extra: dict | None = None) -> Path:
+    """A parameters file at `path`: the paper's pipeline (ros2_ws/config/paper.yaml: Horprasert and
+    `ekf`), for the tests of the graph's plumbing that live timing would blur with the default's
+    person model and fit, with `extra` (node -> parameters) after it."""
+    import yaml
+
+    text = PAPER_YAML.read_text()
+    if extra:
+        text += yaml.safe_dump({node: {"ros__parameters": p} for node, p in extra.items()})
+    path.write_text(text)
+    return path

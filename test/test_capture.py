@@ -14,7 +14,7 @@ import cv2
 import numpy as np
 import pytest
 
-from graph_helpers import ROOT, executable, next_domain_id
+from graph_helpers import PAPER_YAML, ROOT, executable, next_domain_id
 from voxpose_common.bag_io import open_reader
 from voxpose_common.dds import ros_env
 from voxpose_common.stamps import stamp_to_ns
@@ -51,16 +51,18 @@ def _voxpose(*args: str, timeout: float = 300) -> subprocess.CompletedProcess:
 def test_live_video_files_give_the_poses_process_gives(tmp_path) -> None:
     """Four capture nodes playing four video files (lossless) through the whole graph, recorded by
     `voxpose live`, against `voxpose bag from-videos` + `voxpose process` on the same files: the
-    same 40 poses, frame by frame (stamps relative to the first, states, joints)."""
+    same 40 poses, frame by frame (stamps relative to the first, states, joints); the paper's
+    pipeline (with the default's keypoints, which grid waits for which keypoints depends on
+    timing)."""
     videos = studio_videos(tmp_path)
     r = _voxpose("bag", "from-videos", "--rig", str(RIG), *map(str, videos), "--out", str(tmp_path / "vbag"))
     assert r.returncode == 0, r.stderr
     assert "wrote 60 frame sets of 4 cameras" in r.stdout
     r = _voxpose("process", "--bag", str(tmp_path / "vbag"), "--rig", str(RIG), "--out", str(tmp_path / "offline"),
-                 "--rate", "2")
+                 "--rate", "2", "--params", str(PAPER_YAML))
     assert r.returncode == 0, r.stderr
     r = _voxpose("live", "--rig", str(RIG), "--sources", *map(str, videos), "--record", str(tmp_path / "live"),
-                 "--lossless")
+                 "--lossless", "--params", str(PAPER_YAML))
     assert r.returncode == 0, r.stderr
     assert "voxpose live: graph on ROS domain" in r.stderr
     offline, live = poses(tmp_path / "offline"), poses(tmp_path / "live")

@@ -11,7 +11,7 @@ import numpy as np
 import pytest
 import yaml
 
-from graph_helpers import ROOT, Probe, next_domain_id
+from graph_helpers import ROOT, Probe, next_domain_id, paper_params
 from voxpose_tools.supervisor import Graph, GraphWatcher, NodeSpec, executable
 
 BAG = ROOT / "bags" / "slow"
@@ -33,11 +33,10 @@ def test_segmentation_node_killed_and_restarted(tmp_path) -> None:
     from voxpose_msgs.msg import BodyPose
 
     domain = next_domain_id()
-    params = {"carving": {"ros__parameters": {"min_cameras": 3}}}
+    params = {"carving": {"min_cameras": 3}}
     for k in range(4):
-        params[f"/cam{k}/segmentation"] = {"ros__parameters": {"save_background_model": str(tmp_path / f"cam{k}.npz")}}
-    (tmp_path / "params.yaml").write_text(yaml.safe_dump(params))
-    graph = Graph(BAG / "rig.yaml", tmp_path / "params.yaml", tmp_path / "logs", domain_id=domain)
+        params[f"/cam{k}/segmentation"] = {"save_background_model": str(tmp_path / f"cam{k}.npz")}
+    graph = Graph(BAG / "rig.yaml", paper_params(tmp_path / "params.yaml", params), tmp_path / "logs", domain_id=domain)
     watcher = GraphWatcher(domain)
     poses: list[tuple[float, int, int]] = []
     watcher.node.create_subscription(BodyPose, "/voxpose/body_pose",

@@ -309,7 +309,7 @@ def test_the_tracker_drops_every_malformed_grid_and_tracks_as_before(recording, 
 
     stamps, sils = recording
     grids = carved_grids(stamps[:3], sils, domain_id)
-    with in_process(TrackerNode, domain_id, rig_file=RIG) as node:
+    with in_process(TrackerNode, domain_id, rig_file=RIG, method="ekf") as node:
         poses = node.published["voxpose/body_pose"]
         for g in grids:
             node.on_voxels(g)
@@ -379,12 +379,12 @@ def test_the_issues_grids_at_the_tracker_node(recording, domain_id) -> None:
     many.cameras_used = [f"cam{i}" for i in range(300)]
     metre.voxel_size = 1.0
     metre.origin.x = metre.origin.y = -3.0
-    with in_process(TrackerNode, domain_id, rig_file=RIG) as node:
+    with in_process(TrackerNode, domain_id, rig_file=RIG, method="ekf") as node:
         poses = node.published["voxpose/body_pose"]
         for g in grids[:2] + [many, metre]:
             node.on_voxels(g)
         assert len(poses) == 2 and node.drops.counts["grid_beyond_limits"] == 2
-    with in_process(TrackerNode, domain_id, rig_file=RIG, **{"grid.max_voxel_size": 2.0, "grid.volume_margin": 100.0,
+    with in_process(TrackerNode, domain_id, rig_file=RIG, method="ekf", **{"grid.max_voxel_size": 2.0, "grid.volume_margin": 100.0,
                                                              "hull.max_volume": 1e9}) as node:
         poses = node.published["voxpose/body_pose"]
         for g in grids[:2] + [metre]:
@@ -436,11 +436,10 @@ def test_outputs_nobody_subscribes_to_are_not_built(node_name, recording, domain
         cls = TrackerNode if node_name == "tracker" else CarvingNode
         with in_process(cls, domain_id, unsubscribed=unsubscribed, rig_file=RIG) as node:
             for i, t in enumerate(stamps[:2]):
+                for cam, s in sils[t].items():  # (the tracker's default, the fit, fits them too)
+                    node.on_silhouette(cam, silhouette_msg(s, t, "raw"))
                 if node_name == "tracker":
                     node.on_voxels(grids[i])
-                else:
-                    for cam, s in sils[t].items():
-                        node.on_silhouette(cam, silhouette_msg(s, t, "raw"))
             main = "voxpose/body_pose" if node_name == "tracker" else "voxpose/voxels"
             assert len(node.published[main]) == 2
             for topic in extras:

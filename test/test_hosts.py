@@ -12,7 +12,7 @@ import numpy as np
 import pytest
 import yaml
 
-from graph_helpers import ROOT, next_domain_id
+from graph_helpers import PAPER_YAML, ROOT, next_domain_id, paper_params
 from voxpose_bench import hosts
 from voxpose_common.dds import ros_env
 from voxpose_tools.supervisor import Graph
@@ -62,12 +62,13 @@ def test_four_hosts_give_the_one_host_poses(tmp_path) -> None:
     from voxpose_tools.process import run_process
 
     ref_dir = tmp_path / "one_host"
-    run_process(BAG, BAG / "rig.yaml", ref_dir, log_dir=tmp_path / "ref_logs", domain_id=next_domain_id(), quiet=True)
+    run_process(BAG, BAG / "rig.yaml", ref_dir, params=PAPER_YAML, log_dir=tmp_path / "ref_logs",
+                domain_id=next_domain_id(), quiet=True)
     ref = read_topics(ref_dir, lambda t: t == "/voxpose/body_pose")["/voxpose/body_pose"]
     assert len(ref) == 40
 
     domain = next_domain_id()
-    graph = Graph(BAG / "rig.yaml", None, tmp_path / "logs", domain_id=domain, lossless=True,
+    graph = Graph(BAG / "rig.yaml", PAPER_YAML, tmp_path / "logs", domain_id=domain, lossless=True,
                   silhouette_transport="compressed")
     layout = hosts.HostLayout.split(graph.rig.names)
     assert layout.cameras == {"cam_a": ["cam0", "cam1"], "cam_b": ["cam2", "cam3"]}
@@ -100,8 +101,7 @@ def test_a_camera_host_that_disappears_and_returns(tmp_path) -> None:
     """Live graph (sensor-data QoS), min_cameras 2: camera host B's link is cut, carving goes on
     with cam0 and cam1 and says which cameras it carves without; the link restored, B's cameras
     are carved again."""
-    params = tmp_path / "params.yaml"
-    params.write_text(yaml.safe_dump({"carving": {"ros__parameters": {"min_cameras": 2}}}))
+    params = paper_params(tmp_path / "params.yaml", {"carving": {"min_cameras": 2}})
     graph = Graph(BAG / "rig.yaml", params, tmp_path / "logs", domain_id=next_domain_id(),
                   silhouette_transport="compressed")
     layout = hosts.HostLayout.split(graph.rig.names)

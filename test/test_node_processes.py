@@ -48,6 +48,6 @@ def test_help_lists_topics_and_parameters(pkg, exe, domain_id) -> None:
     if exe not in ("bag_player", "bag_recorder"):  # their topics are the bag's, or given
         assert ("subscribes" in r.stdout) or ("publishes" in r.stdout)
     if exe == "tracker_node":
-        assert "  method = 'ekf' (read-only)" in r.stdout and "tracker.label_gate = 3.5" in r.stdout
-        assert "fit_tracker." not in r.stdout  # the method's parameters only
+        assert "  method = 'fit' (read-only)" in r.stdout and "fit_tracker.min_coverage = 0.95" in r.stdout
+        assert "tracker.label_gate" not in r.stdout  # the method's parameters only
         assert "see README" not in r.stdout and "TrackerParams." not in r.stdout  # no placeholder description

@@ -15,7 +15,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from graph_helpers import ROOT, next_domain_id
+from graph_helpers import PAPER_YAML, ROOT, next_domain_id
 from voxpose_common.bag_io import BagWriter, open_reader
 from voxpose_common.dds import ros_env
 from voxpose_common.rig import load_rig
@@ -132,7 +132,10 @@ def test_keypoints_topics_are_those_of_the_cameras_with_the_person_model(tmp_pat
     path.write_text("/**/segmentation:\n  ros__parameters:\n    method: person\n"
                     "/cam1/segmentation:\n  ros__parameters:\n    method: learned\n")
     assert params_file.keypoints_topics(path, RIG) == ["/cam0/keypoints", "/cam2/keypoints", "/cam3/keypoints"]
-    assert params_file.keypoints_topics(None, RIG) == []
+    every = [f"/cam{k}/keypoints" for k in range(4)]
+    assert params_file.keypoints_topics(None, RIG) == every  # the default, method auto, gives them too
+    path.write_text("/**/segmentation:\n  ros__parameters:\n    method: horprasert\n")
+    assert params_file.keypoints_topics(path, RIG) == []
 
 
 def test_room_bounds_are_carvings(tmp_path: Path) -> None:
@@ -221,8 +224,9 @@ def test_a_stage_slower_than_the_stall_timeout_loses_no_frame_set(tmp_path, monk
 
     bag = silhouette_bag(tmp_path / "sil", 24, 8)
     _slow_tracker_graph(monkeypatch, tmp_path, 1.5)
-    counts = run_process(bag, bag / "rig.yaml", tmp_path / "out", rate=0.0, log_dir=tmp_path / "logs",
-                         domain_id=next_domain_id(), stall_s=1.0)
+    # (the paper's tracker: its own time a frame is nothing beside the 1.5 s, the fit's acquisition is not)
+    counts = run_process(bag, bag / "rig.yaml", tmp_path / "out", params=PAPER_YAML, rate=0.0,
+                         log_dir=tmp_path / "logs", domain_id=next_domain_id(), stall_s=1.0)
     assert counts["/voxpose/body_pose"] == 8 and counts["/voxpose/voxels"] == 8
     err = capsys.readouterr().err
     assert "voxpose process: 8 poses for 8 frame sets\n" in err and "warning" not in err, err

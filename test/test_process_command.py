@@ -118,7 +118,7 @@ def test_two_runs_at_once_do_not_mix(tmp_path) -> None:
     """Two `voxpose process` runs at the same time, neither told a domain: each claims its own, and
     each gives what the graph's stages give on its bag alone (the end-to-end tests show those equal
     a lone run through DDS)."""
-    from voxpose_bench.tracker import carved_frames, tracking_stats
+    from voxpose_bench.tracker import default_pipeline_stats
     from voxpose_eval.evaluate import evaluate
 
     env = {k: v for k, v in ros_env().items() if k != "ROS_DOMAIN_ID"}
@@ -140,7 +140,7 @@ def test_two_runs_at_once_do_not_mix(tmp_path) -> None:
         bag = ROOT / "bags" / name
         r = evaluate(tmp_path / name, bag)
         assert r["pose_messages"] == 40 and r["frames"] == 40, (name, r["pose_messages"], errs[name][-2000:])
-        alone = tracking_stats(carved_frames(bag, silhouettes="computed"))
+        alone = default_pipeline_stats(bag)
         assert abs(alone["mpjpe_mm"] - r["mpjpe_mm"]) < 0.5, (name, alone["mpjpe_mm"], r["mpjpe_mm"])
 
 

@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 from test_segmentation_node import _frame
 
-from graph_helpers import ROOT, executable, next_domain_id
+from graph_helpers import PAPER_YAML, ROOT, executable, next_domain_id
 from voxpose_common.image_conversions import (
     ImageFormatError,
     array_to_compressed,
@@ -134,7 +134,8 @@ def test_segmentation_node_takes_the_settings_for_jpeg_input(domain_id, probe, s
 
 def _compress_and_process(tmp_path, codec: str, *options: str) -> dict:
     """`voxpose bag compress` of the committed `slow` into tmp_path/<codec>, `process` on that at
-    rate 2 into tmp_path/out (logs in out_logs); the evaluation of its poses."""
+    rate 2 into tmp_path/out (logs in out_logs), the paper's pipeline (compressed input is the
+    background model's concern); the evaluation of its poses."""
     import subprocess
 
     from voxpose_common.dds import ros_env
@@ -147,7 +148,8 @@ def _compress_and_process(tmp_path, codec: str, *options: str) -> dict:
                        capture_output=True, text=True, env=env, timeout=300)
     assert r.returncode == 0, r.stderr
     r = subprocess.run([wrapper, "process", "--bag", str(bag), "--rig", str(bag / "rig.yaml"), "--out",
-                        str(tmp_path / "out"), "--rate", "2"], capture_output=True, text=True, env=env, timeout=300)
+                        str(tmp_path / "out"), "--rate", "2", "--params", str(PAPER_YAML)], capture_output=True,
+                       text=True, env=env, timeout=300)
     assert r.returncode == 0, r.stderr
     return evaluate(tmp_path / "out", bag)
 
@@ -198,7 +200,8 @@ def test_process_with_the_learned_segmentation(tmp_path) -> None:
     from voxpose_eval.evaluate import evaluate
 
     params = tmp_path / "learned.yaml"
-    params.write_text("/**/segmentation:\n  ros__parameters:\n    method: learned\n")
+    params.write_text("/**/segmentation:\n  ros__parameters:\n    method: learned\n"
+                      "/tracker:\n  ros__parameters:\n    method: ekf\n")  # (the selfie model gives no keypoints)
     r = subprocess.run([str(ROOT / "ros2_ws" / "voxpose"), "process", "--bag", str(BAG), "--rig", str(BAG / "rig.yaml"),
                         "--out", str(tmp_path / "out"), "--rate", "1", "--params", str(params)],
                        capture_output=True, text=True, env=ros_env(next_domain_id()), timeout=300)

@@ -8,7 +8,7 @@ import time
 
 import pytest
 
-from graph_helpers import ROOT, next_domain_id
+from graph_helpers import PAPER_YAML, ROOT, next_domain_id, paper_params
 from voxpose_tools.supervisor import Graph, GraphWatcher, NodeSpec, executable
 
 BAG = ROOT / "bags" / "slow"
@@ -24,8 +24,9 @@ MAX_STEP_MB_PER_H = 8.0
 def test_a_minute_of_live_graph_keeps_memory_flat(tmp_path) -> None:
     from voxpose_bench import soak
 
+    # the paper's pipeline at 15 Hz: the default's person model and fit do not keep up live on 2 cores
     res = soak.run_soak(BAG, minutes=1.5, rate_hz=15.0, domain_id=next_domain_id(), log_dir=tmp_path,
-                        warmup_s=45.0, sample_s=5.0, report=lambda _line: None)
+                        warmup_s=45.0, sample_s=5.0, params=PAPER_YAML, report=lambda _line: None)
     assert sorted(res.nodes()) == sorted(STAGES)
     steps = {n: res.step_kb_per_hour(n) / 1024 for n in STAGES}
     assert all(v <= MAX_STEP_MB_PER_H for v in steps.values()), (steps, soak.format_result(res))
@@ -43,7 +44,7 @@ def test_clock_jump_back_resets_and_poses_keep_coming(tmp_path) -> None:
     from voxpose_msgs.msg import BodyPose
 
     domain = next_domain_id()
-    graph = Graph(BAG / "rig.yaml", None, tmp_path / "logs", domain_id=domain)
+    graph = Graph(BAG / "rig.yaml", PAPER_YAML, tmp_path / "logs", domain_id=domain)  # (live: the paper's pipeline)
     watcher = GraphWatcher(domain)
     poses: list[tuple[int, int]] = []
     watcher.node.create_subscription(BodyPose, "/voxpose/body_pose",
@@ -87,14 +88,12 @@ def test_a_camera_whose_clock_is_off(tmp_path, min_cameras) -> None:
     """cam3's images come stamped 100 ms late (its host's clock is off; slop is 20 ms). With
     min_cameras 3 carving leaves it out, says why, and the poses go on from three cameras; with
     every camera required no set completes, and carving says how far apart the stamps are."""
-    import yaml
 
     from voxpose_common.qos import RESULT_QOS
     from voxpose_msgs.msg import BodyPose
 
     domain = next_domain_id()
-    params = tmp_path / "params.yaml"
-    params.write_text(yaml.safe_dump({"carving": {"ros__parameters": {"min_cameras": min_cameras}}}))
+    params = paper_params(tmp_path / "params.yaml", {"carving": {"min_cameras": min_cameras}})
     graph = Graph(BAG / "rig.yaml", params, tmp_path / "logs", domain_id=domain)
     watcher = GraphWatcher(domain)
     poses: list[int] = []

@@ -153,8 +153,8 @@ def test_launch_file_starts_the_supervisors_graph(monkeypatch, tmp_path, transpo
 
 
 def test_example_parameters_file_names_declared_parameters(domain_id) -> None:
-    """ros2_ws/config/voxpose_params.yaml (and voxpose_params_fit.yaml, the fit's, and
-    real_footage.yaml, footage without an empty background): every parameter
+    """ros2_ws/config/voxpose_params.yaml (the defaults; and voxpose_params_fit.yaml, the fit's,
+    real_footage.yaml, footage without an empty background, and paper.yaml): every parameter
     it sets is one the node declares, and the value reaches the node (nested keys are the dotted
     names, e.g. tracker.min_voxels)."""
     import rclpy
@@ -172,7 +172,8 @@ def test_example_parameters_file_names_declared_parameters(domain_id) -> None:
             out.update(flat(v, f"{prefix}{k}.") if isinstance(v, dict) else {f"{prefix}{k}": v})
         return out
 
-    for path in (config / "voxpose_params.yaml", config / "voxpose_params_fit.yaml", config / "real_footage.yaml"):
+    for path in (config / "voxpose_params.yaml", config / "voxpose_params_fit.yaml", config / "real_footage.yaml",
+                 config / "paper.yaml"):
         doc = yaml.safe_load(path.read_text())
         rclpy.init(args=["test", "--ros-args", "--params-file", str(path)], domain_id=domain_id)
         try:
@@ -200,7 +201,7 @@ def test_parameters_apply_live_or_are_refused(domain_id) -> None:
     from voxpose_segmentation.node import SegmentationNode
     from voxpose_tracker.node import TrackerNode
 
-    rclpy.init(args=["test"], domain_id=domain_id)
+    rclpy.init(args=["test", "--ros-args", "-p", "tracker:method:=ekf"], domain_id=domain_id)  # (the paper's tracker)
     try:
         node = TrackerNode()
         try:

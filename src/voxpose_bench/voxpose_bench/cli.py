@@ -45,8 +45,9 @@ def build_parser() -> argparse.ArgumentParser:
                         "true silhouettes unless --half / --silhouettes say otherwise)")
     b.add_argument("--workers", type=int, default=2, help="generalization: processes")
     b.add_argument("--person", action="store_true",
-                   help="graph: only the rows with the person model per camera (segmentation method person, the "
-                        "fit with keypoints) on a 640x480 x 4 recording, at 7.5, 10 and 15 Hz")
+                   help="graph: the rows of the defaults instead (segmentation method auto: the person model's "
+                        "keypoints; the fit with them) on a 640x480 x 4 recording, at 7.5, 15 and 30 Hz "
+                        "(without it: the paper's pipeline, paper.yaml's methods)")
     b.add_argument("--minutes", type=float, default=30.0, help="soak: how long the graph runs")
     b.add_argument("--rate", type=float, default=15.0, help="soak: frame sets per second (the recording is 15 Hz)")
     b.add_argument("--warmup", type=float, default=5.0, help="soak: minutes left out of the growth per hour")

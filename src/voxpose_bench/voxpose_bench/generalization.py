@@ -127,7 +127,7 @@ def sequence_frames(spec, silhouettes: str = "truth", voxel_size: float = 0.05,
     out = []
     for f in frames:
         images: list[np.ndarray] = []
-        if models is None or people is not None:
+        if models is not None or people is not None:  # (computed silhouettes or keypoints: the images)
             images = [codec(render(v, f.caps, gain=1.0 + 0.01 * rng.standard_normal(),
                                    noise=rng.normal(0, 2.0, v.background.shape).astype(np.float32))[0])
                       for v in views]

@@ -114,11 +114,13 @@ def videos_bag(bag: Path, videos: list[Path], out_dir: Path) -> Path:
 
 
 def run_rate(bag: Path, rate: float, domain_id: int, log_dir: Path, params: Path | None = None,
-             videos: list[Path] | None = None, compressed: bool = False, silhouette_transport: str = "raw") -> dict:
-    """One row: the bag player at 15 Hz x rate, or (videos) capture nodes playing one video file
-    per camera at the videos' own rate (15 Hz x rate as well), in front of the graph. Each row
-    logs into a folder of its own under log_dir; the nodes trace their frames there
-    ($VOXPOSE_TRACE_DIR), which gives when each frame set's images were published."""
+             videos: list[Path] | None = None, compressed: bool = False, silhouette_transport: str = "raw",
+             saved: bool = False) -> dict:
+    """One row (saved: the parameters load saved background models): the bag player at 15 Hz x
+    rate, or (videos) capture nodes playing one video file per camera at the videos' own rate (15
+    Hz x rate as well), in front of the graph. Each row logs into a folder of its own under
+    log_dir; the nodes trace their frames there ($VOXPOSE_TRACE_DIR), which gives when each frame
+    set's images were published."""
     from voxpose_common.qos import RESULT_QOS
     from voxpose_msgs.msg import BodyPose
 
@@ -137,7 +139,7 @@ def run_rate(bag: Path, rate: float, domain_id: int, log_dir: Path, params: Path
     traces = load_traces(trace_dir)
     images = published_sets(traces)
     return {
-        "input_hz": 15.0 * rate, "background": "saved" if params else "learned",
+        "input_hz": 15.0 * rate, "background": "saved" if saved else "learned",
         "frame_sets_sent": len(images),
         "input": ("bag player" + (f" ({bag.name})" if compressed else "")
                   + (" (PNG silhouettes)" if silhouette_transport == "compressed" else "")) if videos is None
@@ -258,20 +260,27 @@ def bench_recording(out: Path = Path("out/bench")) -> Path:
     return bag
 
 
-PERSON_PARAMS = """/**/segmentation:
+# the paper's pipeline, as ros2_ws/config/paper.yaml sets it: what the main rows measure
+PAPER_PARAMS = """/**/segmentation:
   ros__parameters:
-    method: person
+    method: horprasert
 /tracker:
   ros__parameters:
-    method: fit
-    keypoints: true
+    method: ekf
 """
 
 
+def paper_params(out_dir: Path, more: Path | None = None) -> Path:
+    """A parameters file of the paper's pipeline, with `more` (saved background models) after it."""
+    path = out_dir / "paper.yaml"
+    path.write_text(PAPER_PARAMS + (more.read_text() if more is not None else ""))
+    return path
+
+
 def run_person(domain_id: int = 91, out: Path = Path("out/bench")) -> list[dict]:
-    """Rows with the person model per camera (segmentation `method: person`, the tracker fitting the
-    hull, the silhouettes and the keypoints, as ros2_ws/config/real_footage.yaml) on a 640x480 x 4
-    studio recording (180 frames with the person) at 7.5, 10 and 15 Hz."""
+    """Rows of the defaults (segmentation `method: auto`: the background learned from the empty
+    frames, the person model's keypoints; the fit to the hull, the silhouettes and the keypoints)
+    on a 640x480 x 4 studio recording (180 frames with the person) at 7.5, 15 and 30 Hz."""
     spec = RecordingSpec("graph-recording-640", motion="slow", frames=180, width=640, height=480, seed=11,
                          noise_sigma=1.5, noise_pool=4)
     bag = out / spec.name
@@ -280,14 +289,11 @@ def run_person(domain_id: int = 91, out: Path = Path("out/bench")) -> list[dict]
         out.mkdir(parents=True, exist_ok=True)
         record(spec, out, progress=False, recompress=False)
     rows = []
-    for rate in (0.5, 2.0 / 3.0, 1.0):
+    for rate in (0.5, 1.0, 2.0):
         with tempfile.TemporaryDirectory() as d:
-            print(f"graph at {15 * rate:.1f} Hz, 640x480, the person model per camera ...", flush=True)
-            params = Path(d) / "person.yaml"
-            params.write_text(PERSON_PARAMS)
-            row = run_rate(bag, rate, domain_id, Path(d), params)
-            row["input"] = f"640x480 x 4, person model, {row.get('input', '')}".strip(", ")
-            row["background"] = "none (person model)"
+            print(f"graph at {15 * rate:.1f} Hz, 640x480, the defaults ...", flush=True)
+            row = run_rate(bag, rate, domain_id, Path(d))
+            row["input"] = f"640x480 x 4, the defaults, {row.get('input', '')}".strip(", ")
             rows.append(row)
     return rows
 
@@ -308,17 +314,19 @@ def run(bag: Path | None = None, domain_id: int = 91) -> list[dict]:
                 compress_images(bag, cbag, codec, 90)
                 shutil.copy(bag / "rig.yaml", cbag / "rig.yaml")
                 params = saved_backgrounds(cbag, Path(d), compressed=True) if saved else None
-                rows.append(run_rate(cbag, rate, domain_id, Path(d), params, compressed=True))
+                rows.append(run_rate(cbag, rate, domain_id, Path(d), paper_params(Path(d), params), compressed=True,
+                                     saved=saved))
                 continue
             if capture:
                 (Path(d) / capture.strip()).mkdir()
                 videos = bench_videos(bag, Path(d) / capture.strip(), 15.0 * rate, capture)
             # capture nodes deliver the videos' (JPEG-decoded) frames: their background is learned from those
             seen = videos_bag(bag, videos, Path(d)) if videos is not None else bag
-            params = saved_backgrounds(seen, Path(d)) if saved else None
-            rows.append(run_rate(bag, rate, domain_id, Path(d), params, videos))
+            params = paper_params(Path(d), saved_backgrounds(seen, Path(d)) if saved else None)
+            rows.append(run_rate(bag, rate, domain_id, Path(d), params, videos, saved=saved))
             if saved and not capture:  # the same with the silhouettes as 1-bit PNG
-                rows.append(run_rate(bag, rate, domain_id, Path(d), params, silhouette_transport="compressed"))
+                rows.append(run_rate(bag, rate, domain_id, Path(d), params, silhouette_transport="compressed",
+                                     saved=True))
     return rows
 
 

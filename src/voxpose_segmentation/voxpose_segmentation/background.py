@@ -64,7 +64,7 @@ Segmenter = HorprasertModel | Mog2Segmenter | LearnedSegmenter | PersonModel
 class StreamParams:
     """How a camera's stream is segmented (segmentation_node parameters of the same names)."""
 
-    method: str = param("horprasert", "auto (the background model's silhouettes where the scene was seen empty "
+    method: str = param("auto", "auto (the default: the background model's silhouettes where the scene was seen empty "
                                       "first, else the person model's; the person model's 2D keypoints always), "
                                       "horprasert (background model), opencv_mog2, learned (MediaPipe's selfie "
                                       "segmentation) or person (BlazePose: the person's silhouette and 2D keypoints); "

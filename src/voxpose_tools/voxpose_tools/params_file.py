@@ -16,6 +16,7 @@ from voxpose_common.rig import Rig
 from voxpose_segmentation import KEYPOINT_METHODS, UNTRAINED, StreamParams
 
 DEFAULT_TRAINING_FRAMES = StreamParams().training_frames
+DEFAULT_SEGMENTATION = StreamParams().method
 
 
 def _pattern(key: str) -> re.Pattern:
@@ -66,7 +67,7 @@ def training_frames(params: Path | None, rig: Rig) -> int:
     for cam in rig.cameras:
         p = node_parameters(params, f"/{cam.name}/segmentation")
         model = str(p.get("background_model", "") or "")
-        if str(p.get("method", "horprasert")) in UNTRAINED or (model and Path(model).exists()):
+        if str(p.get("method", DEFAULT_SEGMENTATION)) in UNTRAINED or (model and Path(model).exists()):
             continue
         try:
             n = int(p.get("training_frames", DEFAULT_TRAINING_FRAMES))
@@ -78,7 +79,7 @@ def training_frames(params: Path | None, rig: Rig) -> int:
 
 def segmentation_method(params: Path | None, camera: str) -> str:
     """The segmentation method the camera's node will use."""
-    return str(node_parameters(params, f"/{camera}/segmentation").get("method", "horprasert"))
+    return str(node_parameters(params, f"/{camera}/segmentation").get("method", DEFAULT_SEGMENTATION))
 
 
 def keypoints_topics(params: Path | None, rig: Rig) -> list[str]:

@@ -25,7 +25,7 @@ from voxpose_tracker.head import HeadParams
 from voxpose_tracker.plausibility import PlausibilityParams
 
 METHODS = ("ekf", "paper", "fit")
-DEFAULT_METHOD = "ekf"
+DEFAULT_METHOD = "fit"
 
 _EKF_GROUPS: tuple[tuple[str, type], ...] = (("tracker", EkfParams), ("acquisition", AcquisitionParams),
                                              ("model", ModelParams), ("noise", NoiseParams),

@@ -55,16 +55,17 @@ from voxpose_tracker.pose_messages import marker_array, pose_message, tf_message
 from voxpose_tracker.views import ViewsBuffer, keypoints_from_msg  # noqa: E402
 
 KEYPOINTS_EXPECTED_S = 2.0  # a camera that sent keypoints this recently is waited for
+NO_KEYPOINTS_AFTER = 10  # grids fitted without a camera's keypoints after which the node says so (once)
 
 
 @dataclass
 class TrackerSettings:
     """The node's own parameters (read-only; the tracker's are its method's dataclasses)."""
 
-    method: str = param(DEFAULT_METHOD, "tracking method: 'ekf' (the paper's tracker with the multilevel model and "
-                                        "corrections: acquisition, EKF, Mahalanobis labelling), 'paper' (the paper's "
-                                        "tracker alone) or 'fit' (whole-body skeleton fit to the hull and the "
-                                        "silhouettes)", choices=METHODS)
+    method: str = param(DEFAULT_METHOD, "tracking method: 'fit' (the default: whole-body skeleton fit to the hull, the "
+                                        "silhouettes and the keypoints), 'ekf' (the paper's tracker with the "
+                                        "multilevel model and corrections: acquisition, EKF, Mahalanobis labelling) "
+                                        "or 'paper' (the paper's tracker alone)", choices=METHODS)
     publish_labelled_voxels: bool = param(True, "also publish voxpose/labelled_voxels (PointCloud2 with a label "
                                                 "field)")
     silhouettes: bool = param(True, "method 'fit': fit the model to the silhouettes each grid was carved from (every "
@@ -79,7 +80,7 @@ class TrackerSettings:
     silhouette_wait: float = param(0.1, "how long a grid waits for the silhouettes it was carved from (and their "
                                         "keypoints) that are still on their way, s", minimum=0.0)
     keypoints: bool = param(True, "method 'fit' with silhouettes: also hear every rig camera's keypoints (voxpose_msgs/"
-                                  "Keypoints2D on <camera>/keypoints, from segmentation's method 'person') and fit the "
+                                  "Keypoints2D on <camera>/keypoints, from segmentation's methods 'auto' and 'person') and fit the "
                                   "joints to them; a camera's keypoints are waited for once it has sent some")
     publish_tf: bool = param(True, "publish TF: the tracked body's joints and parts on /tf (a pose that is tracking or "
                                    "initializing, stamped as the pose) and, given rig_file, world -> each camera's "
@@ -129,6 +130,8 @@ class TrackerNode(Node):
         self.pending_since = 0.0  # time.monotonic() when it began to wait
         self.wait = settings.silhouette_wait
         self.keypoints_seen: dict[str, float] = {}  # camera -> time.monotonic() of its last keypoints
+        self.listen_keypoints = settings.keypoints
+        self.fitted_without_keypoints = 0  # grids fitted before any camera's keypoints arrived
         if self.method == "fit" and settings.silhouettes:
             self.views = self._subscribe_silhouettes(settings, rig)
             if self.views is not None:
@@ -281,6 +284,11 @@ class TrackerNode(Node):
             if views is None:
                 self.drops.drop("silhouettes_missing", "fewer than 2 of the silhouettes the grid was carved from "
                                                        "arrived: the hull alone fitted in this frame")
+        if self.views is not None and self.listen_keypoints and not self.keypoints_seen:
+            self.fitted_without_keypoints += 1
+            if self.fitted_without_keypoints == NO_KEYPOINTS_AFTER:
+                self.get_logger().info(f"no camera sends keypoints ({NO_KEYPOINTS_AFTER} grids so far): the fit runs "
+                                       "on the hull and the silhouettes alone until one does")
         try:
             with bd.section("core"):
                 res = self.tracker.process(grid, stamp, views)
