@@ -92,7 +92,7 @@ class SegmentationNode(Node):
             self.core = StreamSegmenter(stream, self.params, self.cleanup, lossless=self.input_qos is LOSSLESS_QOS,
                                         classes=self.settings.publish_classes, person=person)
         except ModelFileError as exc:
-            raise StartError(f"segmentation method person: {exc}") from exc
+            raise StartError(f"segmentation method {stream.method}: {exc}") from exc
         self._training_poll: Timer | None = None
         self._start = time.monotonic()  # when the callback of the frame being segmented began
         ns = self.get_namespace().strip("/")
