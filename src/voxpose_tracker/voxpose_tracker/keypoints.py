@@ -154,20 +154,31 @@ def mirrored_cameras(models: Sequence[Any], observations: Sequence[JointObservat
     return out
 
 
+def exchange_sides(observations: list[JointObservations | None], cameras: Sequence[int]) -> None:
+    """Exchange left and right in these cameras' keypoints (in place)."""
+    for i in cameras:
+        obs = observations[i]
+        assert obs is not None
+        observations[i] = obs.mirrored()
+
+
 def mirror_if_swapped(models: Sequence[Any], observations: list[JointObservations | None], X: np.ndarray,
                       margin: float) -> int:
     """Exchange left and right in the cameras of `mirrored_cameras`; returns how many were exchanged."""
     swapped = mirrored_cameras(models, observations, X, margin)
-    for i in swapped:
-        obs = observations[i]
-        assert obs is not None
-        observations[i] = obs.mirrored()
+    exchange_sides(observations, swapped)
     return len(swapped)
+
+
+def most_mirrored(mirrored: Sequence[int], observations: Sequence[JointObservations | None]) -> bool:
+    """Whether the cameras of `mirrored_cameras` are most of those with keypoints (at least two):
+    then the skeleton, not each camera's person model, took the back for the front."""
+    seen = sum(o is not None for o in observations)
+    return seen >= 2 and 2 * len(mirrored) > seen
 
 
 def model_mirrored(models: Sequence[Any], observations: Sequence[JointObservations | None], X: np.ndarray,
                    margin: float) -> bool:
     """Whether most cameras with keypoints (at least two) see the skeleton X with left and right
-    exchanged: then the model, not each camera's person model, took the back for the front."""
-    seen = sum(o is not None for o in observations)
-    return seen >= 2 and 2 * len(mirrored_cameras(models, observations, X, margin)) > seen
+    exchanged (`most_mirrored` of `mirrored_cameras`)."""
+    return most_mirrored(mirrored_cameras(models, observations, X, margin), observations)

@@ -19,7 +19,7 @@ from voxpose_tracker.fit.hypotheses import keypoint_hypothesis, standing_hypothe
 from voxpose_tracker.fit.params import FitParams, FitTrackerParams
 from voxpose_tracker.fit.pose import capsule_labels, configuration_from_joints
 from voxpose_tracker.head import HeadParams, crust_score_at, find_head
-from voxpose_tracker.keypoints import joint_observations, mirror_if_swapped, model_mirrored, triangulate
+from voxpose_tracker.keypoints import exchange_sides, joint_observations, mirrored_cameras, most_mirrored, triangulate
 from voxpose_tracker.plausibility import PlausibilityParams
 
 J = JOINT_ID
@@ -160,16 +160,18 @@ class FitTracker:
         body_vel = vel[[J["hip_left"], J["hip_right"]]].mean(axis=0)
         pred = self.X + (body_vel + self.p.velocity_damping * (vel - body_vel)) * min(scale, 2.0)
         if d.cameras is not None and d.cameras.keypoints and self.p.keypoint_mirror_margin > 0:
-            margin = self.p.keypoint_mirror_margin
-            if model_mirrored(d.cameras.models, d.cameras.keypoints, pred, margin):
+            models, kps, margin = d.cameras.models, d.cameras.keypoints, self.p.keypoint_mirror_margin
+            flip = mirrored_cameras(models, kps, pred, margin)
+            if most_mirrored(flip, kps):
                 # most cameras see the other side: the model took the back for the front (exchanging
                 # those cameras' keypoints instead would hold it there for good)
                 pred, self.X = pred[MIRROR], self.X[MIRROR]
                 self.X_prev = self.X_prev[MIRROR] if self.X_prev is not None else None
                 self.counters["model_mirrored"] += 1
+                flip = mirrored_cameras(models, kps, pred, margin)
             # a camera whose person model took the back for the front: its left and right exchanged
-            self.counters["keypoints_mirrored"] += mirror_if_swapped(d.cameras.models, d.cameras.keypoints, pred,
-                                                                     margin)
+            exchange_sides(kps, flip)
+            self.counters["keypoints_mirrored"] += len(flip)
         sig = np.full(len(JOINT_NAMES), self.p.sigma_motion * scale)
         for n in STEADY:
             sig[J[n]] = self.p.sigma_motion_torso * scale
@@ -202,10 +204,11 @@ class FitTracker:
         silhouettes decide; keypoints that mostly agree against X keep their sides and count."""
         if cameras is None or not cameras.keypoints or self.p.keypoint_mirror_margin <= 0:
             return cameras
-        if model_mirrored(cameras.models, cameras.keypoints, X, self.p.keypoint_mirror_margin):
+        flip = mirrored_cameras(cameras.models, cameras.keypoints, X, self.p.keypoint_mirror_margin)
+        if most_mirrored(flip, cameras.keypoints):
             return cameras
         sided = dataclasses.replace(cameras, keypoints=list(cameras.keypoints))
-        mirror_if_swapped(sided.models, sided.keypoints, X, self.p.keypoint_mirror_margin)
+        exchange_sides(sided.keypoints, flip)
         return sided
 
     @staticmethod
