@@ -95,7 +95,7 @@ def test_corrupt_and_wrong_messages_are_dropped_and_counted(tmp_path) -> None:
 
     from voxpose_common.bag_io import read_topics
     from voxpose_common.image_conversions import fill_image, image_to_array
-    from voxpose_common.stamps import set_stamp
+    from voxpose_common.stamps import set_stamp, stamp_to_ns
     from voxpose_common.voxel_conversions import Grid, grid_to_msg
     from voxpose_msgs.msg import BodyPose, VoxelGrid
 
@@ -152,16 +152,24 @@ def test_corrupt_and_wrong_messages_are_dropped_and_counted(tmp_path) -> None:
                 for k in range(4):
                     pubs[k].publish(silhouette(k, stamps[0]))
             probe.spin_until(lambda: False, 0.05)
-        assert probe.spin_until(lambda: len(poses) >= len(stamps), 30), len(poses)
+        # every set's pose is in (poses of warm-up sets may come after those cleared)
+        assert probe.spin_until(lambda: {stamp_to_ns(m.header.stamp) for m in poses} >= set(stamps), 30), len(poses)
         late = grid_to_msg(Grid(np.ones((3, 3, 4), bool), np.zeros(3), 0.05), VoxelGrid())
         late.header.frame_id = "world"
         # a valid grid stamped 0.2 s before the tracker's last frame: out of order (stale); further back
         # than the tracker's clock_jump (1 s) it would be a clock reset instead (test_soak)
-        set_stamp(late.header.stamp, stamps[-1] - 200_000_000)
+        late_ns = stamps[-1] - 200_000_000
+        set_stamp(late.header.stamp, late_ns)
+        before = len(poses)
         vox.publish(late)
-        assert probe.spin_until(lambda: len(poses) >= len(stamps) + 1, 10)
-        assert poses[-1].tracking_state == BodyPose.STATE_LOST
-        assert [m.tracking_state for m in poses[:len(stamps)]].count(BodyPose.STATE_TRACKING) >= len(stamps) - 2
+
+        def answer() -> list:  # the late grid's pose (a warm-up set's may still come in between)
+            return [m for m in poses[before:] if stamp_to_ns(m.header.stamp) == late_ns]
+
+        assert probe.spin_until(lambda: bool(answer()), 10)
+        assert [m.tracking_state for m in answer()] == [BodyPose.STATE_LOST]
+        states = [m.tracking_state for m in poses[:before] if stamp_to_ns(m.header.stamp) in stamps]
+        assert len(states) == len(stamps) and states.count(BodyPose.STATE_TRACKING) >= len(stamps) - 2
         assert all(p.poll() is None for p in graph.procs.values())
     finally:
         graph.stop()

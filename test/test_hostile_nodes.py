@@ -446,3 +446,39 @@ def test_outputs_nobody_subscribes_to_are_not_built(node_name, recording, domain
                 assert len(node.published[topic]) == (0 if unsubscribed else 2), topic
             names = node.breakdown.sections
             assert all((f"publish {'/' if t == 'tf' else ''}{t}" in names) == (not unsubscribed) for t in extras)
+
+
+def test_the_first_grid_waits_for_every_cameras_keypoints_once_some_send_them(recording, domain_id) -> None:
+    """Acquisition from some cameras' keypoints alone can take the wrong sides for good: over the
+    first grids, once a camera has sent keypoints, a grid waits for those of every camera it was
+    carved from; a recording without keypoints is fitted at once, as before."""
+    from voxpose_msgs.msg import Keypoints2D
+    from voxpose_tracker.node import TrackerNode
+
+    stamps, sils = recording
+    grids = carved_grids(stamps[:2], sils, domain_id)
+
+    def keypoints(t: int) -> Keypoints2D:
+        from voxpose_common.stamps import set_stamp
+
+        msg = Keypoints2D(names=["nose"], u=[160.0], v=[60.0], confidence=[0.0], score=1.0, model="test")
+        set_stamp(msg.header.stamp, t)
+        return msg
+
+    with in_process(TrackerNode, domain_id, rig_file=RIG, silhouette_wait=30.0) as node:
+        poses = node.published["voxpose/body_pose"]
+        for cam, s in sils[stamps[0]].items():
+            node.on_silhouette(cam, silhouette_msg(s, stamps[0], "raw"))
+        for cam in ("cam0", "cam1", "cam2"):
+            node.on_keypoints(cam, keypoints(stamps[0]))
+        node.on_voxels(grids[0])
+        assert poses == [] and node.pending is grids[0]  # cam3's keypoints are on their way
+        node.on_keypoints("cam3", keypoints(stamps[0]))
+        assert len(poses) == 1 and node.pending is None
+    with in_process(TrackerNode, domain_id, rig_file=RIG, silhouette_wait=30.0) as node:
+        poses = node.published["voxpose/body_pose"]
+        for i, t in enumerate(stamps[:2]):
+            for cam, s in sils[t].items():
+                node.on_silhouette(cam, silhouette_msg(s, t, "raw"))
+            node.on_voxels(grids[i])
+            assert len(poses) == i + 1  # no camera sends keypoints: nothing to wait for

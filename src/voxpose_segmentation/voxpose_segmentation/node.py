@@ -202,6 +202,9 @@ class SegmentationNode(Node):
                 dbg = Image(header=seg.tag)
                 fill_image(dbg, CLASS_COLOURS[seg.classes], "rgb8")
                 self.pub_classes.publish(dbg)
+        if seg.person is not None:  # before the silhouette: the tracker has them when the grid comes
+            with bd.section("publish keypoints"):
+                self._publish_keypoints(seg.tag, seg.person)
         with bd.section("publish silhouette"):
             out = Image(header=seg.tag)
             fill_image(out, seg.silhouette, "mono8")
@@ -209,9 +212,6 @@ class SegmentationNode(Node):
         if self.pub_compressed.get_subscription_count() > 0:
             with bd.section("publish silhouette/compressed"):
                 self.pub_compressed.publish(silhouette_to_compressed(CompressedImage(header=seg.tag), seg.silhouette))
-        if seg.person is not None:
-            with bd.section("publish keypoints"):
-                self._publish_keypoints(seg.tag, seg.person)
         self.timer.add(seg.seconds + time.perf_counter() - t0)
         bd.frame(stamp_to_ns(seg.tag.stamp), self._start)
 

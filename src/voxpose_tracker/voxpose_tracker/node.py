@@ -132,6 +132,7 @@ class TrackerNode(Node):
         self.keypoints_seen: dict[str, float] = {}  # camera -> time.monotonic() of its last keypoints
         self.listen_keypoints = settings.keypoints
         self.fitted_without_keypoints = 0  # grids fitted before any camera's keypoints arrived
+        self.grids_fitted = 0
         if self.method == "fit" and settings.silhouettes:
             self.views = self._subscribe_silhouettes(settings, rig)
             if self.views is not None:
@@ -233,10 +234,14 @@ class TrackerNode(Node):
 
     def _set_complete(self, msg: VoxelGrid) -> bool:
         """Every silhouette the grid was carved from is here, and the keypoints of those images from
-        the cameras that send keypoints."""
+        the cameras that send keypoints. Over the first grids, once some camera has sent keypoints but
+        not yet all, every camera's are waited for: the model acquired from some cameras' keypoints
+        alone can take the wrong sides and keep them."""
         assert self.views is not None
         now = time.monotonic()
         senders = {c for c, t in self.keypoints_seen.items() if now - t <= KEYPOINTS_EXPECTED_S}
+        if senders and self.grids_fitted < NO_KEYPOINTS_AFTER and len(self.keypoints_seen) < len(self.views.cameras):
+            senders |= set(msg.cameras_used)
         return not self.views.missing(list(msg.cameras_used), camera_stamps_ns(msg), senders)
 
     def _take_pending(self) -> VoxelGrid:
@@ -263,6 +268,7 @@ class TrackerNode(Node):
                 self.pending, self.pending_since = msg, time.monotonic()  # its silhouettes are on their way
                 return
         start = time.monotonic()
+        self.grids_fitted += 1
         with self.timer.measure():
             self._on_voxels(msg)
         self.breakdown.frame(stamp_to_ns(msg.header.stamp), start)
