@@ -211,3 +211,39 @@ def test_a_spread_fresh_fit_takes_k_candidates_a_frame_and_ends_on_the_current_f
             p.camera_hypotheses + 1  # the best few again with the silhouettes, and the refined fit
     else:
         assert kw is on_last[-1][0] and kw["iterations"] == p.refine_iterations
+
+
+# -- a gap -------------------------------------------------------------------------------------
+
+@pytest.mark.parametrize("moved", [0.0, 0.6])
+def test_after_a_gap_the_last_model_is_fitted_afresh_not_the_standing_hypotheses(moved: float) -> None:
+    """A gap longer than max_dt (frame sets a slow graph dropped): the last model (carried across the
+    floor with the hull) and its mirror image fitted to the frame, no whole acquisition; the pose
+    as near the truth as a tracked frame's, and no velocity carried across the gap."""
+    tr, truth = _tracking()
+    far = truth[1] + np.array([moved, 0.0, 0.0])
+    fits = []
+    fit = tr.fitter.fit
+
+    def counted(*a, **k):
+        fits.append(1)
+        return fit(*a, **k)
+
+    tr.fitter.fit = counted  # type: ignore[method-assign]
+    r = tr.process(_grid(far), 1.0 + 1 / 15 + 1.0)
+    tr.fitter.fit = fit  # type: ignore[method-assign]
+    assert r.reacquired and "model regained from the last one" in r.event
+    assert tr.counters["regained"] == 1 and tr.counters["acquisitions"] == 1
+    assert len(fits) == 2 + 1  # the two candidates fitted to the hull (no views here), the best refined
+    err = np.mean([np.linalg.norm(r.joints[n] - far[JOINT_ID[n]]) for n in r.joints])
+    assert err < 0.06, err
+    np.testing.assert_array_equal(tr.X_prev, tr.X)
+
+
+def test_after_a_gap_a_model_that_explains_nothing_is_acquired_anew() -> None:
+    tr, truth = _tracking()
+    other = template(np.array([0.0, 0.0, 0.870 * H]), np.array([0.0, 0.0, 1.0]), np.array([0.0, 1.0, 0.0]), H,
+                     arm_abd=1.4, elbow=0.0)
+    tr.X = tr.X + np.array([0.0, 0.0, 1.5])  # a model far above anyone: it regains nothing
+    tr.process(_grid(other), 1.0 + 1 / 15 + 1.0)
+    assert tr.counters["acquisitions"] == 2

@@ -64,7 +64,8 @@ class FitTrackerParams:
     check_every: int = live_param(10, "frames between checks of the mirrored and limb-swapped alternatives (0: never)")
     switch_margin: float = live_param(0.2, "an alternative or a fresh fit is taken when its cost is lower by this "
                                            "fraction")
-    max_dt: float = live_param(0.5, "a longer gap between frames re-acquires the model, s")
+    max_dt: float = live_param(0.5, "after a longer gap between frames the model is fitted afresh from the last "
+                                     "one (and the keypoints' skeleton), else acquired anew, s")
     clock_jump: float = live_param(1.0, "a stamp this far before the previous frame's resets the tracker, s (a "
                                         "smaller step back is a stale frame)")
     max_fit_voxels: int = live_param(400, "the fit uses an even subsample of at most this many occupied voxels")

@@ -68,13 +68,14 @@ class FitTracker:
         self.X_prev: np.ndarray | None = None
         self.H = 1.75
         self.girth = (1.0, 1.0)
+        self.centre_xy = np.zeros(2)  # the last frame's voxels' centre on the floor
         self.bad = 0
         self.since_check = 0
         self.since_acquire = 0
         self._fresh_job: _FreshJob | None = None
         self.counters = {"frames": 0, "clock_jumps": 0, "acquisitions": 0, "acquisition_failures": 0, "losses": 0,
                          "switches": 0, "reacquisitions": 0, "keypoints_mirrored": 0,
-                         "model_mirrored": 0}
+                         "model_mirrored": 0, "regained": 0}
         self.start = FrameStart(self.counters, person)
 
     def reset(self) -> None:
@@ -112,6 +113,10 @@ class FitTracker:
 
     def _process(self, d: _Data, frame: Frame) -> TrackResult:
         dt = frame.dt
+        if self.X is not None and dt is not None and dt > self.p.max_dt:
+            regained = self._regain(d, f"gap of {dt:.2f} s")
+            if regained is not None:
+                return regained
         if self.X is None or dt is None or dt > self.p.max_dt:
             return self._acquire(d, (frame.reset_event or "first frame") if self.X is None else f"gap of {dt:.2f} s")
         r = self._track(d, dt)
@@ -295,6 +300,30 @@ class FitTracker:
         joints agreed on)."""
         return keypoint_hypothesis(d.triangulated, H, self.p.keypoint_joints) if d.triangulated else None
 
+    def _regain(self, d: _Data, event: str) -> TrackResult | None:
+        """After a gap longer than max_dt (frame sets dropped by a slow graph, a short occlusion): the
+        last model and its mirror image, and the keypoints' skeleton and its mirror, fitted afresh
+        with the tracked height and girth; None when the best does not explain the frame as a tracked
+        model must (then a whole acquisition)."""
+        assert self.X is not None
+        last = self.X.copy()  # moved with the hull's centre across the floor
+        last[:, :2] += d.all_pts[:, :2].mean(axis=0) - self.centre_xy
+        cands = [last, last[MIRROR]]
+        from_keypoints = self._keypoint_hypothesis(d, self.H)
+        if from_keypoints is not None:
+            cands += [from_keypoints, from_keypoints[MIRROR]]
+        best = self._finish(d, self._hull_fits(d, cands, True), True)
+        if best.explained < self.p.min_explained or best.outside > self.p.max_outside:
+            return None
+        self.counters["regained"] += 1
+        self.X, self.X_prev, self.H, self.girth = best.X, best.X, best.height, best.girth
+        self.bad = 0
+        self.since_check = self.since_acquire = 0
+        self._fresh_job = None
+        res = self._result(INITIALIZING, d, best, f"{event}; model regained from the last one")
+        res.reacquired = True
+        return res
+
     def _acquire(self, d: _Data, event: str, keep: FitResult | None = None) -> TrackResult:
         self.counters["acquisitions"] += 1
         best = self._hypotheses(d, keep)
@@ -313,6 +342,7 @@ class FitTracker:
         return res
 
     def _result(self, state: int, d: _Data, r: FitResult, event: str, head_score: float | None = None) -> TrackResult:
+        self.centre_xy = d.all_pts[:, :2].mean(axis=0)
         cfg, cen = configuration_from_joints(r.X, r.height)
         joints = {n: r.X[i].copy() for i, n in enumerate(JOINT_NAMES)}
         labels = capsule_labels(r.X, r.height, r.girth, d.all_pts, d.vs)
