@@ -297,9 +297,11 @@ def run_node(factory: Callable[[], Node], args: list[str] | None = None) -> int:
         # a SIGINT while the node was starting: rclpy's handler shut the context down under it (a
         # parameter being declared, the executor being made then fail): the same clean stop
     finally:
-        stop_watch.cancel()
-        for sig in (signal.SIGINT, signal.SIGTERM, signal.SIGHUP):  # nothing may interrupt the cleanup ...
+        # nothing may interrupt the cleanup (a second SIGINT landed in the line after this one, in CI:
+        # a KeyboardInterrupt out of the cleanup, the node's closing figures never written) ...
+        for sig in (signal.SIGINT, signal.SIGTERM, signal.SIGHUP):
             signal.signal(sig, signal.SIG_IGN)
+        stop_watch.cancel()
         watchdog = threading.Timer(SHUTDOWN_TIMEOUT_S, _shutdown_hung)  # ... nor may it hang for ever
         watchdog.daemon = True
         watchdog.start()
