@@ -4,6 +4,7 @@ the joints triangulated from the largest agreeing subset of cameras; no ROS."""
 
 from __future__ import annotations
 
+import functools
 import itertools
 from collections.abc import Sequence
 from dataclasses import dataclass
@@ -46,74 +47,65 @@ class JointObservations:
         return JointObservations(self.joints, (self.uv + 0.5) * scale - 0.5, self.confidence)
 
 
+@functools.lru_cache(maxsize=16)
+def _landmark_pairs(names: tuple[str, ...]) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """For keypoints of these names: the joints all of whose landmarks are among them, and each
+    joint's first and last landmark's index (the same one for a joint of one landmark)."""
+    index = {n: i for i, n in enumerate(names)}
+    rows = [(JOINT_ID[name], index[marks[0]], index[marks[-1]]) for name, marks in LANDMARK_JOINTS.items()
+            if all(m in index for m in marks)]
+    joints, a, b = (np.array(col, int) for col in zip(*rows, strict=True)) if rows else (np.zeros(0, int),) * 3
+    return joints, a, b
+
+
 def joint_observations(kp: Keypoints | None, min_confidence: float) -> JointObservations | None:
     """The joints a camera's keypoints observe (each the mean of its landmarks, its confidence
     their least), those at least `min_confidence`; None without any."""
     if kp is None or len(kp.names) == 0:
         return None
-    index = {n: i for i, n in enumerate(kp.names)}
-    joints, uv, conf = [], [], []
-    for name, marks in LANDMARK_JOINTS.items():
-        idx = [index[m] for m in marks if m in index]
-        if len(idx) != len(marks):
-            continue
-        c = float(np.min(kp.confidence[idx]))
-        p = np.mean(kp.uv[idx], axis=0)
-        if c >= min_confidence and np.all(np.isfinite(p)):
-            joints.append(JOINT_ID[name])
-            uv.append(p)
-            conf.append(c)
-    if not joints:
+    joints, a, b = _landmark_pairs(tuple(kp.names))
+    conf = np.asarray(kp.confidence, float)
+    uvs = np.asarray(kp.uv, float)
+    c = np.minimum(conf[a], conf[b])
+    p = (uvs[a] + uvs[b]) / 2.0
+    keep = (c >= min_confidence) & np.isfinite(p).all(axis=1)
+    if not keep.any():
         return None
-    return JointObservations(np.array(joints), np.array(uv, float), np.array(conf, float))
-
-
-def _closest_to_rays(centres: np.ndarray, dirs: np.ndarray) -> np.ndarray:
-    """The point nearest (least squares) to the rays (centre, unit direction)."""
-    A = np.zeros((3, 3))
-    b = np.zeros(3)
-    for c, d in zip(centres, dirs, strict=True):
-        M = np.eye(3) - np.outer(d, d)
-        A += M
-        b += M @ c
-    return np.linalg.lstsq(A, b, rcond=None)[0]
-
-
-def _ray_distance(X: np.ndarray, centre: np.ndarray, direction: np.ndarray) -> float:
-    d = X - centre
-    return float(np.linalg.norm(d - (d @ direction) * direction))
+    return JointObservations(joints[keep], p[keep], c[keep])
 
 
 def triangulate(models: Sequence[Any], observations: Sequence[JointObservations | None],
                 agree: float) -> dict[int, tuple[np.ndarray, int]]:
     """Joint id -> (position, cameras used): for each joint seen by two cameras or more, the point
-    nearest the rays of the largest subset of cameras whose rays all pass within `agree` metres of
-    it (of equal subsets, the one of least mean distance)."""
-    per_joint: dict[int, list[tuple[int, np.ndarray]]] = {}
+    nearest (least squares) the rays of the largest subset of cameras whose rays all pass within
+    `agree` metres of it (of equal subsets, the one of least mean distance)."""
+    rays: dict[int, list[tuple[np.ndarray, np.ndarray]]] = {}  # joint -> (centre, unit direction) per camera
     for ci, obs in enumerate(observations):
-        if obs is None:
+        if obs is None or len(obs.joints) == 0:
             continue
-        for j, uv in zip(obs.joints, obs.uv, strict=True):
-            per_joint.setdefault(int(j), []).append((ci, uv))
-    rays = {}
-    for j, seen in per_joint.items():
-        for ci, uv in seen:
-            c, d = models[ci].ray(np.array([uv[0]]), np.array([uv[1]]))
-            rays[(j, ci)] = (np.asarray(c, float), d[0])
+        c, d = models[ci].ray(np.asarray(obs.uv[:, 0], float), np.asarray(obs.uv[:, 1], float))
+        for j, dj in zip(obs.joints, d, strict=True):
+            rays.setdefault(int(j), []).append((np.asarray(c, float), dj))
     out: dict[int, tuple[np.ndarray, int]] = {}
-    for j, seen in per_joint.items():
-        best: tuple[np.ndarray, int, float] | None = None
-        for k in range(len(seen), 1, -1):
-            for sub in itertools.combinations(seen, k):
-                X = _closest_to_rays(np.array([rays[(j, ci)][0] for ci, _ in sub]),
-                                     np.array([rays[(j, ci)][1] for ci, _ in sub]))
-                err = [_ray_distance(X, *rays[(j, ci)]) for ci, _ in sub]
-                if max(err) <= agree and (best is None or np.mean(err) < best[2]):
-                    best = (X, k, float(np.mean(err)))
-            if best is not None:
+    for j, seen in rays.items():
+        n = len(seen)
+        if n < 2:
+            continue
+        C = np.array([c for c, _ in seen])
+        D = np.array([d for _, d in seen])
+        M = np.eye(3)[None] - D[:, :, None] * D[:, None, :]  # each ray's projector across it
+        Mc = np.einsum("nij,nj->ni", M, C)
+        for k in range(n, 1, -1):  # the largest agreeing subset first
+            subs = np.array(list(itertools.combinations(range(n), k)))
+            X = np.einsum("sij,sj->si", np.linalg.pinv(M[subs].sum(axis=1)), Mc[subs].sum(axis=1))
+            diff = X[:, None, :] - C[subs]
+            along = np.einsum("skj,skj->sk", diff, D[subs])
+            err = np.linalg.norm(diff - along[..., None] * D[subs], axis=2)  # each ray's distance
+            ok = err.max(axis=1) <= agree
+            if ok.any():
+                i = int(np.argmin(np.where(ok, err.mean(axis=1), np.inf)))
+                out[j] = (X[i], k)
                 break
-        if best is not None:
-            out[j] = (best[0], best[1])
     return out
 
 

@@ -221,6 +221,10 @@ def prior_block(p: FitParams, X, H, H0, pred, sigma_pred, height_sigma, girth, g
     return r_all, Jp, prior_cost
 
 
+_UV = np.arange(2)[None, :, None]
+_XYZ = np.arange(3)[None, None, :]
+
+
 def keypoint_block(p: FitParams, X, cams: Cameras):
     """Each camera's keypoint observations: the projected joint off its observed pixel, in metres
     at the joint's depth, robust (Cauchy, `keypoint_robust`) and weighted by the confidence;
@@ -237,8 +241,8 @@ def keypoint_block(p: FitParams, X, cams: Cameras):
         w = obs.confidence / np.sqrt(1.0 + (o / c) ** 2) / sig  # IRLS weight of a Cauchy loss
         rs.append((e * w[:, None]).ravel())
         Jm = np.zeros((2 * len(obs.joints), NP))
-        for k, j in enumerate(obs.joints):
-            Jm[2 * k:2 * k + 2, 3 * j:3 * j + 3] = duv[k] * (m_px[k] * w[k])
+        k = np.arange(len(obs.joints))  # keypoint k's two rows, its joint's three columns
+        Jm[2 * k[:, None, None] + _UV, 3 * np.asarray(obs.joints)[:, None, None] + _XYZ] = duv * (m_px * w)[:, None, None]
         Js.append(Jm)
         cost += float(np.sum(obs.confidence**2 * c**2 * np.log1p((o / c) ** 2))) / sig**2
         dist.append(o)
