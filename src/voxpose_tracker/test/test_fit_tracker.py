@@ -197,7 +197,8 @@ def test_a_spread_fresh_fit_takes_k_candidates_a_frame_and_ends_on_the_current_f
     assert n > k and len(n_cands) == 1
     assert [j for j, f in fresh.items() if f is not None] == [math.ceil(n / k)]
     hull_fits = [sum(1 for f, kw, _ in calls if f == j and kw.get("pred") is None and kw["cams"] is None
-                     and kw["iterations"] == p.acquire_iterations) for j in range(1, last[0] + 1)]
+                     and kw["iterations"] == (p.hull_iterations if views else p.acquire_iterations))
+                 for j in range(1, last[0] + 1)]
     assert hull_fits == [k] * (last[0] - 1) + [n - k * (last[0] - 1) + 2]  # + the tracked model and its mirror
     # the result is fitted on the last frame, not an earlier one: on the hull alone the refined fit
     # of the best on that frame's hull; with the silhouettes one of the best fitted again with them

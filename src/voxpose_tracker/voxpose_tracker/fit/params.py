@@ -48,7 +48,10 @@ class FitTrackerParams:
 
     min_voxels: int = live_param(20, "a grid with fewer occupied voxels has no person in view")
     headings: int = live_param(8, "acquisition: body headings tried, evenly spaced")
-    acquire_iterations: int = live_param(8, "acquisition: Gauss-Newton iterations per hypothesis")
+    hull_iterations: int = live_param(2, "acquisition and fresh fits: Gauss-Newton iterations of each hypothesis "
+                                         "fitted to the hull alone (which ranks them)")
+    acquire_iterations: int = live_param(8, "acquisition: Gauss-Newton iterations of each of the best hypotheses "
+                                            "fitted again with the silhouettes (of all of them without)")
     refine_iterations: int = live_param(8, "acquisition: further iterations of the best hypothesis")
     track_iterations: int = live_param(4, "tracking: iterations per frame")
     velocity_damping: float = live_param(0.5, "prediction: share of the last frame's limb motion (about the body's) "

@@ -257,10 +257,10 @@ class FitTracker:
         return {"height_sigma": self.p.height_sigma_acquire, "girth0": (1.0, 1.0), "girth_sigma": None}
 
     def _hull_fits(self, d: _Data, cands: list[np.ndarray], tracking: bool) -> list[FitResult]:
-        """Each candidate fitted to this frame's hull."""
+        """Each candidate fitted to this frame's hull (briefly where the silhouettes fit the best again)."""
         H0, pr = self._fresh_height(d, tracking), self._fresh_priors(tracking)
-        return [self.fitter.fit(X, H0, d.pts, d.field, d.vs, None, iterations=self.p.acquire_iterations, **pr)
-                for X in cands]
+        its = self.p.hull_iterations if d.cameras is not None else self.p.acquire_iterations
+        return [self.fitter.fit(X, H0, d.pts, d.field, d.vs, None, iterations=its, **pr) for X in cands]
 
     def _finish(self, d: _Data, results: list[FitResult], tracking: bool, stale: bool = False) -> FitResult:
         """Of hull fits, the best few again with the silhouettes (on this frame); the best, refined.
