@@ -105,3 +105,39 @@ def test_process_stopped_by_sigterm_leaves_no_node(tmp_path) -> None:
     assert p.returncode == 130, out
     assert "Traceback" not in out and "stopped by SIGTERM" in out, out
     assert _gone(str(tmp_path)), f"left running: {_graph_pids(str(tmp_path))}"
+
+
+class _Node:
+    """A node process stand-in: the signals sent to it; it exits 0 once a SIGINT came."""
+
+    def __init__(self) -> None:
+        self.signals: list[int] = []
+        self.returncode: int | None = None
+        self.pid = -1
+
+    def send_signal(self, sig: int) -> None:
+        self.signals.append(sig)
+
+    def poll(self) -> int | None:
+        return self.returncode
+
+    def wait(self, timeout: float | None = None) -> int:
+        if signal.SIGINT not in self.signals:
+            raise subprocess.TimeoutExpired("node", timeout or 0.0)
+        self.returncode = 0
+        return 0
+
+
+def test_stop_sends_each_node_one_sigint() -> None:
+    """Graph.stop: SIGINT to every node once, escalation only for a node that hangs (a second
+    SIGINT landed in a node's cleanup: its closing lines were never written)."""
+    from voxpose_tools.supervisor import Graph
+
+    graph = Graph(ROOT / "bags" / "slow" / "rig.yaml")
+    nodes = {f"/n{i}": _Node() for i in range(3)}
+    graph.procs = dict(nodes)  # type: ignore[arg-type]
+    assert graph.stop(timeout=1.0) == {n: 0 for n in nodes}
+    assert all(n.signals == [signal.SIGINT] for n in nodes.values()), {k: n.signals for k, n in nodes.items()}
+    alone = _Node()
+    graph.procs = {"/alone": alone}  # type: ignore[dict-item]
+    assert graph.stop_node("/alone", timeout=1.0) == 0 and alone.signals == [signal.SIGINT]

@@ -149,9 +149,9 @@ class Graph:
         """Nodes that have exited, with their exit codes."""
         return {n: p.returncode for n, p in self.procs.items() if p.poll() is not None}
 
-    def stop_node(self, name: str, timeout: float = STOP_SIGINT_S) -> int:
-        """SIGINT, then SIGTERM, then SIGKILL (to the node's whole process group), each after a
-        bounded wait; the exit code."""
+    def stop_node(self, name: str, timeout: float = STOP_SIGINT_S, interrupted: bool = False) -> int:
+        """SIGINT (unless `interrupted`: sent already), then SIGTERM, then SIGKILL (to the node's
+        whole process group), each after a bounded wait; the exit code."""
         p = self.procs[name]
         for sig, wait in ((signal.SIGINT, timeout), (signal.SIGTERM, STOP_SIGTERM_S), (signal.SIGKILL, STOP_SIGKILL_S)):
             if p.poll() is not None:
@@ -160,10 +160,11 @@ class Graph:
                 with contextlib.suppress(ProcessLookupError):
                     os.kill(p.pid, signal.SIGUSR1)
                     time.sleep(0.5)
-            try:
-                os.killpg(p.pid, sig) if sig != signal.SIGINT else p.send_signal(sig)
-            except ProcessLookupError:
-                break
+            if not (sig == signal.SIGINT and interrupted):  # (a second SIGINT lands in the node's cleanup)
+                try:
+                    os.killpg(p.pid, sig) if sig != signal.SIGINT else p.send_signal(sig)
+                except ProcessLookupError:
+                    break
             try:
                 p.wait(wait)
             except subprocess.TimeoutExpired:
@@ -176,7 +177,7 @@ class Graph:
         for p in self.procs.values():
             if p.poll() is None:
                 p.send_signal(signal.SIGINT)
-        return {n: self.stop_node(n, timeout) for n in list(self.procs)}
+        return {n: self.stop_node(n, timeout, interrupted=True) for n in list(self.procs)}
 
 
 class GraphWatcher:
