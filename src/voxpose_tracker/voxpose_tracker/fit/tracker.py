@@ -316,13 +316,7 @@ class FitTracker:
         if best.explained < self.p.min_explained or best.outside > self.p.max_outside:
             return None
         self.counters["regained"] += 1
-        self.X, self.X_prev, self.H, self.girth = best.X, best.X, best.height, best.girth
-        self.bad = 0
-        self.since_check = self.since_acquire = 0
-        self._fresh_job = None
-        res = self._result(INITIALIZING, d, best, f"{event}; model regained from the last one")
-        res.reacquired = True
-        return res
+        return self._adopt(d, best, f"{event}; model regained from the last one")
 
     def _acquire(self, d: _Data, event: str, keep: FitResult | None = None) -> TrackResult:
         self.counters["acquisitions"] += 1
@@ -333,11 +327,15 @@ class FitTracker:
             self.X = None
             return TrackResult(LOST, event=f"{event}; no model explains the voxels (the best explains "
                                            f"{best.explained:.0%})")
+        return self._adopt(d, best, f"{event}; model acquired")
+
+    def _adopt(self, d: _Data, best: FitResult, event: str) -> TrackResult:
+        """A model fitted afresh becomes the tracked one: no velocity, checks and fresh fits from now."""
         self.X, self.X_prev, self.H, self.girth = best.X, best.X, best.height, best.girth
         self.bad = 0
         self.since_check = self.since_acquire = 0
         self._fresh_job = None
-        res = self._result(INITIALIZING, d, best, f"{event}; model acquired")
+        res = self._result(INITIALIZING, d, best, event)
         res.reacquired = True
         return res
 
