@@ -131,8 +131,7 @@ class TrackerNode(Node):
         self.wait = settings.silhouette_wait
         self.keypoints_seen: dict[str, float] = {}  # camera -> time.monotonic() of its last keypoints
         self.listen_keypoints = settings.keypoints
-        self.fitted_without_keypoints = 0  # grids fitted before any camera's keypoints arrived
-        self.grids_fitted = 0
+        self.grids_fitted = 0  # (bad ones too)
         if self.method == "fit" and settings.silhouettes:
             self.views = self._subscribe_silhouettes(settings, rig)
             if self.views is not None:
@@ -290,11 +289,10 @@ class TrackerNode(Node):
             if views is None:
                 self.drops.drop("silhouettes_missing", "fewer than 2 of the silhouettes the grid was carved from "
                                                        "arrived: the hull alone fitted in this frame")
-        if self.views is not None and self.listen_keypoints and not self.keypoints_seen:
-            self.fitted_without_keypoints += 1
-            if self.fitted_without_keypoints == NO_KEYPOINTS_AFTER:
-                self.get_logger().info(f"no camera sends keypoints ({NO_KEYPOINTS_AFTER} grids so far): the fit runs "
-                                       "on the hull and the silhouettes alone until one does")
+        if (self.views is not None and self.listen_keypoints and not self.keypoints_seen
+                and self.grids_fitted == NO_KEYPOINTS_AFTER):  # (none has come since the first grid)
+            self.get_logger().info(f"no camera sends keypoints ({NO_KEYPOINTS_AFTER} grids so far): the fit runs "
+                                   "on the hull and the silhouettes alone until one does")
         try:
             with bd.section("core"):
                 res = self.tracker.process(grid, stamp, views)
